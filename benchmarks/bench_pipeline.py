@@ -10,10 +10,11 @@ whether they did.
     .venv/bin/python -m benchmarks.bench_pipeline --objects can cup_1 --actions 10 [--no-baseline]
 
 Stages: startup (loading the network, building the diagram), planning (the NbtPlanner's
-grid update and next-best-touch decision), inference (the ReconstructionSystem's network
-runs inside the Simulator), simulation (the rest of the Simulator's advance: physics,
-sensor, executor, IK, the free-space checks), metrics (per-action Chamfer and Hausdorff,
-which a user run also records), and the final reconstruction, surface and pose. CPU is the
+grid update and next-best-touch decision), simulation (the rest of the Simulator's advance:
+physics, sensor, executor, IK, the free-space checks), inference (the ReconstructionSystem's
+network, run when the episode reads the reconstruction after an action), metrics (the rest of
+the per-action Chamfer and Hausdorff, which a user run also records), and the final
+reconstruction, surface and pose. CPU is the
 process's own CPU time over the episode: on a shared machine it moves less than the wall
 time does.
 """
@@ -65,13 +66,14 @@ def run_episode(name: str, actions: int, seed: int, weights: str | None = None, 
                                            html=False, weights=weights, full_physics=full_physics))
     cpu = time.process_time() - cpu
     stages = dict(result.stage_wall_s)
-    simulation = stages.get("simulation", 0.0) - totals["planning"] - totals["inference"]
+    simulation = stages.get("simulation", 0.0) - totals["planning"]
     final = stages.get("final_reconstruction", 0.0) + stages.get("pose_estimation", 0.0)
-    metrics = stages.get("reconstruction_metrics", 0.0)
+    # The reconstruction is computed when read: after an action (metrics) or at the end.
+    metrics = max(0.0, stages.get("reconstruction_metrics", 0.0) - totals["inference"])
     return {"object": name, "path": "full physics" if full_physics else "default", "result": result,
             "planning": totals["planning"], "inference": totals["inference"], "simulation": simulation,
             "metrics": metrics, "final": final, "total": result.wall_time_s, "cpu": cpu,
-            "startup": result.wall_time_s - stages.get("simulation", 0.0) - metrics - final}
+            "startup": result.wall_time_s - stages.get("simulation", 0.0) - metrics - totals["inference"] - final}
 
 
 def same_result(a, b) -> tuple[bool, float]:

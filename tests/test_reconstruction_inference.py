@@ -95,14 +95,14 @@ def test_system_reconstructs_once_per_new_cloud_above_n_min(tiny_weights, cylind
     points = cylinder_cloud[1]
 
     port.FixValue(context, points[:20])
-    system.ExecuteForcedEvents(context)
     assert output.Eval(context).shape == (0, 3) and calls == []
     port.FixValue(context, points[:40])
-    system.ExecuteForcedEvents(context)
-    system.ExecuteForcedEvents(context)  # same cloud: no second run
+    assert calls == []  # computed when read, not when the cloud changes
     assert output.Eval(context).shape == (256, 3) and calls == [40]
+    output.Eval(context)  # the same cloud: the cached reconstruction
+    assert calls == [40]
     port.FixValue(context, points[:41])
-    system.ExecuteForcedEvents(context)
+    output.Eval(context)
     assert calls == [40, 41]
 
 

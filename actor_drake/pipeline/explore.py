@@ -158,6 +158,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
     truth_W = model_O @ X_WO[:3, :3].T + X_WO[:3, 3]
 
     cloud_context = actor.cloud.GetMyContextFromRoot(context)
+    reconstruction_port = actor.diagram.GetOutputPort("reconstruction")
     records: list[ActionRecord] = []
     executed = 0
     consumed = 0
@@ -190,7 +191,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
         # Reconstruction metrics after this action (the paper infers from the 4th on).
         if executed >= config.reconstruct_from_action and len(cloud.points_W) > config.n_min_points:
             t0 = time.perf_counter()
-            recon = _current_reconstruction(actor, simulator, cloud.points_W)
+            recon = reconstruction_port.Eval(context)
             if len(recon):
                 records[-1].metrics = {"chamfer": chamfer(recon, truth_W), "hausdorff": hausdorff(recon, truth_W)}
             stage["reconstruction_metrics"] += time.perf_counter() - t0
@@ -201,8 +202,8 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
 
     cloud = actor.cloud.cloud(cloud_context)
     tactile_W, normals_W = cloud.points_W, cloud.normals_W
-    reconstruction_W = _current_reconstruction(actor, simulator, tactile_W) if len(tactile_W) > config.n_min_points else None
-    if reconstruction_W is not None and len(reconstruction_W) == 0:
+    reconstruction_W = np.asarray(reconstruction_port.Eval(context))
+    if len(reconstruction_W) == 0:
         reconstruction_W = None
 
     result = ExploreResult(config=config, category=category, X_WO=X_WO, truth_points_W=truth_W,
@@ -259,20 +260,6 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
     if out_dir is not None:
         write_outputs(result, out_dir, meshcat=meshcat)
     return result
-
-
-def _current_reconstruction(actor, simulator, points_W: np.ndarray) -> np.ndarray:
-    """The ReconstructionSystem's output for the cloud ``points_W``. The system updates on
-    the step after the cloud changes, so if its output was made from an older cloud the
-    Simulator is advanced two plant steps; empty if the cloud is still too small."""
-    context = simulator.get_mutable_context()
-    system = actor.reconstruction
-    recon = system.GetOutputPort("reconstruction").Eval(system.GetMyContextFromRoot(context))
-    source = system.GetOutputPort("source_points").Eval(system.GetMyContextFromRoot(context))
-    if len(recon) == 0 or not np.array_equal(source, points_W):
-        simulator.AdvanceTo(context.get_time() + 2 * actor.world.plant.time_step())
-        recon = system.GetOutputPort("reconstruction").Eval(system.GetMyContextFromRoot(context))
-    return np.asarray(recon)
 
 
 def prepare_out_dir(out_dir: str | Path) -> Path:
