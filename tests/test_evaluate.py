@@ -13,18 +13,16 @@ from scipy.spatial.transform import Rotation
 from actor_drake.actions.types import ActionResult, Outcome, TouchAction
 from actor_drake.cli import main as cli_main
 from actor_drake.errors import ConfigError, PointCloudError
-from actor_drake.metrics import adi
+from actor_drake.metrics import adi, placement_error, rotation_angle_deg
 from actor_drake.objects import make_test_object
 from actor_drake.pipeline.evaluate import (
     EvaluationConfig,
     analyse_episode,
     exploration_rows,
     perturbed_pose,
-    placement_error,
     pose_rows,
     reconstruction_cloud,
     reconstruction_rows,
-    rotation_angle_deg,
     run_evaluation,
 )
 from actor_drake.pipeline.evaluation_report import write_report

@@ -80,3 +80,36 @@ def test_metrics_cli_bad_input_is_one_line(tmp_path, capsys):
     code = main(["metrics", str(tmp_path / "missing.ply"), str(tmp_path / "empty.ply")])
     err = capsys.readouterr().err
     assert code == 2 and "missing.ply" in err and len(err.strip().splitlines()) == 1
+
+
+def test_rotation_angle_and_pose_errors_against_a_known_offset(rng):
+    from actor_drake.estimation import PoseEstimate
+    from actor_drake.metrics import instance_pose_errors, pose_errors, rotation_angle_deg, rotation_angle_rad
+
+    R_true = Rotation.random(random_state=1).as_matrix()
+    turn = Rotation.from_rotvec([0.0, 0.0, np.deg2rad(25.0)]).as_matrix()
+    assert rotation_angle_rad(R_true, turn @ R_true) == pytest.approx(np.deg2rad(25.0))
+    assert rotation_angle_deg(R_true, R_true) == pytest.approx(0.0, abs=1e-6)
+    X_WO = np.eye(4)
+    X_WO[:3, :3], X_WO[:3, 3] = R_true, [0.1, -0.2, 0.0]
+    model = rng.normal(size=(200, 3)) * 0.05
+    estimate = PoseEstimate(turn @ R_true, X_WO[:3, 3] + [0.0, 0.003, 0.004])
+    errors = instance_pose_errors(model, X_WO, estimate)
+    assert errors["rotation_error_deg"] == pytest.approx(25.0)
+    assert errors["translation_error_m"] == pytest.approx(0.005)
+    assert errors["adi"] == pytest.approx(adi(model, R_true, X_WO[:3, 3], estimate.rotation, estimate.translation))
+    assert pose_errors(X_WO, estimate) == {k: errors[k] for k in ("rotation_error_deg", "translation_error_m")}
+
+
+def test_placement_error_is_adi_for_the_true_model_and_pose_metrics_prefer_the_category(rng):
+    from actor_drake.metrics import placement_error, pose_metrics
+
+    model = rng.normal(size=(300, 3)) * 0.05
+    R = Rotation.random(random_state=2).as_matrix()
+    t = np.array([0.0, 0.01, 0.02])
+    assert placement_error(model @ R.T + t, model + t) == pytest.approx(adi(model, R, t, np.eye(3), t))
+    assert pose_metrics({"instance": {"adi": 0.002}, "category": {"adi": 0.004}}) == {
+        "adi_instance": 0.002, "adi_category": 0.004, "adi": 0.004}
+    assert pose_metrics({"instance": {"adi": 0.002}, "category": {"error": "none"}}) == {
+        "adi_instance": 0.002, "adi": 0.002}
+    assert pose_metrics({"method": "tiqf", "error": "only 2 tactile points"}) == {}

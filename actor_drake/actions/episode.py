@@ -25,7 +25,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from actor_drake.actions.free_space import FreeSpaceConfig, FreeSpaceShortcut
+from actor_drake.actions.free_space import FreeSpaceConfig, FreeSpaceShortcut, reached_termination
 from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
@@ -105,14 +105,14 @@ class ActionStack:
         self.interpolator.set_initial_position(
             self.interpolator.GetMyMutableContextFromRoot(root_context), q0)
 
-    def advance(self, simulator, duration_s: float) -> None:
+    def advance(self, simulator, duration_s: float) -> bool:
         """Advance ``simulator`` (of a diagram holding this stack) by ``duration_s`` of robot
         time, after driving what is free of the current transit or retreat kinematically
-        (which moves robot time on by that much more; see actions.free_space)."""
+        (which moves robot time on by that much more; see actions.free_space). Returns
+        True if the Simulator's monitor ended the run on the way."""
         if self.free_space is None:
-            simulator.AdvanceTo(simulator.get_context().get_time() + duration_s)
-        else:
-            self.free_space.advance(simulator, duration_s)
+            return reached_termination(simulator.AdvanceTo(simulator.get_context().get_time() + duration_s))
+        return self.free_space.advance(simulator, duration_s)
 
 
 def add_action_stack(builder, scenario=None, config: EpisodeConfig | None = None,

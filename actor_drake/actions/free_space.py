@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from actor_drake.actions.arm_kinematics import to_rigid_transform
+from actor_drake.metrics.pose import rotation_angle_rad
 
 
 #: Farthest point of the gripper from its frame's z axis (the open fingers' tips), metres.
@@ -83,6 +84,13 @@ class FreeSpaceConfig:
     #: Hold the object still while every robot geometry is at least this far from it
     #: (plus how far it can move before the next check).
     rest_margin_m: float = 0.003
+
+
+def reached_termination(status) -> bool:
+    """Whether a Simulator advance (its SimulatorStatus) was ended by the monitor."""
+    from pydrake.systems.analysis import SimulatorStatus
+
+    return status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
 
 
 class FreeSpaceShortcut:
@@ -163,14 +171,14 @@ class FreeSpaceShortcut:
 
     # -- the skip ---------------------------------------------------------------------
 
-    def advance(self, simulator, duration_s: float) -> None:
+    def advance(self, simulator, duration_s: float) -> bool:
         """Drive the free part of the current transit or retreat kinematically, if any,
         then advance ``simulator`` by ``duration_s`` of robot time, holding the object
-        still while the robot stays away from it (in shorter advances as it nears)."""
+        still while the robot stays away from it (in shorter advances as it nears).
+        Returns True if the Simulator's monitor ended the run on the way."""
         root = simulator.get_mutable_context()
         if not self._config.enabled:
-            simulator.AdvanceTo(root.get_time() + duration_s)
-            return
+            return reached_termination(simulator.AdvanceTo(root.get_time() + duration_s))
         if self._scratch is None:
             self._make_scratch(simulator.get_system())
         if self._stack.world.object_body_index is not None:
@@ -179,7 +187,9 @@ class FreeSpaceShortcut:
         t_end = root.get_time() + duration_s
         while root.get_time() < t_end - 1e-9:
             t = root.get_time()
-            simulator.AdvanceTo(t + self._hold_for(root, t_end - t))
+            if reached_termination(simulator.AdvanceTo(t + self._hold_for(root, t_end - t))):
+                return True
+        return False
 
     # -- holding the object still ---------------------------------------------------------
 
@@ -235,7 +245,7 @@ class FreeSpaceShortcut:
             self._object_motion_m = math.inf
         else:
             p0, R0 = self._object_pose
-            angle = math.acos(float(np.clip((np.trace(R0.T @ R) - 1.0) / 2.0, -1.0, 1.0)))
+            angle = rotation_angle_rad(R0, R)
             self._object_motion_m = float(np.linalg.norm(p - p0)) + angle * self._object_radius_m
         self._object_pose = (p, R)
 

@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from actor_drake.errors import ConfigError, EstimationError, PointCloudError
+from actor_drake.metrics.pose import rotation_angle_rad
 from actor_drake.pointcloud import as_points, check_spread
 
 # Relative size under which a bounding-box extent counts as zero.
@@ -117,12 +118,6 @@ def matrix_to_quaternion(rotation) -> np.ndarray:
     x, y, z, w = vectors[:, -1]
     q = np.array([w, x, y, z])
     return q if w >= 0 else -q
-
-
-def rotation_angle_rad(rotation_a, rotation_b) -> float:
-    """Angle of the relative rotation ``R_a^T R_b`` in radians."""
-    cos = (np.trace(np.asarray(rotation_a).T @ np.asarray(rotation_b)) - 1.0) / 2.0
-    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
 def pose_change(rotation_a, translation_a, rotation_b, translation_b) -> tuple[float, float]:

@@ -1,4 +1,4 @@
-"""Reconstruction and pose metrics (metres): Chamfer, Hausdorff, EMD, ADI."""
+"""Reconstruction and pose metrics (metres): Chamfer, Hausdorff, EMD, ADI, pose errors."""
 
 from actor_drake.metrics.distances import (
     EMD_EXACT_MAX_POINTS,
@@ -10,14 +10,30 @@ from actor_drake.metrics.distances import (
     nearest_distances,
     reconstruction_metrics,
 )
+from actor_drake.metrics.pose import (
+    POSE_LEVELS,
+    instance_pose_errors,
+    placement_error,
+    pose_errors,
+    pose_metrics,
+    rotation_angle_deg,
+    rotation_angle_rad,
+)
 
 __all__ = [
     "EMD_EXACT_MAX_POINTS",
+    "POSE_LEVELS",
     "adi",
     "chamfer",
     "emd",
     "emd_approx",
     "hausdorff",
+    "instance_pose_errors",
     "nearest_distances",
+    "placement_error",
+    "pose_errors",
+    "pose_metrics",
     "reconstruction_metrics",
+    "rotation_angle_deg",
+    "rotation_angle_rad",
 ]

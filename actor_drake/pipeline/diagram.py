@@ -11,12 +11,15 @@
                        ReconstructionSystem ──> reconstruction
                                          │                 │
                                          ▼                 ▼ (in its own frame)
-                                      TiqfEstimator ──> pose_estimate
+                                      TiqfEstimator ──> pose_estimate (category level)
                                          ▲ occupancy (free space), from the NbtPlanner
+               object_model ──> TiqfEstimator ──> instance_pose_estimate (the known object)
 
 Every connection is a named port; the wiring of the robot itself (plant, sensor, motion,
 executor) is :func:`actor_drake.actions.episode.add_action_stack`, shared with the
-action-only :class:`~actor_drake.actions.episode.Episode`.
+action-only :class:`~actor_drake.actions.episode.Episode`. A run reads its results from
+the exported output ports (:data:`OUTPUT_PORTS`) only; the reconstruction and both pose
+estimates are cached outputs, computed when read after the tactile cloud changed.
 """
 
 from __future__ import annotations
@@ -25,14 +28,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantValueSource
 
-from actor_drake.actions.episode import EpisodeConfig, add_action_stack, object_bounds_W
+from actor_drake.actions.episode import ActionStack, EpisodeConfig, add_action_stack, object_bounds_W
+from actor_drake.actions.free_space import FreeSpaceConfig
+from actor_drake.estimation.initialization import GlobalInitConfig
 from actor_drake.estimation.system import EstimatorConfig, TiqfEstimator
 from actor_drake.pipeline.cloud import TactileCloudAccumulator
 from actor_drake.planning.planner import PlannerConfig
 from actor_drake.planning.system import NbtPlanner
+from actor_drake.planning.visualization import OccupancyGridVisualizer
+from actor_drake.pointcloud import N_IN, sample_surface
 from actor_drake.reconstruction.system import ReconstructionSystem, ReconstructionSystemConfig
+from actor_drake.world.builder import World
 
 
 #: The planner's grid ends this far above the object's bounding box. The paper presets a
@@ -74,37 +83,56 @@ class ReconstructionFrame(LeafSystem):
         output.set_value(X)
 
 
+#: The diagram's exported output ports: what a run reads of its results.
+OUTPUT_PORTS = ("tactile_points", "tactile_normals", "action_results", "num_actions", "num_decisions",
+                "occupancy", "reconstruction", "reconstruction_R", "reconstruction_frame", "pose_estimate",
+                "model_points_O", "instance_pose_estimate")
+
+
 @dataclass
 class ActorDiagram:
-    diagram: object
-    stack: object                 # actions.episode.ActionStack
+    """The built diagram and its parts. Results are read from ``diagram``'s exported output
+    ports (:data:`OUTPUT_PORTS`); the parts are for wiring, inspection and benchmarks."""
+
+    diagram: Diagram
+    stack: ActionStack
     planner: NbtPlanner
     cloud: TactileCloudAccumulator
     reconstruction: ReconstructionSystem
     reconstruction_frame: ReconstructionFrame
     estimator: TiqfEstimator
-    grid_visualizer: object | None = None
+    instance_estimator: TiqfEstimator
+    grid_visualizer: OccupancyGridVisualizer | None = None
 
     @property
-    def world(self):
+    def world(self) -> World:
         return self.stack.world
 
 
-def build_actor_diagram(scenario, planner_config: PlannerConfig,
+def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
                         reconstruction_config: ReconstructionSystemConfig,
                         estimator_config: EstimatorConfig,
+                        instance_estimator_config: EstimatorConfig | None = None,
+                        model_seed: int = 0,
                         episode_config: EpisodeConfig | None = None,
                         meshcat=None, grid_margin_above_m: float | None = GRID_MARGIN_ABOVE_M) -> ActorDiagram:
     """Build the full ACTOR diagram for a scenario (see the module docstring).
 
     The planner's grid reaches ``grid_margin_above_m`` above the object's bounding box
-    (None: keep ``planner_config.grid_height_m``, the paper's preset height)."""
+    (None: keep ``planner_config.grid_height_m``, the paper's preset height). The
+    instance-level estimator (``instance_estimator_config``, unit scale; by default the
+    category estimator's method with the global search) places the known object: ``N_IN``
+    samples of its surface in O drawn with ``model_seed`` (exported as ``model_points_O``)."""
     builder = DiagramBuilder()
     stack = add_action_stack(builder, scenario, episode_config or EpisodeConfig(), meshcat)
     bounds = object_bounds_W(stack.world)
     if grid_margin_above_m is not None:
         planner_config = replace(planner_config,
                                  grid_height_m=round(float(bounds.upper[2]) + grid_margin_above_m, 3))
+    if instance_estimator_config is None:
+        instance_estimator_config = EstimatorConfig(method=estimator_config.method, estimate_scale=False,
+                                                    initialization=GlobalInitConfig(),
+                                                    support_z_m=estimator_config.support_z_m)
     # The planner knows the object's 2D bounding box a priori (as the paper assumes).
     planner = builder.AddSystem(NbtPlanner(planner_config, (bounds.lower[:2], bounds.upper[:2])))
     planner.set_name("nbt_planner")
@@ -116,6 +144,11 @@ def build_actor_diagram(scenario, planner_config: PlannerConfig,
     frame.set_name("reconstruction_frame")
     estimator = builder.AddSystem(TiqfEstimator(estimator_config))
     estimator.set_name("pose_estimator")
+    model_O = sample_surface(stack.world.scene_object.mesh, N_IN, seed=model_seed)
+    model = builder.AddSystem(ConstantValueSource(AbstractValue.Make(model_O)))
+    model.set_name("object_model")
+    instance_estimator = builder.AddSystem(TiqfEstimator(instance_estimator_config))
+    instance_estimator.set_name("instance_pose_estimator")
 
     executor = stack.executor
     builder.Connect(planner.GetOutputPort("next_action"), executor.GetInputPort("action"))
@@ -123,26 +156,37 @@ def build_actor_diagram(scenario, planner_config: PlannerConfig,
     builder.Connect(executor.GetOutputPort("action_result"), cloud.GetInputPort("action_result"))
     builder.Connect(cloud.GetOutputPort("tactile_points"), reconstruction.GetInputPort("tactile_points"))
     builder.Connect(reconstruction.GetOutputPort("reconstruction"), frame.GetInputPort("points_W"))
-    builder.Connect(cloud.GetOutputPort("tactile_points"), estimator.GetInputPort("scene_points"))
-    builder.Connect(frame.GetOutputPort("points_R"), estimator.GetInputPort("model_points"))
-    builder.Connect(planner.GetOutputPort("occupancy"), estimator.GetInputPort("occupancy"))
+    for pose_estimator, model_port in ((estimator, frame.GetOutputPort("points_R")),
+                                       (instance_estimator, model.get_output_port())):
+        builder.Connect(cloud.GetOutputPort("tactile_points"), pose_estimator.GetInputPort("scene_points"))
+        builder.Connect(model_port, pose_estimator.GetInputPort("model_points"))
+        builder.Connect(planner.GetOutputPort("occupancy"), pose_estimator.GetInputPort("occupancy"))
 
     grid_visualizer = None
     if meshcat is not None:
-        from actor_drake.planning.visualization import OccupancyGridVisualizer
-
         grid_visualizer = builder.AddSystem(OccupancyGridVisualizer(meshcat, period_s=0.1))
         grid_visualizer.set_name("occupancy_grid_visualizer")
         builder.Connect(planner.GetOutputPort("occupancy"), grid_visualizer.GetInputPort("occupancy"))
 
-    for name, port in (("tactile_points", cloud.GetOutputPort("tactile_points")),
-                       ("reconstruction", reconstruction.GetOutputPort("reconstruction")),
-                       ("pose_estimate", estimator.GetOutputPort("pose_estimate")),
-                       ("num_actions", cloud.GetOutputPort("num_actions"))):
+    exported = {"tactile_points": cloud.GetOutputPort("tactile_points"),
+                "tactile_normals": cloud.GetOutputPort("tactile_normals"),
+                "action_results": cloud.GetOutputPort("results"),
+                "num_actions": cloud.GetOutputPort("num_actions"),
+                "num_decisions": planner.GetOutputPort("num_decisions"),
+                "occupancy": planner.GetOutputPort("occupancy"),
+                "reconstruction": reconstruction.GetOutputPort("reconstruction"),
+                "reconstruction_R": frame.GetOutputPort("points_R"),
+                "reconstruction_frame": frame.GetOutputPort("X_WR"),
+                "pose_estimate": estimator.GetOutputPort("pose_estimate"),
+                "model_points_O": model.get_output_port(),
+                "instance_pose_estimate": instance_estimator.GetOutputPort("pose_estimate")}
+    assert tuple(exported) == OUTPUT_PORTS
+    for name, port in exported.items():
         builder.ExportOutput(port, name)
     diagram = builder.Build()
     diagram.set_name("actor")
-    return ActorDiagram(diagram, stack, planner, cloud, reconstruction, frame, estimator, grid_visualizer)
+    return ActorDiagram(diagram, stack, planner, cloud, reconstruction, frame, estimator, instance_estimator,
+                        grid_visualizer)
 
 
 def build_from_scenario(actor_scenario, meshcat=None) -> ActorDiagram:
@@ -156,13 +200,14 @@ def build_for_explore(config, scenario, meshcat=None) -> ActorDiagram:
                             random_with_replacement=config.random_with_replacement)
     if config.grid_height_m is not None:
         planner = replace(planner, grid_height_m=config.grid_height_m)
-    from actor_drake.actions.free_space import FreeSpaceConfig
 
     return build_actor_diagram(
-        scenario, planner,
-        ReconstructionSystemConfig(n_min=config.n_min_points, method=config.reconstruction,
-                                   category=config.category, weights=config.weights),
-        EstimatorConfig(method=config.pose_method, estimate_scale=True, support_z_m=TABLE_TOP_Z_M),
+        scenario, planner_config=planner,
+        reconstruction_config=ReconstructionSystemConfig(n_min=config.n_min_points, method=config.reconstruction,
+                                                         category=config.category, weights=config.weights),
+        estimator_config=EstimatorConfig(method=config.pose_method, estimate_scale=True,
+                                         support_z_m=TABLE_TOP_Z_M),
+        model_seed=config.seed,
         episode_config=EpisodeConfig(free_space=FreeSpaceConfig(enabled=not config.full_physics)),
         meshcat=meshcat,
         grid_margin_above_m=GRID_MARGIN_ABOVE_M if config.grid_height_m is None else None)

@@ -62,13 +62,13 @@ import numpy as np
 
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError
+from actor_drake.metrics import POSE_LEVELS, instance_pose_errors, placement_error, pose_errors, rotation_angle_deg
 from actor_drake.objects import TEST_OBJECTS
 from actor_drake.pipeline.results import ExploreConfig, ExploreResult
 
 STRATEGIES = ("nbt", "uniform", "random")
 RECONSTRUCTION_METHODS = ("actor", "gpis", "hull", "input")
 POSE_METHODS = ("tiqf", "icp", "sparse-icp")
-POSE_LEVELS = ("instance", "category")
 METRIC_NAMES = ("chamfer", "hausdorff", "emd")
 
 #: Quick mode (CI): two objects, one seed, ten actions, two pose trials at 20 and 40
@@ -285,26 +285,12 @@ def perturbed_pose(rotation, translation, centre_O, rng: np.random.Generator, ma
     return R0, t0
 
 
-def rotation_angle_deg(R_a, R_b) -> float:
-    cos = (np.trace(np.asarray(R_a).T @ np.asarray(R_b)) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
-
-
-def placement_error(truth_points_W, placed_model_W) -> float:
-    """Mean distance from the true surface to the nearest point of the placed model (the
-    category-level pose error; equal to ADI when the model is the true surface)."""
-    from actor_drake.metrics import nearest_distances
-
-    return float(nearest_distances(truth_points_W, placed_model_W).mean())
-
-
 def pose_rows(result: ExploreResult, rng: np.random.Generator, point_counts=(20, 40, 60, 80, 100, 120),
               trials: int = 5, methods=POSE_METHODS, max_angle_rad: float = float(np.deg2rad(30.0)),
               max_offset_m: float = 0.02) -> list[dict]:
     """Experiment 3 on one episode: one row per point count, trial, level and method.
     Point counts above the cloud's size are skipped (the episode row records the size)."""
     from actor_drake.estimation import estimate_pose
-    from actor_drake.metrics import adi
 
     X_WO = np.asarray(result.X_WO, dtype=float)
     R_true, t_true = X_WO[:3, :3], X_WO[:3, 3]
@@ -341,11 +327,12 @@ def pose_rows(result: ExploreResult, rng: np.random.Generator, point_counts=(20,
                         row["error"] = f"{type(error).__name__}: {error}"
                     else:
                         if with_scale:
-                            row["adi_m"] = placement_error(result.truth_points_W, estimate.transform(model))
+                            errors = {"adi": placement_error(result.truth_points_W, estimate.transform(model)),
+                                      **pose_errors(X_WO, estimate)}
                         else:
-                            row["adi_m"] = adi(model, R_true, t_true, estimate.rotation, estimate.translation)
-                        row.update(rotation_error_deg=rotation_angle_deg(R_true, estimate.rotation),
-                                   translation_error_m=float(np.linalg.norm(estimate.translation - t_true)),
+                            errors = instance_pose_errors(model, X_WO, estimate)
+                        row.update(adi_m=errors["adi"], rotation_error_deg=errors["rotation_error_deg"],
+                                   translation_error_m=errors["translation_error_m"],
                                    scale_x=float(estimate.scale[0]), scale_y=float(estimate.scale[1]),
                                    scale_z=float(estimate.scale[2]), iterations=int(estimate.iterations))
                     row["seconds"] = time.perf_counter() - start

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -18,10 +18,11 @@ import numpy as np
 
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError, EstimationError, PointCloudError
-from actor_drake.metrics import adi, chamfer, hausdorff, nearest_distances, reconstruction_metrics
+from actor_drake.metrics import (chamfer, hausdorff, instance_pose_errors, placement_error, pose_metrics,
+                                 reconstruction_metrics)
 from actor_drake.pipeline.results import ActionRecord, ExploreConfig, ExploreResult
 from actor_drake.files import write_text
-from actor_drake.pointcloud import N_IN, sample_surface, write_ply
+from actor_drake.pointcloud import write_ply
 
 #: A rejected action (unreachable, colliding) costs no robot time; this many rejections
 #: per budgeted action end the episode instead of looping.
@@ -68,46 +69,71 @@ def _validate(config: ExploreConfig) -> None:
         raise ConfigError(f"grid height must be a positive number of metres, got {config.grid_height_m!r}")
 
 
-def _rotation_error_deg(R_a, R_b) -> float:
-    cos = (np.trace(np.asarray(R_a).T @ np.asarray(R_b)) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+@dataclass(frozen=True)
+class ActionBudget:
+    """When an episode has spent its budget: ``actions`` executed actions, or, since a
+    rejected action (unreachable, colliding) costs no robot time, ``max_attempts_per_action``
+    times as many attempts."""
+
+    actions: int
+    max_attempts_per_action: int = MAX_ATTEMPTS_PER_ACTION
+
+    def spent(self, results) -> bool:
+        executed = sum(result.outcome != Outcome.REJECTED for result in results)
+        return executed >= self.actions or len(results) >= self.max_attempts_per_action * self.actions
 
 
-def estimate_poses(tactile_W, model_O, X_WO, reconstruction_W, truth_W, method: str,
-                   category_estimate=None, X_WR=None, free_space=None, support_z_m=None) -> dict:
-    """Instance-level (the true model, unit scale) and category-level (the reconstruction,
-    with scale) pose estimates with their errors against the truth. The instance level
-    starts from the global initialisation (no initial guess), scored against
-    ``free_space`` (an :class:`~actor_drake.estimation.FreeSpace`) and resting its starts
-    on the table at ``support_z_m`` when given.
+def budget_monitor(diagram, budget: ActionBudget) -> Callable:
+    """A Simulator monitor for the ACTOR diagram that ends the run once ``budget`` is spent
+    and the planner has taken in the last result (so that the occupancy grid, which the pose
+    estimates score against, holds every action)."""
+    from pydrake.systems.framework import EventStatus
 
-    The category-level model carries no pose of its own (it is the reconstruction in its
-    frame R), so its error is measured as the mean distance from the true surface to the
-    nearest point of the placed model: the ADI of the paper when the model is the true
-    surface itself."""
-    from actor_drake.estimation import GlobalInitConfig
-    from actor_drake.estimation.methods import estimate_pose
+    results_port = diagram.GetOutputPort("action_results")
+    decisions_port = diagram.GetOutputPort("num_decisions")
 
-    R_true, t_true = X_WO[:3, :3], X_WO[:3, 3]
-    pose = {"method": method,
-            "true": {"rotation": R_true.tolist(), "translation": t_true.tolist(), "scale": [1.0, 1.0, 1.0]}}
-    try:
-        instance = estimate_pose(tactile_W, model_O, method, estimate_scale=False, initialization=GlobalInitConfig(),
-                                 free_space=free_space, support_z_m=support_z_m)
-        pose["instance"] = {**instance.to_dict(),
-                            "adi": adi(model_O, R_true, t_true, instance.rotation, instance.translation),
-                            "rotation_error_deg": _rotation_error_deg(R_true, instance.rotation),
-                            "translation_error_m": float(np.linalg.norm(instance.translation - t_true))}
-    except (EstimationError, PointCloudError) as error:
-        pose["instance"] = {"error": str(error)}
-    if category_estimate is not None and reconstruction_W is not None:
-        model_R = reconstruction_W - X_WR[:3, 3]
-        placed = category_estimate.transform(model_R)
-        pose["category"] = {**category_estimate.to_dict(), "model_frame_X_WR": np.asarray(X_WR).tolist(),
-                            "adi": float(nearest_distances(truth_W, placed).mean())}
+    def monitor(root_context):
+        results = results_port.Eval(root_context)
+        if budget.spent(results) and decisions_port.Eval(root_context)[0] > len(results):
+            return EventStatus.ReachedTermination(diagram, "the action budget is spent")
+        return EventStatus.DidNothing()
+
+    return monitor
+
+
+def pose_document(method: str, X_WO, model_points_O, truth_points_W, instance=None, category=None,
+                  X_WR=None, reconstruction_R=None) -> dict:
+    """pose.json: the true pose and the instance-level (the known model, unit scale) and
+    category-level (the reconstruction in its frame R, with scale) estimates with their
+    errors (:mod:`actor_drake.metrics.pose`). ``instance`` and ``category`` are
+    PoseEstimates, or the error (an exception) that stopped one, or None (no reconstruction).
+
+    The category-level model carries no pose of its own, so its error is the mean distance
+    from the true surface to the nearest point of the placed model: the ADI of the paper
+    when the model is the true surface itself."""
+    X_WO = np.asarray(X_WO, dtype=float)
+    pose = {"method": method, "true": {"rotation": X_WO[:3, :3].tolist(), "translation": X_WO[:3, 3].tolist(),
+                                       "scale": [1.0, 1.0, 1.0]}}
+    if isinstance(instance, Exception):
+        pose["instance"] = {"error": str(instance)}
     else:
+        pose["instance"] = {**instance.to_dict(), **instance_pose_errors(model_points_O, X_WO, instance)}
+    if isinstance(category, Exception):
+        pose["category"] = {"error": str(category)}
+    elif category is None:
         pose["category"] = {"error": "no reconstruction (too few tactile points)"}
+    else:
+        pose["category"] = {**category.to_dict(), "model_frame_X_WR": np.asarray(X_WR).tolist(),
+                            "adi": placement_error(truth_points_W, category.transform(reconstruction_R))}
     return pose
+
+
+def _estimate(port, context):
+    """A pose estimate output's value, or the error that stopped it (a degenerate cloud)."""
+    try:
+        return port.Eval(context)
+    except (EstimationError, PointCloudError) as error:
+        return error
 
 
 def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
@@ -117,7 +143,9 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
 
     ``scenario`` is the world (:class:`~actor_drake.world.scenario.Scenario`, e.g. from
     :func:`~actor_drake.pipeline.scenario.load_actor_scenario`); by default the default
-    world with ``config.object`` on the table at the origin."""
+    world with ``config.object`` on the table at the origin. Every result is read from the
+    diagram's exported output ports; the Simulator's monitor ends the run when the action
+    budget is spent."""
     from pydrake.systems.analysis import Simulator
 
     from actor_drake.pipeline.diagram import build_for_explore
@@ -144,65 +172,64 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
 
         frame_camera(meshcat, bounds.lower, bounds.upper)
     category = config.category or world.scene_object.category
+    port = actor.diagram.GetOutputPort
 
     simulator = Simulator(actor.diagram)
+    simulator.set_monitor(budget_monitor(actor.diagram, ActionBudget(config.actions)))
     context = simulator.get_mutable_context()
     actor.stack.initialize(context)
     simulator.Initialize()
     if meshcat is not None:
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
 
-    plant_context = world.plant.GetMyContextFromRoot(context)
-    X_WO = world.X_WO(plant_context).GetAsMatrix4()
-    model_O = sample_surface(world.scene_object.mesh, N_IN, seed=config.seed)
+    # The truth: the object's pose in the plant at the start, and the known model's samples.
+    X_WO = world.X_WO(world.plant.GetMyContextFromRoot(context)).GetAsMatrix4()
+    model_O = np.asarray(port("model_points_O").Eval(context))
     truth_W = model_O @ X_WO[:3, :3].T + X_WO[:3, 3]
 
-    cloud_context = actor.cloud.GetMyContextFromRoot(context)
-    reconstruction_port = actor.diagram.GetOutputPort("reconstruction")
     records: list[ActionRecord] = []
     executed = 0
-    consumed = 0
     last_progress_time = 0.0
     last_result_wall = time.perf_counter()
     stage = {"simulation": 0.0, "reconstruction_metrics": 0.0}
-    while executed < config.actions and consumed < MAX_ATTEMPTS_PER_ACTION * config.actions:
+    finished = False
+    while not finished:
         t0 = time.perf_counter()
-        actor.stack.advance(simulator, POLL_S)
+        finished = actor.stack.advance(simulator, POLL_S)
         stage["simulation"] += time.perf_counter() - t0
-        cloud = actor.cloud.cloud(cloud_context)
-        if len(cloud.results) == consumed:
-            if context.get_time() - last_progress_time > STALL_TIMEOUT_S:
+        results = port("action_results").Eval(context)
+        if len(results) == len(records):
+            if not finished and context.get_time() - last_progress_time > STALL_TIMEOUT_S:
                 kept = f"; kept the {executed} finished actions in {out_dir}" if out_dir is not None else ""
                 raise ActorError(f"no action finished in {STALL_TIMEOUT_S:.0f} s of simulated time "
                                  f"(after {executed} actions); the executor is stuck{kept}")
             continue
         last_progress_time = context.get_time()
         wall_now = time.perf_counter()
-        for result in cloud.results[consumed:]:
-            consumed += 1
+        for result in results[len(records):]:
             result = replace(result, wall_duration_s=wall_now - last_result_wall)
             last_result_wall = wall_now
             if result.outcome != Outcome.REJECTED:
                 executed += 1
-            num_points = sum(len(r.contact_points_W) for r in cloud.results[:consumed])
-            record = ActionRecord(index=consumed - 1, result=result, num_points=num_points,
-                                  end_time_s=context.get_time())
-            records.append(record)
+            num_points = sum(len(r.contact_points_W) for r in results[:len(records) + 1])
+            records.append(ActionRecord(index=len(records), result=result, num_points=num_points,
+                                        end_time_s=context.get_time()))
+        points_W = port("tactile_points").Eval(context)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
-        if executed >= config.reconstruct_from_action and len(cloud.points_W) > config.n_min_points:
+        if executed >= config.reconstruct_from_action and len(points_W) > config.n_min_points:
             t0 = time.perf_counter()
-            recon = reconstruction_port.Eval(context)
+            recon = port("reconstruction").Eval(context)
             if len(recon):
                 records[-1].metrics = {"chamfer": chamfer(recon, truth_W), "hausdorff": hausdorff(recon, truth_W)}
             stage["reconstruction_metrics"] += time.perf_counter() - t0
         if out_dir is not None:
-            write_progress(out_dir, config, category, records, cloud.points_W, cloud.normals_W)
+            write_progress(out_dir, config, category, records, points_W, port("tactile_normals").Eval(context))
         if progress is not None:
             progress(records[-1])
 
-    cloud = actor.cloud.cloud(cloud_context)
-    tactile_W, normals_W = cloud.points_W, cloud.normals_W
-    reconstruction_W = np.asarray(reconstruction_port.Eval(context))
+    tactile_W = np.asarray(port("tactile_points").Eval(context))
+    normals_W = np.asarray(port("tactile_normals").Eval(context))
+    reconstruction_W = np.asarray(port("reconstruction").Eval(context))
     if len(reconstruction_W) == 0:
         reconstruction_W = None
 
@@ -211,24 +238,15 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
                            records=records, reconstruction_W=reconstruction_W,
                            sim_time_s=context.get_time(), object_bounds_W=(bounds.lower, bounds.upper))
     t0 = time.perf_counter()
-    category_estimate, X_WR = None, None
-    if reconstruction_W is not None:
-        try:
-            estimator_context = actor.estimator.GetMyContextFromRoot(context)
-            category_estimate = actor.estimator.GetOutputPort("pose_estimate").Eval(estimator_context)
-            X_WR = actor.reconstruction_frame.GetOutputPort("X_WR").Eval(
-                actor.reconstruction_frame.GetMyContextFromRoot(context))
-        except (EstimationError, PointCloudError):
-            category_estimate = None
-    from actor_drake.estimation import FreeSpace
-    from actor_drake.pipeline.diagram import TABLE_TOP_Z_M
-
-    grid = actor.planner.GetOutputPort("occupancy").Eval(actor.planner.GetMyContextFromRoot(context))
-    result.pose = estimate_poses(tactile_W, model_O, X_WO, reconstruction_W, truth_W, config.pose_method,
-                                 category_estimate, X_WR, free_space=FreeSpace.from_occupancy(grid),
-                                 support_z_m=TABLE_TOP_Z_M) \
-        if len(tactile_W) >= 3 else {
-        "method": config.pose_method, "error": f"only {len(tactile_W)} tactile points"}
+    if len(tactile_W) >= 3:
+        category_estimate = _estimate(port("pose_estimate"), context) if reconstruction_W is not None else None
+        result.pose = pose_document(config.pose_method, X_WO, model_O, truth_W,
+                                    instance=_estimate(port("instance_pose_estimate"), context),
+                                    category=category_estimate,
+                                    X_WR=port("reconstruction_frame").Eval(context),
+                                    reconstruction_R=port("reconstruction_R").Eval(context))
+    else:
+        result.pose = {"method": config.pose_method, "error": f"only {len(tactile_W)} tactile points"}
     result.stage_wall_s["pose_estimation"] = time.perf_counter() - t0
 
     metrics: dict = {}
@@ -242,16 +260,10 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
         except ActorError as error:
             metrics["surface_error"] = str(error)
         result.stage_wall_s["final_reconstruction"] = time.perf_counter() - t0
-    for level in ("instance", "category"):
-        if "adi" in result.pose.get(level, {}):
-            metrics[f"adi_{level}"] = result.pose[level]["adi"]
-    if "adi_category" in metrics:
-        metrics["adi"] = metrics["adi_category"]
-    elif "adi_instance" in metrics:
-        metrics["adi"] = metrics["adi_instance"]
+    metrics.update(pose_metrics(result.pose))
     result.stage_wall_s.update(stage)
     result.wall_time_s = time.perf_counter() - wall_start
-    metrics.update({"num_actions": executed, "num_attempts": consumed, "num_tactile_points": int(len(tactile_W)),
+    metrics.update({"num_actions": executed, "num_attempts": len(records), "num_tactile_points": int(len(tactile_W)),
                     "wall_time_s": result.wall_time_s, "sim_time_s": result.sim_time_s,
                     "real_time_factor": result.sim_time_s / max(stage["simulation"], 1e-9),
                     "stage_wall_s": dict(result.stage_wall_s)})

@@ -79,7 +79,7 @@ class ExploreResult:
     records: list[ActionRecord] = field(default_factory=list)
     reconstruction_W: np.ndarray | None = None   # (2048, 3)
     surface: object | None = None                 # trimesh.Trimesh (ball pivoting) or None
-    pose: dict | None = None                      # see pipeline.explore.estimate_poses
+    pose: dict | None = None                      # see pipeline.explore.pose_document
     metrics: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
     sim_time_s: float = 0.0
