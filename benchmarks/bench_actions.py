@@ -25,7 +25,8 @@ import numpy as np
 from actor_drake import objects
 from actor_drake.actions.episode import Episode
 from actor_drake.actions.types import Outcome, TouchAction
-from actor_drake.planning.planner import STRATEGIES, PlannerConfig, make_planner
+from actor_drake.names import STRATEGIES
+from actor_drake.planning.planner import PlannerConfig, make_planner
 from actor_drake.world.scenario import Scenario
 
 GRID_MARGIN_ABOVE_M = 0.03

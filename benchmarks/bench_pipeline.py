@@ -1,7 +1,7 @@
 """The main job's cost: wall time of an NBT explore episode and of each stage, on the default
 path (free space driven kinematically and the object held while the robot is away,
 :mod:`actor_drake.actions.free_space`) and, as the baseline measured in the same run, on the
-full physics (every step simulated: ``ExploreConfig.full_physics``). Target: a 20-action
+full physics (every step simulated: ``ExploreConfig.executor.full_physics``). Target: a 20-action
 episode in 30 s or less, against 5 to 7 minutes per object on the paper's real robot. Both
 paths must make the same decisions and find the same points (within 1 mm): the table says
 whether they did.
@@ -53,7 +53,7 @@ def _timed(cls, name: str, totals: dict, key: str):
 
 def run_episode(name: str, actions: int, seed: int, weights: str | None = None, full_physics: bool = False) -> dict:
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
+    from actor_drake.pipeline.config import explore_config
     from actor_drake.planning.system import NbtPlanner
     from actor_drake.reconstruction.system import ReconstructionSystem
 
@@ -62,8 +62,8 @@ def run_episode(name: str, actions: int, seed: int, weights: str | None = None, 
     with _timed(NbtPlanner, "_consume_result", totals, "planning"), \
             _timed(NbtPlanner, "_plan_first_action", totals, "planning"), \
             _timed(ReconstructionSystem, "_reconstruct", totals, "inference"):
-        result = run_explore(ExploreConfig(object=name, strategy="nbt", actions=actions, seed=seed,
-                                           html=False, weights=weights, full_physics=full_physics))
+        result = run_explore(explore_config(object=name, strategy="nbt", actions=actions, seed=seed,
+                                            html=False, weights=weights, full_physics=full_physics))
     cpu = time.process_time() - cpu
     stages = dict(result.stage_wall_s)
     simulation = stages.get("simulation", 0.0) - totals["planning"]

@@ -53,7 +53,7 @@ class EpisodeTimeout(Exception):
 def plan(settings: SoakSettings) -> list[dict]:
     """Object, strategy and seed of every episode (independent of which ones already ran)."""
     from actor_drake.objects import TEST_OBJECTS
-    from actor_drake.planning.planner import STRATEGIES
+    from actor_drake.names import STRATEGIES
 
     names = sorted(TEST_OBJECTS)
     episodes = []
@@ -174,13 +174,13 @@ def run_one(item: dict, settings: SoakSettings) -> dict:
     """One episode as a JSON-ready record."""
     from actor_drake.actions.types import Outcome
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
+    from actor_drake.pipeline.config import explore_config
 
     record = {**item, "settings": asdict(settings), "executed": 0, "attempts": 0, "rejected": [],
               "max_displacement_mm": None, "non_finite": [], "exception": "", "stall": "", "digest": "",
               "final_chamfer_mm": None}
-    config = ExploreConfig(object=item["object"], strategy=item["strategy"], actions=settings.actions,
-                           seed=item["seed"], html=False)
+    config = explore_config(object=item["object"], strategy=item["strategy"], actions=settings.actions,
+                            seed=item["seed"], html=False)
     watch = _ObjectWatch()
     start = time.perf_counter()
     result = None

@@ -22,7 +22,7 @@ import numpy as np
 def record(out_dir: Path, objects, seeds: int = 1, actions: int = 20) -> list[Path]:
     from actor_drake.objects import TEST_OBJECTS
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
+    from actor_drake.pipeline.config import explore_config
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -33,8 +33,8 @@ def record(out_dir: Path, objects, seeds: int = 1, actions: int = 20) -> list[Pa
                 written.append(path)
                 continue
             start = time.perf_counter()
-            result = run_explore(ExploreConfig(object=name, category=TEST_OBJECTS[name], actions=actions, seed=seed,
-                                               html=False), out_dir=None)
+            result = run_explore(explore_config(object=name, category=TEST_OBJECTS[name], actions=actions,
+                                                seed=seed, html=False), out_dir=None)
             temporary = path.with_name(path.stem + ".tmp.npz")
             np.savez_compressed(temporary, points=result.tactile_points_W, normals=result.tactile_normals_W,
                                 truth=result.truth_points_W, category=TEST_OBJECTS[name])

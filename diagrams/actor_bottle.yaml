@@ -8,6 +8,6 @@ world:
     position_m: [0.02, -0.01, 0.0]
     rpy_deg: [0.0, 0.0, 30.0]
 explore:
-  strategy: nbt
   actions: 20
   seed: 0
+  planner: {strategy: nbt}

@@ -112,10 +112,10 @@ def full_physics_config():
 
 
 def run_explore_episode(explore: dict, full_physics: bool = False) -> dict:
+    from actor_drake.pipeline.config import explore_config
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
 
-    result = run_explore(ExploreConfig(**explore, html=False, full_physics=full_physics))
+    result = run_explore(explore_config(**explore, html=False, full_physics=full_physics))
     metrics = result.metrics
     return {"config": explore,
             "results": [_result_entry(record.result) for record in result.records],

@@ -27,7 +27,8 @@ from actor_drake.pipeline.evaluate import (
 )
 from actor_drake.pipeline.evaluation_report import write_report
 from actor_drake.pipeline.evaluation_tables import exploration_table, headline, pose_table, reconstruction_table
-from actor_drake.pipeline.results import ActionRecord, ExploreConfig, ExploreResult
+from actor_drake.pipeline.config import ExploreConfig, explore_config
+from actor_drake.pipeline.results import ActionRecord, ExploreResult
 from actor_drake.pointcloud import sample_surface
 
 _SURFACES = {}
@@ -67,8 +68,8 @@ def synthetic_result(name="can", strategy="nbt", seed=0, n_points=130, actions=6
         cd = 0.02 / executed * (1 + 0.1 * seed) if executed >= 4 else None
         records.append(_record(index, outcome, min(n_points, 20 * executed), cd))
     return ExploreResult(
-        config=ExploreConfig(object=name, category="can" if name == "can" else "cup", strategy=strategy,
-                             actions=actions, seed=seed, html=False),
+        config=explore_config(object=name, category="can" if name == "can" else "cup", strategy=strategy,
+                              actions=actions, seed=seed, html=False),
         category="can" if name == "can" else "cup", X_WO=X_WO, truth_points_W=truth_W, model_points_O=model_O,
         tactile_points_W=tactile_W, tactile_normals_W=normals_O[pick] @ R.T, records=records,
         reconstruction_W=truth_W + rng.normal(0.0, reconstruction_noise_m, truth_W.shape),
@@ -95,7 +96,7 @@ def fake_reconstructors(truth_W):
 
 def fake_episode_task(episode: ExploreConfig, config: EvaluationConfig):
     """A worker task without simulation (module level, so that it pickles for spawn)."""
-    result = synthetic_result(episode.object, episode.strategy, episode.seed, actions=episode.actions)
+    result = synthetic_result(episode.object, episode.planner.strategy, episode.seed, actions=episode.actions)
     return analyse_episode(result, config, fake_reconstructors(result.truth_points_W))
 
 
@@ -311,7 +312,7 @@ def test_a_failed_episode_is_reported_not_fatal(monkeypatch):
     def stuck(config, out_dir=None, progress=None):
         if config.object == "cup_1":
             raise RuntimeError("the executor is stuck\nsecond line")
-        return synthetic_result(config.object, config.strategy, config.seed, actions=config.actions)
+        return synthetic_result(config.object, config.planner.strategy, config.seed, actions=config.actions)
 
     monkeypatch.setattr(explore, "run_explore", stuck)
     monkeypatch.setattr("actor_drake.pipeline.evaluate.default_reconstructors",
@@ -406,13 +407,13 @@ _CALLS = []
 
 def counting_task(episode: ExploreConfig, config: EvaluationConfig):
     """The fake task, recording which episodes ran (in this process: one worker)."""
-    _CALLS.append((episode.strategy, episode.object, episode.seed))
+    _CALLS.append((episode.planner.strategy, episode.object, episode.seed))
     return fake_episode_task(episode, config)
 
 
 def flaky_task(episode: ExploreConfig, config: EvaluationConfig):
     """The fake task, raising for the uniform episodes (a crash outside run_episode's guard)."""
-    if episode.strategy == "uniform":
+    if episode.planner.strategy == "uniform":
         raise RuntimeError(f"{episode.object} broke\nsecond line")
     return fake_episode_task(episode, config)
 

@@ -37,19 +37,22 @@ def test_actor_scenario_reads_world_and_explore_settings(tmp_path):
 
     path = tmp_path / "s.yaml"
     path.write_text("world:\n  object: {name: cup_2, rpy_deg: [0, 0, 45]}\n"
-                    "explore: {strategy: uniform, actions: 7}\n")
+                    "explore: {actions: 7, planner: {strategy: uniform}}\n")
     scenario = load_actor_scenario(path)
     assert scenario.world.object.rpy_deg == [0, 0, 45]
-    assert (scenario.explore.object, scenario.explore.strategy, scenario.explore.actions) == ("cup_2", "uniform", 7)
+    assert (scenario.explore.object, scenario.explore.planner.strategy, scenario.explore.actions) == (
+        "cup_2", "uniform", 7)
 
     path.write_text("object: {name: bottle, seed: 4}\n")  # a plain world scenario
     scenario = load_actor_scenario(path)
-    assert scenario.explore.object == "bottle:4" and scenario.explore.strategy == "nbt"
+    assert scenario.explore.object == "bottle:4" and scenario.explore.planner.strategy == "nbt"
 
-    for text, needle in (("worlds: {}\nexplore: {}\n", "unknown section"), ("worlds: {}\n", "worlds"), ("explore: {budget: 3}\n", "budget"),
-                         ("world: {object: {nam: can}}\n", "nam"), ("- 1\n", "mapping"),
-                         ("explore: {grid_height_m: nan}\n", "grid_height_m must be"),
-                         ("explore: {actions: true}\n", "actions must be int")):
+    for text, needle in (("worlds: {}\nexplore: {}\n", "worlds"), ("worlds: {}\n", "worlds"),
+                         ("explore: {budget: 3}\n", "budget"), ("world: {object: {nam: can}}\n", "nam"),
+                         ("- 1\n", "mapping"), ("explore: {planner: {grid_height_m: nan}}\n", "grid_height_m must be"),
+                         ("explore: {actions: true}\n", "'actions'"), ("explore: {actions: 0}\n", "explore.actions"),
+                         ("explore: {planner: {strategy: greedy}}\n", "explore.planner.strategy"),
+                         ("world: {plant_config: {time_step: 0}}\nexplore: {}\n", "plant_config.time_step")):
         path.write_text(text)
         with pytest.raises(ConfigError, match=needle):
             load_actor_scenario(path)
@@ -145,11 +148,11 @@ def test_a_repeated_random_action_is_executed_again_and_every_action_is_kept(cap
     def progress_then_stop(record):
         sizes.append(len(json.loads((out / "actions.json").read_text())["actions"]))
 
+    from actor_drake.pipeline.config import explore_config
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
 
-    config = ExploreConfig(object="can", strategy="random", random_with_replacement=True, seed=68,
-                           actions=3, html=False)
+    config = explore_config(object="can", strategy="random", random_with_replacement=True, seed=68,
+                            actions=3, html=False)
     result = run_explore(config, out, progress=progress_then_stop)
     first, second = (record.result for record in result.records[:2])
     assert first.action.to_dict() | {"action_id": 0} == second.action.to_dict() | {"action_id": 0}

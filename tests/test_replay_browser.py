@@ -35,11 +35,11 @@ def _browser_or_skip():
 
 @pytest.fixture(scope="module")
 def replay(tmp_path_factory):
+    from actor_drake.pipeline.config import explore_config
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
 
     out = tmp_path_factory.mktemp("replay")
-    run_explore(ExploreConfig(object="can", strategy="uniform", actions=3, html=True), out)
+    run_explore(explore_config(object="can", strategy="uniform", actions=3, html=True), out)
     return out / "replay.html"
 
 

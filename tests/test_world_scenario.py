@@ -15,8 +15,8 @@ DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 def test_defaults_are_valid_and_follow_the_paper():
     scenario = validate(Scenario())
     assert scenario.sensor.tau_f == 1.1
-    assert scenario.plant.discrete_contact_approximation == "lagged"
-    assert scenario.plant.contact_surface_representation == "polygon"
+    assert scenario.plant_config.discrete_contact_approximation == "lagged"
+    assert scenario.plant_config.contact_surface_representation == "polygon"
     assert scenario.robot == "rig"
 
 
@@ -41,7 +41,9 @@ def test_yaml_names_only_what_differs():
     ("robot: panda", "robot"),
     ("sensor: {tau_f: 0.9}", "tau_f"),
     ("gripper: {max_grip_force_n: 500}", "max_grip_force_n"),
-    ("plant: {discrete_contact_approximation: magic}", "discrete_contact_approximation"),
+    ("plant_config: {discrete_contact_approximation: magic}", "discrete_contact_approximation"),
+    ("plant_config: {time_step: -0.001}", "plant_config.time_step"),
+    ("plant_config: {time_stp: 0.001}", "time_stp"),
     ("object: {position_m: [0, 0]}", "position_m"),
     ("keyframes: [{time_s: 1.0}, {time_s: 0.5}]", "keyframe"),
     ("keyframes: [{time_s: 0, opening_m: 0.3}]", "opening_m"),

@@ -213,7 +213,7 @@ def test_fingertips_pressed_on_the_table_feel_it_across_the_pad():
 def test_point_contact_on_a_pad_is_sensed_too():
     """With Drake's point contact model the pad still reports the force where it acts."""
     scenario = load_scenario(DIAGRAMS / "press_pad.yaml")
-    scenario.plant.contact_model = "point"
+    scenario.plant_config.contact_model = "point"
     world, root = _run(scenario, 0.33)
     frame = _frame(world, root)
     plant_context = world.plant.GetMyContextFromRoot(root)

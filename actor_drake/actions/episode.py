@@ -19,6 +19,7 @@ update are the only Python on the step.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable
@@ -132,7 +133,7 @@ def add_action_stack(builder, scenario=None, config: EpisodeConfig | None = None
     from actor_drake.world.ur5 import UR5_HOME_Q
 
     config = config or EpisodeConfig()
-    scenario = scenario or Scenario()
+    scenario = copy.deepcopy(scenario) if scenario is not None else Scenario()  # the caller's stays as it is
     scenario.robot = "ur5"
     scenario.ur5.initial_q_rad = [float(q) for q in UR5_HOME_Q]
     scenario.gripper.initial_opening_m = config.motion.touch_opening_m
@@ -176,8 +177,9 @@ class Episode:
     """The world of a scenario on the UR5, with the executor; runs actions one by one."""
 
     def __init__(self, scenario=None, config: EpisodeConfig | None = None, meshcat=None):
-        from pydrake.systems.analysis import Simulator
         from pydrake.systems.framework import DiagramBuilder
+
+        from actor_drake.world.simulation import make_simulator
 
         self.config = config or EpisodeConfig()
         builder = DiagramBuilder()
@@ -191,7 +193,7 @@ class Episode:
         builder.ExportOutput(self.executor.GetOutputPort("status"), "status")
         self.diagram = builder.Build()
 
-        self.simulator = Simulator(self.diagram)
+        self.simulator = make_simulator(self.diagram, self.world.scenario)
         context = self.simulator.get_mutable_context()
         self._action_port = self.diagram.GetInputPort("action")
         self._status_port = self.diagram.GetOutputPort("status")

@@ -23,6 +23,14 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def positive_int(text: str) -> int:
+    """Counts that must be at least one (an action budget)."""
+    value = _number(text, int)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
 def seed(text: str) -> int:
     """A random seed (NumPy's generators take non-negative integers only)."""
     value = _number(text, int)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-METHOD_NAMES = ("tiqf", "icp", "sparse-icp")
+from actor_drake.names import POSE_METHODS
+
 SEARCH_MODES = ("auto", "global", "local")
 
 
@@ -20,7 +21,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--scene", required=True, help="tactile point cloud, PLY")
     parser.add_argument("--model", required=True, help="object point cloud in its own frame, PLY")
-    parser.add_argument("--method", choices=METHOD_NAMES, default="tiqf", help="estimator (default: tiqf)")
+    parser.add_argument("--method", choices=POSE_METHODS, default="tiqf", help="estimator (default: tiqf)")
     parser.add_argument("--scale", action="store_true", help="also estimate per-axis scale (category level)")
     parser.add_argument("--init", metavar="POSE.json",
                         help="initial pose: JSON with rotation (3x3), translation (3) and optional scale (3)")

@@ -3,11 +3,11 @@ reconstruct it, estimate its pose and scale, and write the results and a Meshcat
 
 from __future__ import annotations
 
-from actor_drake.cli._args import seed
+from actor_drake.cli._args import positive_int, seed
 
 
 def register(subparsers) -> None:
-    from actor_drake.planning.planner import STRATEGIES
+    from actor_drake.names import POSE_METHODS, RECONSTRUCTION_METHODS, STRATEGIES
 
     parser = subparsers.add_parser(
         "explore", help="explore an object by touch, reconstruct it and estimate its pose",
@@ -28,12 +28,12 @@ def register(subparsers) -> None:
     parser.add_argument("--random-with-replacement", action="store_true", default=None,
                         help="the random strategy draws patches with replacement (default: each "
                              "patch once before any repeats)")
-    parser.add_argument("--actions", type=int, default=None, metavar="N",
+    parser.add_argument("--actions", type=positive_int, default=None, metavar="N",
                         help="number of executed actions (default: 20)")
     parser.add_argument("--seed", type=seed, default=None, help="random seed (default: 0)")
-    parser.add_argument("--reconstruction", choices=("actor", "gpis"), default=None,
+    parser.add_argument("--reconstruction", choices=RECONSTRUCTION_METHODS, default=None,
                         help="reconstruction method (default: actor, the network)")
-    parser.add_argument("--pose-method", choices=("tiqf", "icp", "sparse-icp"), default=None,
+    parser.add_argument("--pose-method", choices=POSE_METHODS, default=None,
                         help="pose estimator (default: tiqf)")
     parser.add_argument("--weights", default=None, metavar="PATH",
                         help="network weights (default: the shipped ones)")
@@ -43,18 +43,14 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from dataclasses import replace
-
     from actor_drake.errors import ConfigError
     from actor_drake.files import check_output_dir
+    from actor_drake.pipeline.config import explore_config, with_settings
     from actor_drake.pipeline.explore import format_record, format_summary, run_explore
-    from actor_drake.pipeline.results import ExploreConfig
 
     check_output_dir(args.out, "--out")  # now, not after the whole simulation
     if (args.object is None) == (args.scenario is None):
         raise ConfigError("give either --object NAME_OR_MESH or --scenario S.yaml")
-    if args.actions is not None and args.actions < 1:
-        raise ConfigError(f"--actions must be at least 1, got {args.actions}")
     world = None
     if args.scenario is not None:
         from actor_drake.pipeline.scenario import load_actor_scenario
@@ -62,13 +58,12 @@ def run(args) -> int:
         scenario = load_actor_scenario(args.scenario)
         config, world = scenario.explore, scenario.world
     else:
-        config = ExploreConfig(object=args.object, category=args.category)
-    overrides = {"category": args.category, "strategy": args.strategy, "actions": args.actions,
-                 "seed": args.seed, "reconstruction": args.reconstruction,
-                 "pose_method": args.pose_method, "weights": args.weights,
-                 "random_with_replacement": args.random_with_replacement}
-    config = replace(config, html=not args.no_html,
-                     **{k: v for k, v in overrides.items() if v is not None})
+        config = explore_config(object=args.object)
+    # The flags given override the scenario's settings.
+    config = with_settings(config, category=args.category, strategy=args.strategy, actions=args.actions,
+                           seed=args.seed, reconstruction=args.reconstruction, pose_method=args.pose_method,
+                           weights=args.weights, random_with_replacement=args.random_with_replacement,
+                           html=False if args.no_html else None)
     try:
         result = run_explore(config, args.out, scenario=world,
                              progress=lambda record: print(format_record(record, config.actions), flush=True))

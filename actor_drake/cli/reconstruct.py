@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from actor_drake.cli._args import finite_float
+from actor_drake.names import RECONSTRUCTION_METHODS
 
 
 def register(subparsers) -> None:
@@ -18,7 +19,7 @@ def register(subparsers) -> None:
     parser.add_argument("input", metavar="IN.ply", help="sparse point cloud (metres)")
     parser.add_argument("--out", required=True, metavar="OUT.ply", help="dense reconstruction (PLY)")
     parser.add_argument("--surface", metavar="MESH.ply", default=None, help="also write a surface mesh")
-    parser.add_argument("--method", choices=("actor", "gpis"), default="actor")
+    parser.add_argument("--method", choices=RECONSTRUCTION_METHODS, default="actor")
     parser.add_argument("--category", default=None, help="object category, if known")
     parser.add_argument("--weights", default=None, metavar="PATH", help="network weights (default: shipped)")
     parser.add_argument("--floor-z", type=finite_float, default=None, metavar="Z",

@@ -36,6 +36,7 @@ from actor_drake.actions.free_space import FreeSpaceConfig
 from actor_drake.estimation.initialization import GlobalInitConfig
 from actor_drake.estimation.system import EstimatorConfig, TiqfEstimator
 from actor_drake.pipeline.cloud import TactileCloudAccumulator
+from actor_drake.pipeline.config import ExploreConfig
 from actor_drake.planning.planner import PlannerConfig
 from actor_drake.planning.system import NbtPlanner
 from actor_drake.planning.visualization import OccupancyGridVisualizer
@@ -194,23 +195,23 @@ def build_from_scenario(actor_scenario, meshcat=None) -> ActorDiagram:
     return build_for_explore(actor_scenario.explore, actor_scenario.world, meshcat)
 
 
-def build_for_explore(config, scenario, meshcat=None) -> ActorDiagram:
-    """The ACTOR diagram for an explore job's settings (pipeline.results.ExploreConfig)."""
-    planner = PlannerConfig(strategy=config.strategy, seed=config.seed,
-                            random_with_replacement=config.random_with_replacement)
-    if config.grid_height_m is not None:
-        planner = replace(planner, grid_height_m=config.grid_height_m)
-
+def build_for_explore(config: ExploreConfig, scenario, meshcat=None) -> ActorDiagram:
+    """The ACTOR diagram for an explore job's settings (each section of the tree configures
+    its system)."""
+    p, r = config.planner, config.reconstruction
+    planner = PlannerConfig(strategy=p.strategy, seed=config.seed, random_with_replacement=p.random_with_replacement)
+    if p.grid_height_m is not None:
+        planner = replace(planner, grid_height_m=p.grid_height_m)
     return build_actor_diagram(
         scenario, planner_config=planner,
-        reconstruction_config=ReconstructionSystemConfig(n_min=config.n_min_points, method=config.reconstruction,
-                                                         category=config.category, weights=config.weights),
-        estimator_config=EstimatorConfig(method=config.pose_method, estimate_scale=True,
+        reconstruction_config=ReconstructionSystemConfig(n_min=r.n_min_points, method=r.method,
+                                                         category=config.category, weights=r.weights),
+        estimator_config=EstimatorConfig(method=config.estimator.method, estimate_scale=True,
                                          support_z_m=TABLE_TOP_Z_M),
         model_seed=config.seed,
-        episode_config=EpisodeConfig(free_space=FreeSpaceConfig(enabled=not config.full_physics)),
+        episode_config=EpisodeConfig(free_space=FreeSpaceConfig(enabled=not config.executor.full_physics)),
         meshcat=meshcat,
-        grid_margin_above_m=GRID_MARGIN_ABOVE_M if config.grid_height_m is None else None)
+        grid_margin_above_m=GRID_MARGIN_ABOVE_M if p.grid_height_m is None else None)
 
 
 def render_svg(diagram, max_depth: int = 1) -> str:

@@ -63,12 +63,14 @@ import numpy as np
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError
 from actor_drake.metrics import POSE_LEVELS, instance_pose_errors, placement_error, pose_errors, rotation_angle_deg
+from actor_drake.names import POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
+from actor_drake.names import RECONSTRUCTION_METHODS as PIPELINE_RECONSTRUCTIONS
 from actor_drake.objects import TEST_OBJECTS
-from actor_drake.pipeline.results import ExploreConfig, ExploreResult
+from actor_drake.pipeline.config import ExploreConfig, explore_config
+from actor_drake.pipeline.results import ExploreResult
 
-STRATEGIES = ("nbt", "uniform", "random")
-RECONSTRUCTION_METHODS = ("actor", "gpis", "hull", "input")
-POSE_METHODS = ("tiqf", "icp", "sparse-icp")
+#: Experiment 1 compares the pipeline's reconstructions and the baselines.
+RECONSTRUCTION_METHODS = (*PIPELINE_RECONSTRUCTIONS, *RECONSTRUCTION_BASELINES)
 METRIC_NAMES = ("chamfer", "hausdorff", "emd")
 
 #: Quick mode (CI): two objects, one seed, ten actions, two pose trials at 20 and 40
@@ -152,9 +154,9 @@ class EvaluationConfig:
     def episode_configs(self) -> list[ExploreConfig]:
         """Every episode, NBT first (they carry the extra analysis, so start them early)."""
         order = sorted(self.strategies, key=lambda s: s != "nbt")
-        return [ExploreConfig(object=name, category=TEST_OBJECTS[name], strategy=strategy, actions=self.actions,
-                              seed=seed, reconstruct_from_action=self.reconstruct_from_action, html=False,
-                              weights=self.weights)
+        return [explore_config(object=name, category=TEST_OBJECTS[name], strategy=strategy, actions=self.actions,
+                               seed=seed, reconstruct_from_action=self.reconstruct_from_action, html=False,
+                               weights=self.weights)
                 for strategy in order for name in self.objects for seed in range(self.seeds)]
 
     def num_workers(self) -> int:
@@ -255,7 +257,7 @@ def exploration_rows(result: ExploreResult) -> list[dict]:
         if record.metrics:
             by_count[executed] = {"num_points": record.num_points,
                                   **{f"{m}_m": record.metrics.get(m) for m in METRIC_NAMES}}
-    return [{"object": result.config.object, "category": result.category, "strategy": result.config.strategy,
+    return [{"object": result.config.object, "category": result.category, "strategy": result.config.planner.strategy,
              "seed": result.config.seed, "actions": count, **values}
             for count, values in sorted(by_count.items())]
 
@@ -357,7 +359,7 @@ class EpisodeOutcome:
 
 
 def _episode_row(episode: ExploreConfig, **values) -> dict:
-    row = {"object": episode.object, "category": episode.category, "strategy": episode.strategy,
+    row = {"object": episode.object, "category": episode.category, "strategy": episode.planner.strategy,
            "seed": episode.seed, "actions": None, "num_points": None, "final_chamfer_m": None,
            "final_hausdorff_m": None, "final_emd_m": None, "sim_time_s": None, "episode_wall_s": None,
            "analysis_wall_s": None, "error": ""}
@@ -372,7 +374,7 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
     episode = result.config
     exploration = exploration_rows(result)
     reconstruction, pose = [], []
-    if episode.strategy == "nbt":
+    if episode.planner.strategy == "nbt":
         reconstruction = reconstruction_rows(result, reconstructors, analysis_rng(config, episode, "reconstruction"),
                                              config.cloud_min_points, config.cloud_max_points)
         pose = pose_rows(result, analysis_rng(config, episode, "pose"), config.pose_point_counts, config.pose_trials,

@@ -75,7 +75,7 @@ class EpisodeStore:
         self._settings = episode_settings(config)
 
     def path(self, episode) -> Path:
-        return self.directory / f"{episode.strategy}-{episode.object}-seed{episode.seed}.json"
+        return self.directory / f"{episode.planner.strategy}-{episode.object}-seed{episode.seed}.json"
 
     def _key(self, episode) -> dict:
         from actor_drake import __version__

@@ -20,7 +20,8 @@ from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError, EstimationError, PointCloudError
 from actor_drake.metrics import (chamfer, hausdorff, instance_pose_errors, placement_error, pose_metrics,
                                  reconstruction_metrics)
-from actor_drake.pipeline.results import ActionRecord, ExploreConfig, ExploreResult
+from actor_drake.pipeline.config import ExploreConfig, validate_explore
+from actor_drake.pipeline.results import ActionRecord, ExploreResult
 from actor_drake.files import write_text
 from actor_drake.pointcloud import write_ply
 
@@ -54,19 +55,6 @@ def scenario_for(config: ExploreConfig):
 
         raise UnknownCategoryError(f"unknown category {config.category!r}; known: {', '.join(objects.CATEGORIES)}")
     return scenario
-
-
-def _validate(config: ExploreConfig) -> None:
-    from actor_drake.planning.planner import STRATEGIES
-
-    if config.strategy not in STRATEGIES:
-        raise ConfigError(f"unknown strategy {config.strategy!r}; choose one of {', '.join(STRATEGIES)}")
-    if not (isinstance(config.actions, (int, np.integer)) and config.actions >= 1):
-        raise ConfigError(f"the action budget must be a positive integer, got {config.actions!r}")
-    if config.reconstruction not in ("actor", "gpis"):
-        raise ConfigError(f"unknown reconstruction method {config.reconstruction!r}; choose actor or gpis")
-    if config.grid_height_m is not None and not (np.isfinite(config.grid_height_m) and config.grid_height_m > 0):
-        raise ConfigError(f"grid height must be a positive number of metres, got {config.grid_height_m!r}")
 
 
 @dataclass(frozen=True)
@@ -143,28 +131,32 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
 
     ``scenario`` is the world (:class:`~actor_drake.world.scenario.Scenario`, e.g. from
     :func:`~actor_drake.pipeline.scenario.load_actor_scenario`); by default the default
-    world with ``config.object`` on the table at the origin. Every result is read from the
-    diagram's exported output ports; the Simulator's monitor ends the run when the action
-    budget is spent."""
-    from pydrake.systems.analysis import Simulator
-
+    world with ``config.object`` on the table at the origin. With ``out_dir``, the resolved
+    scenario (the world and ``config``) is written first, as ``scenario.yaml``, which
+    ``explore --scenario`` repeats. Every result is read from the diagram's exported output
+    ports; the Simulator's monitor ends the run when the action budget is spent."""
     from actor_drake.pipeline.diagram import build_for_explore
+    from actor_drake.world.simulation import make_simulator
 
-    _validate(config)
+    validate_explore(config)
     wall_start = time.perf_counter()
     if out_dir is not None:
         out_dir = prepare_out_dir(out_dir)
     scenario = scenario if scenario is not None else scenario_for(config)
-    if config.reconstruction == "actor":
+    if config.reconstruction.method == "actor":
         from actor_drake.reconstruction.inference import load_model
 
-        load_model(config.weights)  # fail now, not after the simulation, on missing weights
+        load_model(config.reconstruction.weights)  # fail now, not after the simulation, on missing weights
     meshcat = None
     if config.html and out_dir is not None:
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
     actor = build_for_explore(config, scenario, meshcat)
+    if out_dir is not None:  # the run's settings, before any of its results
+        from actor_drake.pipeline.scenario import SCENARIO_FILE, ActorScenario, write_actor_scenario
+
+        write_actor_scenario(out_dir / SCENARIO_FILE, ActorScenario(scenario, config))
     world = actor.world
     bounds = actor.stack.obstacle
     if meshcat is not None:
@@ -174,7 +166,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
     category = config.category or world.scene_object.category
     port = actor.diagram.GetOutputPort
 
-    simulator = Simulator(actor.diagram)
+    simulator = make_simulator(actor.diagram, world.scenario)
     simulator.set_monitor(budget_monitor(actor.diagram, ActionBudget(config.actions)))
     context = simulator.get_mutable_context()
     actor.stack.initialize(context)
@@ -216,7 +208,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
                                         end_time_s=context.get_time()))
         points_W = port("tactile_points").Eval(context)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
-        if executed >= config.reconstruct_from_action and len(points_W) > config.n_min_points:
+        if executed >= config.reconstruction.from_action and len(points_W) > config.reconstruction.n_min_points:
             t0 = time.perf_counter()
             recon = port("reconstruction").Eval(context)
             if len(recon):
@@ -240,13 +232,13 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
     t0 = time.perf_counter()
     if len(tactile_W) >= 3:
         category_estimate = _estimate(port("pose_estimate"), context) if reconstruction_W is not None else None
-        result.pose = pose_document(config.pose_method, X_WO, model_O, truth_W,
+        result.pose = pose_document(config.estimator.method, X_WO, model_O, truth_W,
                                     instance=_estimate(port("instance_pose_estimate"), context),
                                     category=category_estimate,
                                     X_WR=port("reconstruction_frame").Eval(context),
                                     reconstruction_R=port("reconstruction_R").Eval(context))
     else:
-        result.pose = {"method": config.pose_method, "error": f"only {len(tactile_W)} tactile points"}
+        result.pose = {"method": config.estimator.method, "error": f"only {len(tactile_W)} tactile points"}
     result.stage_wall_s["pose_estimation"] = time.perf_counter() - t0
 
     metrics: dict = {}
@@ -288,7 +280,7 @@ def _actions_document(config: ExploreConfig, category, records: list[ActionRecor
         entry.update({"index": record.index, "cumulative_points": record.num_points,
                       "reconstruction_metrics": record.metrics})
         actions.append(entry)
-    return {"object": config.object, "category": category, "strategy": config.strategy,
+    return {"object": config.object, "category": category, "strategy": config.planner.strategy,
             "seed": config.seed, "actions": actions}
 
 
@@ -315,7 +307,7 @@ def write_outputs(result: ExploreResult, out_dir: str | Path, meshcat=None) -> d
         write_ply(paths["surface"], result.surface.vertices, faces=result.surface.faces)
     write_text(paths["pose"], json.dumps(result.pose, indent=1))
     write_text(paths["metrics"], json.dumps({"object": result.config.object, "category": result.category,
-                                                     "strategy": result.config.strategy, **result.metrics}, indent=1))
+                                                     "strategy": result.config.planner.strategy, **result.metrics}, indent=1))
     if meshcat is not None:
         from actor_drake.pipeline.replay import draw_action_labels, draw_reconstruction
         from actor_drake.world.visualization import record_html
@@ -345,7 +337,7 @@ def format_record(record: ActionRecord, budget: int) -> str:
 def format_summary(result: ExploreResult, out_dir: str | Path | None = None) -> str:
     """The few lines printed at the end of an explore run."""
     m = result.metrics
-    lines = [f"{result.config.object} ({result.category}), {result.config.strategy}: "
+    lines = [f"{result.config.object} ({result.category}), {result.config.planner.strategy}: "
              f"{m['num_actions']} actions, {m['num_tactile_points']} tactile points, "
              f"simulated {m['sim_time_s']:.1f} s in {m['wall_time_s']:.1f} s wall"]
     if "chamfer" in m:
@@ -355,7 +347,7 @@ def format_summary(result: ExploreResult, out_dir: str | Path | None = None) -> 
         lines.append("reconstruction: none (too few tactile points)")
     for level in ("instance", "category"):
         if f"adi_{level}" in m:
-            lines.append(f"pose ({level}-level, {result.config.pose_method}): ADI {m[f'adi_{level}'] * 1e3:.2f} mm")
+            lines.append(f"pose ({level}-level, {result.config.estimator.method}): ADI {m[f'adi_{level}'] * 1e3:.2f} mm")
     if out_dir is not None:
         lines.append(f"wrote {Path(out_dir)}/")
     return "\n".join(lines)

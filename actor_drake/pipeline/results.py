@@ -11,44 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from actor_drake.actions.types import ActionResult
-
-
-@dataclass
-class ExploreConfig:
-    """One episode of the main job (the defaults are the paper's)."""
-
-    #: A test object name (``bottle_1``...), ``category:seed``, or a mesh file (metres, z up).
-    object: str = "bottle_1"
-    #: The object's category (known for test objects; needed by the network for user meshes).
-    category: str | None = None
-    #: Action selection: ``nbt`` (information gain), ``uniform`` or ``random``.
-    strategy: str = "nbt"
-    #: The random baseline draws its patches with replacement (default: each patch once
-    #: before any repeats; see planning.planner.PlannerConfig).
-    random_with_replacement: bool = False
-    #: Action budget.
-    actions: int = 20
-    seed: int = 0
-    #: Reconstruction method: ``actor`` (the network) or ``gpis`` (the baseline).
-    reconstruction: str = "actor"
-    #: Pose method: ``tiqf``, ``icp`` or ``sparse-icp``.
-    pose_method: str = "tiqf"
-    #: Reconstruct after every action from this one on (the paper: the 4th).
-    reconstruct_from_action: int = 4
-    #: Minimum tactile points before the network runs (the paper's N_min).
-    n_min_points: int = 20
-    #: Record a Meshcat replay (replay.html).
-    html: bool = True
-    #: Network weights (None: the shipped ones).
-    weights: str | None = None
-    #: Height of the planner's occupancy grid above the table (the paper's preset height,
-    #: metres). None: 3 cm above the object's bounding box, which the planner knows a priori
-    #: (pipeline.diagram.GRID_MARGIN_ABOVE_M); the planner's own default is 0.4 m.
-    grid_height_m: float | None = None
-    #: Simulate every step on the full contact physics, free motion included (the slow
-    #: reference, about twice the wall time); by default free space is driven kinematically
-    #: and the object held while the robot is away (actions.free_space), with the same result.
-    full_physics: bool = False
+from actor_drake.pipeline.config import ExploreConfig
 
 
 @dataclass
@@ -60,7 +23,7 @@ class ActionRecord:
     #: Tactile points collected so far (cumulative).
     num_points: int
     #: Reconstruction metrics against the true surface after this action, or None
-    #: before ``reconstruct_from_action`` / ``n_min_points``.
+    #: before ``reconstruction.from_action`` / ``reconstruction.n_min_points``.
     metrics: dict[str, float] | None = None
     #: Simulated time at which the episode received the action's result (its start is this
     #: less ``result.sim_duration_s``).

@@ -14,13 +14,11 @@ import numpy as np
 
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
+from actor_drake.names import STRATEGIES
 from actor_drake.planning.action_space import ActionSpaceConfig
 from actor_drake.planning.baselines import bounding_box_patches, patch_action
 from actor_drake.planning.nbt import MEASUREMENT_MODELS, NbtDecision, choose_next_best_touch, sample_touches
 from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGrid, OccupancyGridConfig, make_grid
-
-STRATEGIES = ("nbt", "uniform", "random")
-
 
 @dataclass(frozen=True)
 class PlannerConfig:

@@ -19,10 +19,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from actor_drake.errors import ConfigError
-
-#: The reconstruction methods of the pipeline: the network and its GPIS baseline.
-RECONSTRUCTION_METHODS = ("actor", "gpis")
-
+from actor_drake.names import RECONSTRUCTION_METHODS
 
 @dataclass(frozen=True)
 class ReconstructionSystemConfig:
@@ -71,4 +68,4 @@ class ReconstructionSystem(LeafSystem):
         output.set_value(self._reconstruct(cloud) if len(cloud) > self._config.n_min else np.zeros((0, 3)))
 
 
-__all__ = ["RECONSTRUCTION_METHODS", "ReconstructionSystem", "ReconstructionSystemConfig"]
+__all__ = ["ReconstructionSystem", "ReconstructionSystemConfig"]

@@ -39,8 +39,7 @@ from pydrake.geometry import (AddCompliantHydroelasticPropertiesForHalfSpace, Ad
                               GeometrySet, HalfSpace, Mesh, ProximityProperties)
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import (AddMultibodyPlant, CoulombFriction, MultibodyPlant,
-                                     MultibodyPlantConfig)
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import (FixedOffsetFrame, PdControllerGains, PrismaticJoint,
                                     RevoluteJoint, RotationalInertia, SpatialInertia, UnitInertia)
 
@@ -115,17 +114,6 @@ class World:
 def _object_pose(scenario: Scenario) -> RigidTransform:
     o = scenario.object
     return RigidTransform(RollPitchYaw(np.radians(o.rpy_deg)), np.asarray(o.position_m, float))
-
-
-def plant_config(scenario: Scenario) -> MultibodyPlantConfig:
-    p = scenario.plant
-    return MultibodyPlantConfig(
-        time_step=p.time_step_s,
-        discrete_contact_approximation=p.discrete_contact_approximation,
-        contact_model=p.contact_model,
-        contact_surface_representation=p.contact_surface_representation,
-        penetration_allowance=p.penetration_allowance_m,
-    )
 
 
 #: The table's top is a half-space in two versions. The object meets a stiff compliant
@@ -262,7 +250,7 @@ def build_world(scenario: Scenario, builder, meshcat=None) -> World:
     """Add the scenario's world to ``builder`` (see the module docstring)."""
     validate(scenario)
     scene_object = make_scene_object(scenario.object)
-    plant, scene_graph = AddMultibodyPlant(plant_config(scenario), builder)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = Parser(plant)
     gripper = _add_gripper(plant, parser, scenario)
     gripper_base = plant.GetBodyByName("gripper_base", gripper)

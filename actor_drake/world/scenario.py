@@ -18,6 +18,9 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import SimulatorConfig
+
 from actor_drake.errors import ConfigError
 
 ROBOTS = ("rig", "ur5")
@@ -26,17 +29,14 @@ CONTACT_MODELS = ("hydroelastic_with_fallback", "hydroelastic", "point")
 SURFACE_REPRESENTATIONS = ("polygon", "triangle")
 
 
-@dataclass
-class PlantSettings:
-    """MultibodyPlant settings. ``lagged`` keeps the pressure integral equal to the
-    force Drake applies (``sap`` does not); polygon surfaces are 2-3 times faster."""
-
-    time_step_s: float = 1e-3
-    discrete_contact_approximation: str = "lagged"
-    contact_model: str = "hydroelastic_with_fallback"
-    contact_surface_representation: str = "polygon"
-    #: Point contact (rigid-rigid pairs such as object on table) penetration, metres.
-    penetration_allowance_m: float = 5e-4
+def default_plant_config() -> MultibodyPlantConfig:
+    """The MultibodyPlant's settings (Drake's own config, applied by ``AddMultibodyPlant``):
+    a 1 ms step; ``lagged`` keeps the pressure integral equal to the force Drake applies
+    (``sap`` does not); polygon surfaces are 2-3 times faster; point contact (rigid-rigid
+    pairs such as the object on the table) penetrates by 0.5 mm."""
+    return MultibodyPlantConfig(time_step=1e-3, discrete_contact_approximation="lagged",
+                                contact_model="hydroelastic_with_fallback",
+                                contact_surface_representation="polygon", penetration_allowance=5e-4)
 
 
 @dataclass
@@ -169,7 +169,10 @@ class VisualizationSettings:
 @dataclass
 class Scenario:
     robot: str = "rig"
-    plant: PlantSettings = field(default_factory=PlantSettings)
+    plant_config: MultibodyPlantConfig = field(default_factory=default_plant_config)
+    #: The Simulator's settings (Drake's own config, applied by ``ApplySimulatorConfig``;
+    #: the plant is discrete, so the integrator only spans the steps between its updates).
+    simulator_config: SimulatorConfig = field(default_factory=SimulatorConfig)
     gripper: GripperSettings = field(default_factory=GripperSettings)
     rig: RigSettings = field(default_factory=RigSettings)
     ur5: Ur5Settings = field(default_factory=Ur5Settings)
@@ -201,13 +204,17 @@ def validate(scenario: Scenario) -> Scenario:
     """Raise :class:`ConfigError` naming the first invalid value; returns the scenario."""
     s = scenario
     _check(s.robot in ROBOTS, f"scenario: robot must be one of {ROBOTS}, got {s.robot!r}")
-    p = s.plant
-    _check(p.time_step_s > 0, f"scenario: plant.time_step_s must be positive, got {p.time_step_s}")
+    p = s.plant_config
+    _check(math.isfinite(p.time_step) and p.time_step > 0,
+           f"scenario: plant_config.time_step must be positive (a discrete plant), got {p.time_step}")
     _check(p.discrete_contact_approximation in CONTACT_APPROXIMATIONS,
-           f"scenario: plant.discrete_contact_approximation must be one of {CONTACT_APPROXIMATIONS}")
-    _check(p.contact_model in CONTACT_MODELS, f"scenario: plant.contact_model must be one of {CONTACT_MODELS}")
+           f"scenario: plant_config.discrete_contact_approximation must be one of {CONTACT_APPROXIMATIONS}")
+    _check(p.contact_model in CONTACT_MODELS,
+           f"scenario: plant_config.contact_model must be one of {CONTACT_MODELS}")
     _check(p.contact_surface_representation in SURFACE_REPRESENTATIONS,
-           f"scenario: plant.contact_surface_representation must be one of {SURFACE_REPRESENTATIONS}")
+           f"scenario: plant_config.contact_surface_representation must be one of {SURFACE_REPRESENTATIONS}")
+    _check(math.isfinite(p.penetration_allowance) and p.penetration_allowance > 0,
+           f"scenario: plant_config.penetration_allowance must be positive, got {p.penetration_allowance}")
     g = s.gripper
     _check(0 < g.max_grip_force_n <= 125.0,
            f"scenario: gripper.max_grip_force_n must be in (0, 125] N, got {g.max_grip_force_n}")
@@ -257,7 +264,7 @@ def load_scenario(path: str | Path) -> Scenario:
     return scenario
 
 
-#: Top-level keys of an ACTOR scenario (world and explore settings; see pipeline.scenario).
+#: Top-level keys of an ACTOR scenario (the world and the explore settings; see pipeline.scenario).
 EXPLORATION_SECTIONS = ("world", "explore")
 
 
@@ -268,10 +275,11 @@ def yaml_error_text(error) -> str:
     return f"{problem} at line {mark.line + 1}" if mark is not None else problem
 
 
-def loads_scenario(text: str, source: str = "<string>") -> Scenario:
-    """Parse and validate scenario YAML text."""
+def scenario_mapping(text: str, source: str) -> dict:
+    """The top-level mapping of scenario YAML text (empty for an empty file), or a
+    :class:`ConfigError` for text that is not valid YAML or not a mapping; the typed read
+    (``yaml_load_typed``) follows."""
     import yaml
-    from pydrake.common.yaml import yaml_load_typed
 
     try:
         data = yaml.safe_load(text)
@@ -280,11 +288,19 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
     if data is not None and not isinstance(data, dict):
         raise ConfigError(f"scenario {source}: expected a mapping of settings at the top level, "
                           f"got {type(data).__name__}")
-    if data and any(key in data for key in EXPLORATION_SECTIONS):
+    return data or {}
+
+
+def loads_scenario(text: str, source: str = "<string>") -> Scenario:
+    """Parse and validate scenario YAML text."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    data = scenario_mapping(text, source)
+    if any(key in data for key in EXPLORATION_SECTIONS):
         raise ConfigError(f"scenario {source} is an exploration scenario (sections {list(EXPLORATION_SECTIONS)}): "
                           f"run it with `actor-drake explore --scenario {source}`")
     try:
-        scenario = yaml_load_typed(schema=Scenario, data=text) if text.strip() else Scenario()
+        scenario = yaml_load_typed(schema=Scenario, data=text) if data else Scenario()
     except (RuntimeError, ValueError, TypeError) as error:
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise ConfigError(f"scenario {source}: {message}") from None

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from actor_drake.errors import ActorError, ConfigError
@@ -19,6 +19,14 @@ from actor_drake.world.scenario import Scenario
 
 class SimulationError(ActorError, RuntimeError):
     """The simulation diverged (non-finite state)."""
+
+
+def make_simulator(diagram, scenario: Scenario) -> Simulator:
+    """A Simulator of ``diagram`` (a world of ``scenario``) with the scenario's
+    ``simulator_config`` applied."""
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    return simulator
 
 
 def build_simulation(scenario: Scenario, meshcat=None, scripted: bool = True):
@@ -105,7 +113,7 @@ def run_scenario(scenario: Scenario, duration_s: float | None = None, meshcat=No
     self-contained HTML replay.
     """
     diagram, world = build_simulation(scenario, meshcat)
-    simulator = Simulator(diagram)
+    simulator = make_simulator(diagram, scenario)
     root = simulator.get_mutable_context()
     plant_context = world.plant.GetMyContextFromRoot(root)
     check_clear_start(world, plant_context)

@@ -1,0 +1,77 @@
+"""The typed scenario tree of an explore run: read, validated and written by
+pydrake.common.yaml; every run writes its resolved scenario, which repeats it exactly."""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pydrake")
+
+from actor_drake.cli import main  # noqa: E402
+from actor_drake.errors import ConfigError  # noqa: E402
+from actor_drake.pipeline.config import ExploreConfig, explore_config, validate_explore, with_settings  # noqa: E402
+from actor_drake.pipeline.scenario import ActorScenario, load_actor_scenario, write_actor_scenario  # noqa: E402
+from actor_drake.pointcloud import read_ply  # noqa: E402
+
+
+def test_flat_names_set_the_nested_settings_and_leave_the_original_alone():
+    config = explore_config(object="can", strategy="uniform", pose_method="icp", full_physics=True,
+                            reconstruct_from_action=6)
+    assert (config.planner.strategy, config.estimator.method, config.executor.full_physics,
+            config.reconstruction.from_action) == ("uniform", "icp", True, 6)
+    changed = with_settings(config, strategy="random", seed=None)
+    assert changed.planner.strategy == "random" and config.planner.strategy == "uniform"
+    assert changed.seed == config.seed and changed.estimator is config.estimator
+    with pytest.raises(ConfigError, match="budget"):
+        explore_config(budget=3)
+    for values, path in (({"actions": 0}, "explore.actions"), ({"strategy": "greedy"}, "explore.planner.strategy"),
+                         ({"grid_height_m": float("nan")}, "explore.planner.grid_height_m"),
+                         ({"pose_method": "svd"}, "explore.estimator.method"),
+                         ({"reconstruction": "mesh"}, "explore.reconstruction.method")):
+        with pytest.raises(ConfigError, match=path):
+            validate_explore(explore_config(**values))
+
+
+def test_a_written_scenario_reads_back_to_the_same_tree(tmp_path):
+    from actor_drake.world.scenario import Scenario
+
+    world = Scenario(robot="ur5")
+    world.object.name, world.object.rpy_deg = "cup_2", [0.0, 0.0, 40.0]
+    world.plant_config.penetration_allowance = 4e-4
+    world.simulator_config.target_realtime_rate = 0.5
+    explore = explore_config(object="cup_2", strategy="random", random_with_replacement=True, actions=7, seed=3,
+                             grid_height_m=0.25, reconstruction="gpis", pose_method="sparse-icp", html=False)
+    scenario = ActorScenario(world, explore)
+    before = copy.deepcopy(scenario)
+    path = write_actor_scenario(tmp_path / "scenario.yaml", scenario)
+    loaded = load_actor_scenario(path)
+    assert loaded.explore == explore
+    assert loaded.world.object == world.object and loaded.world.robot == "ur5"
+    assert loaded.world.plant_config.penetration_allowance == 4e-4
+    assert loaded.world.simulator_config.target_realtime_rate == 0.5
+    assert scenario.explore == before.explore and scenario.world.object == before.world.object
+    # The world's object names the explore settings' object (the default world's is the can).
+    default = load_actor_scenario(write_actor_scenario(tmp_path / "default.yaml", ActorScenario()))
+    assert default.explore == explore_config(object="can") != ExploreConfig()
+
+
+@pytest.mark.slow
+def test_a_run_repeats_exactly_from_the_scenario_it_wrote(capsys, tmp_path):
+    first, again = tmp_path / "first", tmp_path / "again"
+    assert main(["explore", "--object", "cup_1", "--strategy", "random", "--actions", "3", "--seed", "5",
+                 "--no-html", "--out", str(first)]) == 0
+    written = load_actor_scenario(first / "scenario.yaml")
+    assert (written.explore.planner.strategy, written.explore.actions, written.explore.seed) == ("random", 3, 5)
+    assert written.world.object.name == "cup_1"
+    assert main(["explore", "--scenario", str(first / "scenario.yaml"), "--out", str(again)]) == 0
+    runs = [json.loads((out / "actions.json").read_text())["actions"] for out in (first, again)]
+    assert [a["action"] for a in runs[0]] == [a["action"] for a in runs[1]]
+    assert [a["contact_points_W"] for a in runs[0]] == [a["contact_points_W"] for a in runs[1]]
+    assert np.array_equal(read_ply(first / "tactile_points.ply"), read_ply(again / "tactile_points.ply"))
+    assert (first / "scenario.yaml").read_text() == (again / "scenario.yaml").read_text()
+    # A flag overrides the scenario's setting.
+    assert main(["explore", "--scenario", str(first / "scenario.yaml"), "--strategy", "uniform", "--actions", "1",
+                 "--out", str(tmp_path / "uniform")]) == 0
+    assert load_actor_scenario(tmp_path / "uniform" / "scenario.yaml").explore.planner.strategy == "uniform"
