@@ -18,6 +18,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from actor_drake.objects import make_test_object
 from actor_drake.planning.nbt import (
     MEASUREMENT_MODELS,
     choose_next_best_touch,
@@ -165,11 +166,6 @@ def main() -> None:
     runs = [[exploration(s, m, seed) for seed in range(8)] for s, m in strategies]
     print(f"{'cylinder (8 seeds)':24s} " + " ".join(f"{np.mean([r[0] for r in rs]):17.1f}" for rs in runs))
     print(f"{'  its grid entropy, bits':24s} " + " ".join(f"{np.mean([r[1] for r in rs]):17.0f}" for rs in runs))
-    try:
-        from actor_drake.objects import make_test_object
-    except ImportError as error:  # the objects module is optional for this benchmark
-        print(f"(test objects skipped: {error})")
-        return
     for name in ("bottle_1", "cup_1", "wineglass"):
         mesh = make_test_object(name)
         runs = [[exploration(s, m, seed, mesh) for seed in range(3)] for s, m in strategies]

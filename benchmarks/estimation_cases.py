@@ -16,6 +16,7 @@ import trimesh
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from actor_drake.objects import TEST_OBJECTS, make_object, make_test_object
 from actor_drake.pointcloud import sample_surface
 
 MODEL_POINTS_N = 2048
@@ -27,40 +28,9 @@ TOP_RAY_FRACTION = 0.25
 NOISE_M = 1e-3
 
 
-def _primitive_objects() -> dict[str, tuple[trimesh.Trimesh, str]]:
-    """Stand-ins while ``actor_drake.objects`` is not there: upright, on z = 0."""
-    def upright(mesh):
-        mesh.apply_translation([0.0, 0.0, -mesh.bounds[0, 2]])
-        return mesh
-
-    return {
-        "cylinder": (upright(trimesh.creation.cylinder(radius=0.035, height=0.2, sections=48)), "can"),
-        "box": (upright(trimesh.creation.box([0.06, 0.1, 0.22])), "detergent"),
-        "cone": (upright(trimesh.creation.cone(radius=0.04, height=0.15, sections=48)), "cup"),
-    }
-
-
 def test_objects() -> dict[str, tuple[trimesh.Trimesh, str]]:
-    """The nine test objects (name -> (mesh, category)), or primitives if the objects
-    module has not landed."""
-    try:
-        from actor_drake.objects import TEST_OBJECTS, make_test_object
-    except ImportError:
-        return _primitive_objects()
+    """The nine test objects (name -> (mesh, category))."""
     return {name: (make_test_object(name), category) for name, category in TEST_OBJECTS.items()}
-
-
-def category_instance(category: str, seed: int, fallback: trimesh.Trimesh) -> trimesh.Trimesh:
-    """A different instance of the same category (or a stretched copy of the fallback)."""
-    try:
-        from actor_drake.objects import make_object
-    except ImportError:
-        stretch = 1.0 + 0.15 * np.random.default_rng(seed).uniform(-1.0, 1.0, 3)
-        stretch[1] = stretch[0]  # keep the stand-ins' symmetry
-        mesh = fallback.copy()
-        mesh.apply_scale(stretch)
-        return mesh
-    return make_object(category, seed)
 
 
 #: Free space from the benchmark's touch rays: cells on a grid of this edge holding a
@@ -209,7 +179,7 @@ def make_cases(objects, n_points_list, trials: int, category_level: bool, seed: 
         truth_points = sample_surface(mesh, MODEL_POINTS_N, seed=index)
         surface_tree = cKDTree(sample_surface(mesh, SURFACE_POINTS_N, seed=500 + index))
         if category_level:
-            other = category_instance(category, seed=1000 + index, fallback=mesh)
+            other = make_object(category, seed=1000 + index)  # another instance of the category
             model = sample_surface(other, MODEL_POINTS_N, seed=index)
             scale_true = np.ptp(truth_points, axis=0) / np.ptp(model, axis=0)
         else:

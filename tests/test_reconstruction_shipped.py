@@ -12,19 +12,19 @@ from actor_drake.reconstruction.dataset import (ROBOT_REACH_FLOOR_M as REACH_FLO
                                                 tactile_like_input, yaw_rotation)
 from actor_drake.reconstruction.baselines import hull_reconstruct
 from actor_drake.reconstruction.gpis import gpis_reconstruct
-from actor_drake.reconstruction.inference import DEFAULT_WEIGHTS, load_model, reconstruct
+from actor_drake.reconstruction.inference import SHIPPED_WEIGHTS, load_model, reconstruct
 
 #: The issue's budget for everything under models/ that the weights add.
 MAX_WEIGHTS_BYTES = 25 * 1024 * 1024
 
 
 def test_shipped_weights_load_as_the_paper_network_for_all_categories():
-    assert DEFAULT_WEIGHTS.is_file(), f"shipped weights missing: {DEFAULT_WEIGHTS}"
-    assert DEFAULT_WEIGHTS.stat().st_size <= MAX_WEIGHTS_BYTES
+    assert SHIPPED_WEIGHTS.is_file(), f"shipped weights missing: {SHIPPED_WEIGHTS}"
+    assert SHIPPED_WEIGHTS.stat().st_size <= MAX_WEIGHTS_BYTES
     model = load_model()
     assert model.categories == tuple(CATEGORIES)
     assert model.step and model.step >= 1000
-    payload = torch.load(DEFAULT_WEIGHTS, map_location="cpu", weights_only=False)
+    payload = torch.load(SHIPPED_WEIGHTS, map_location="cpu", weights_only=False)
     assert all(v.dtype == torch.float16 for v in payload["state_dict"].values() if v.is_floating_point())
     assert payload["metadata"]["recalibration_batches"] > 0
     assert payload["network"]["encoder_channels"] == [64, 64, 128, 1024] and payload["network"]["n_out"] == 2048

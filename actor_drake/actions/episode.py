@@ -22,7 +22,6 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
 
 import numpy as np
 
@@ -242,13 +241,3 @@ class Episode:
                 break
             self.stack.advance(self.simulator, self.config.poll_s)
         return replace(result, wall_duration_s=time.perf_counter() - wall_start)
-
-    def run_all(self, actions: Iterable[TouchAction | PinchAction],
-                progress: Callable[[int, ActionResult], None] | None = None) -> list[ActionResult]:
-        results = []
-        for index, action in enumerate(actions):
-            result = self.run(action)
-            results.append(result)
-            if progress is not None:
-                progress(index, result)
-        return results

@@ -58,6 +58,7 @@ from actor_drake.actions.motion import (Aabb, CartesianPath, GripperEnvelope, Gr
                                         MotionConfig, MotionRejected, wrap_angle)
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.tactile.layout import FINGERS
+from actor_drake.values import SharedOnCopy
 
 #: The touch convention's leading pad.
 LEADING_PAD = LEADING_PAD_KEY
@@ -132,7 +133,7 @@ class Recording:
 
 
 @dataclass(frozen=True)
-class ExecutorState:
+class ExecutorState(SharedOnCopy):
     """Immutable; a deep copy is the object itself (Drake clones state every update)."""
 
     phase: Phase
@@ -153,9 +154,6 @@ class ExecutorState:
     note: str = ""
     pending: ActionResult | None = None
     result: ActionResult | None = None
-
-    def __deepcopy__(self, memo):
-        return self
 
     def status(self) -> ExecutorStatus:
         return ExecutorStatus(self.phase, self.action, self.result if self.phase == Phase.DONE else None)

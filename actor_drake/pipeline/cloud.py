@@ -18,18 +18,16 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from actor_drake.actions.types import ActionResult
+from actor_drake.values import SharedOnCopy
 
 
 @dataclass(frozen=True)
-class TactileCloud:
+class TactileCloud(SharedOnCopy):
     """Immutable accumulated cloud (cheap to copy as Drake state)."""
 
     points_W: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     normals_W: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     results: tuple[ActionResult, ...] = ()
-
-    def __deepcopy__(self, memo):
-        return self
 
     @property
     def last_action_id(self) -> int | None:

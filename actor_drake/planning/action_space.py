@@ -14,10 +14,11 @@ import numpy as np
 from actor_drake.errors import ConfigError
 from actor_drake.planning.occupancy import BoundingBox2D
 from actor_drake.tactile.layout import DEFAULT_GRIPPER, OUTER_PAD, GripperGeometry
+from actor_drake.values import SharedOnCopy
 
 
 @dataclass(frozen=True)
-class ActionSpaceConfig:
+class ActionSpaceConfig(SharedOnCopy):
     """Limits of the action space.
 
     Touches start with the pad ``touch_standoff_m`` outside the box (on a ring that distance
@@ -38,9 +39,6 @@ class ActionSpaceConfig:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"action space {name} must be a non-negative number, got {value!r}")
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
 
 def touch_ring_radius_m(bbox: BoundingBox2D, space: ActionSpaceConfig) -> float:

@@ -32,6 +32,7 @@ from actor_drake.actions.types import PinchAction, TouchAction
 from actor_drake.planning.action_space import ActionSpaceConfig, pinch_depth_range_m, touch_height_range_m
 from actor_drake.planning.occupancy import BoundingBox2D
 from actor_drake.tactile.layout import DEFAULT_GRIPPER, GripperGeometry
+from actor_drake.values import SharedOnCopy
 
 #: Sides of the box in counter-clockwise order: (name, outward normal, tangent along the sweep).
 _SIDES = (
@@ -43,15 +44,12 @@ _SIDES = (
 
 
 @dataclass(frozen=True)
-class Patch:
+class Patch(SharedOnCopy):
     """One cell of the baseline grid: which face, its centre in W and the face's outward normal."""
 
     face: str
     center_W: tuple[float, float, float]
     normal_W: tuple[float, float, float]
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
 
 def _centred_cells(length_m: float, patch_m: float) -> np.ndarray:

@@ -50,10 +50,11 @@ from actor_drake.planning.sensor_model import (
     touch_rays,
 )
 from actor_drake.tactile.layout import DEFAULT_GRIPPER, GripperGeometry
+from actor_drake.values import SharedOnCopy
 
 
 @dataclass(frozen=True, eq=False)
-class CandidateSet:
+class CandidateSet(SharedOnCopy):
     """Candidate actions as arrays: touches first (indices ``0 .. num_touches - 1``), then
     pinches. Action objects are built only on request (:meth:`action`), so scoring many
     candidates stays array arithmetic."""
@@ -70,9 +71,6 @@ class CandidateSet:
             array = np.array(getattr(self, name), dtype=np.float64)
             array.setflags(write=False)
             object.__setattr__(self, name, array)
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
     @property
     def num_touches(self) -> int:
@@ -254,7 +252,7 @@ def expected_information_gain_brute_force(grid: OccupancyGrid, candidates: Candi
 
 
 @dataclass(frozen=True, eq=False)
-class NbtDecision:
+class NbtDecision(SharedOnCopy):
     """One NBT choice: the candidates, their gains (bits) and the index of the chosen one."""
 
     candidates: CandidateSet
@@ -265,9 +263,6 @@ class NbtDecision:
         gains = np.array(self.gains_bits, dtype=np.float64)
         gains.setflags(write=False)
         object.__setattr__(self, "gains_bits", gains)
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
     @property
     def action(self) -> TouchAction | PinchAction:

@@ -25,6 +25,7 @@ import numpy as np
 
 from actor_drake.errors import ConfigError
 from actor_drake.planning.raycast import GridGeometry, Traversal, traverse
+from actor_drake.values import SharedOnCopy
 
 
 def logit(p) -> np.ndarray:
@@ -48,7 +49,7 @@ def binary_entropy_bits(p) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class BoundingBox2D:
+class BoundingBox2D(SharedOnCopy):
     """The object's footprint on the table, axis-aligned in W (known a priori), metres."""
 
     min_xy_m: tuple[float, float]
@@ -63,9 +64,6 @@ class BoundingBox2D:
             raise ConfigError(f"bounding box is empty: min {lo.tolist()} is not below max {hi.tolist()}")
         object.__setattr__(self, "min_xy_m", (float(lo[0]), float(lo[1])))
         object.__setattr__(self, "max_xy_m", (float(hi[0]), float(hi[1])))
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
     @classmethod
     def from_points(cls, points_W) -> "BoundingBox2D":
@@ -95,7 +93,7 @@ class BoundingBox2D:
 
 
 @dataclass(frozen=True, eq=False)
-class OccupancyGridConfig:
+class OccupancyGridConfig(SharedOnCopy):
     """Occupancy grid parameters (defaults: the paper and OctoMap).
 
     ``resolution_m`` defaults to 1 cm: finer than the 2.7 cm tactile pads and close to the
@@ -132,9 +130,6 @@ class OccupancyGridConfig:
         if not 0.0 < self.p_clamp_min < 0.5 < self.p_clamp_max < 1.0:
             raise ConfigError(
                 f"clamping thresholds must satisfy 0 < min < 0.5 < max < 1, got {self.p_clamp_min!r}, {self.p_clamp_max!r}")
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
     @property
     def log_odds_hit(self) -> float:

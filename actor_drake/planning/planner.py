@@ -19,9 +19,11 @@ from actor_drake.planning.action_space import ActionSpaceConfig
 from actor_drake.planning.baselines import bounding_box_patches, patch_action
 from actor_drake.planning.nbt import MEASUREMENT_MODELS, NbtDecision, choose_next_best_touch, sample_touches
 from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGrid, OccupancyGridConfig, make_grid
+from actor_drake.values import SharedOnCopy
+
 
 @dataclass(frozen=True)
-class PlannerConfig:
+class PlannerConfig(SharedOnCopy):
     """How the next action is chosen (defaults: the paper's, where it gives them).
 
     ``n_nbt`` (the paper does not give its value) defaults to 100 candidates, 50 touches and
@@ -73,9 +75,6 @@ class PlannerConfig:
         if not (np.isfinite(self.patch_size_m) and self.patch_size_m > 0):
             raise ConfigError(f"patch_size_m must be positive, got {self.patch_size_m!r}")
         self.grid_config()  # validates the grid parameters
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
     def grid_config(self) -> OccupancyGridConfig:
         return OccupancyGridConfig(resolution_m=self.og_res_m, height_m=self.grid_height_m, margin_m=self.grid_margin_m,

@@ -20,9 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from actor_drake.values import SharedOnCopy
+
 
 @dataclass(frozen=True, eq=False)
-class GridGeometry:
+class GridGeometry(SharedOnCopy):
     """Where a regular grid lies: lower corner in W, cell edge and number of cells per axis."""
 
     lower_W: np.ndarray
@@ -34,9 +36,6 @@ class GridGeometry:
         lower.setflags(write=False)
         object.__setattr__(self, "lower_W", lower)
         object.__setattr__(self, "shape", tuple(int(n) for n in self.shape))
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
     @property
     def num_cells(self) -> int:

@@ -33,10 +33,11 @@ from actor_drake.actions.types import ActionResult, PinchAction, TouchAction, st
 from actor_drake.errors import ConfigError
 from actor_drake.planning.occupancy import BoundingBox2D
 from actor_drake.planning.planner import Planner, PlannerConfig, make_planner
+from actor_drake.values import SharedOnCopy
 
 
 @dataclass
-class PlannerState:
+class PlannerState(SharedOnCopy):
     """The NbtPlanner's abstract state. Never changed in place: an update changes a
     :meth:`copy`, so the copies Drake makes of the state at every check (deep copies by
     default) can be the object itself."""
@@ -47,9 +48,6 @@ class PlannerState:
     num_decisions: int = 0
     #: ``action_id`` of the result consumed last.
     last_result_id: int | None = None
-
-    def __deepcopy__(self, memo):
-        return self
 
     def copy(self) -> "PlannerState":
         """An independent copy (the planner with its grid, and the generator, copied)."""

@@ -28,8 +28,19 @@ import numpy as np
 
 from actor_drake.pointcloud import N_IN, UnitCubeNormalization, sample_surface, voxel_subsample_to_count
 
-#: Where generated clouds are cached (not part of the repository).
-DEFAULT_CACHE_DIR = Path(os.environ.get("ACTOR_DRAKE_CACHE", "~/.cache/actor-drake")).expanduser()
+#: Where generated clouds are cached by default (not part of the repository); the
+#: ACTOR_DRAKE_CACHE environment variable, read when clouds are cached, moves it.
+DEFAULT_CACHE_DIR = Path("~/.cache/actor-drake").expanduser()
+
+
+def cache_path(cache_dir: Path | None) -> Path | None:
+    """The cache folder to use: ``cache_dir`` (None: no cache), or for the default one,
+    ACTOR_DRAKE_CACHE if set."""
+    if cache_dir is None:
+        return None
+    if Path(cache_dir) == DEFAULT_CACHE_DIR and os.environ.get("ACTOR_DRAKE_CACHE"):
+        return Path(os.environ["ACTOR_DRAKE_CACHE"]).expanduser()
+    return Path(cache_dir)
 
 MeshFactory = Callable[[str, int], object]
 
@@ -182,7 +193,8 @@ def generate_clouds(categories, seeds, config: DatasetConfig, factory: MeshFacto
     seeds = tuple(int(s) for s in seeds)
     key = hashlib.sha1(repr((categories, seeds, config.n_points, config.tactile_min_height_m,
                              config.tactile_min_normal_z, _factory_fingerprint(factory), 1)).encode()).hexdigest()[:16]
-    path = Path(cache_dir) / f"clouds_{key}.npz" if cache_dir else None
+    folder = cache_path(cache_dir)
+    path = folder / f"clouds_{key}.npz" if folder is not None else None
     if path is not None and path.exists():
         data = np.load(path)
         return CloudSet(data["points"], data["normals"], data["reachable"], data["category"], data["seed"], categories)

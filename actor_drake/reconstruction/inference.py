@@ -13,9 +13,14 @@ from actor_drake.errors import MeshError, PointCloudError, UnknownCategoryError,
 from actor_drake.pointcloud import (N_IN, UnitCubeNormalization, as_points, check_spread, limit_point_count,
                                     farthest_point_indices)
 
-#: The shipped weights (fp16 state dict + config), overridable by ACTOR_DRAKE_WEIGHTS.
-DEFAULT_WEIGHTS = Path(os.environ.get(
-    "ACTOR_DRAKE_WEIGHTS", Path(__file__).resolve().parents[2] / "models" / "reconstruction" / "actor_net.pt"))
+#: The shipped weights (fp16 state dict + config).
+SHIPPED_WEIGHTS = Path(__file__).resolve().parents[2] / "models" / "reconstruction" / "actor_net.pt"
+
+
+def default_weights() -> Path:
+    """The weights loaded when none are named: ACTOR_DRAKE_WEIGHTS if set (read at each
+    call, not at import), else the shipped ones."""
+    return Path(os.environ.get("ACTOR_DRAKE_WEIGHTS") or SHIPPED_WEIGHTS)
 
 #: Fewest input points :func:`reconstruct` accepts (the network was trained on 40 to 120;
 #: below ~10 the unit-cube normalisation of the input is not a meaningful frame).
@@ -65,7 +70,7 @@ def _load_cached(path: str, mtime_ns: int) -> LoadedModel:
 
 def load_model(weights=None) -> LoadedModel:
     """Load (once per file version) the network from ``weights`` (default: the shipped file)."""
-    path = Path(weights) if weights is not None else DEFAULT_WEIGHTS
+    path = Path(weights) if weights is not None else default_weights()
     if path.is_dir():
         raise WeightsError(f"reconstruction weights {path} is a folder, not a weights file")
     if not path.is_file():
@@ -76,10 +81,8 @@ def load_model(weights=None) -> LoadedModel:
 def _check_category(category: str | None, model: LoadedModel) -> None:
     if category is None:
         return
-    try:
-        from actor_drake.objects import CATEGORIES
-    except ImportError:
-        CATEGORIES = model.categories or ()
+    from actor_drake.objects import CATEGORIES
+
     if category not in CATEGORIES:
         raise UnknownCategoryError(f"unknown category {category!r}; known: {list(CATEGORIES)}")
     if model.categories and category not in model.categories:
@@ -232,5 +235,5 @@ def surface_from_points(points, normals=None, radius_factors=(1.0, 2.0, 4.0)):
     return trimesh.Trimesh(np.asarray(mesh.vertices), faces, process=False)
 
 
-__all__ = ["DEFAULT_WEIGHTS", "MAX_INPUT_POINTS", "MERGE_INPUT", "MIN_INPUT_POINTS", "LoadedModel", "check_floor_height",
+__all__ = ["SHIPPED_WEIGHTS", "default_weights", "MAX_INPUT_POINTS", "MERGE_INPUT", "MIN_INPUT_POINTS", "LoadedModel", "check_floor_height",
            "estimate_outward_normals", "load_model", "merge_input", "reconstruct", "surface_from_points"]

@@ -78,10 +78,6 @@ class World:
     meshcat: object | None = None
     visualizers: list = field(default_factory=list)
 
-    @property
-    def pad_geometry_ids(self) -> dict[tuple[str, str], object]:
-        return {pad.key: pad.geometry_id for pad in self.pads}
-
     def robot_desired_state_port(self):
         return self.plant.get_desired_state_input_port(self.robot)
 

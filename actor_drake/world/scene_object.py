@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from actor_drake.errors import ConfigError, MeshError
+from actor_drake.errors import MeshError
 from actor_drake.world.scenario import ObjectSettings
 
 #: Meshes handed to Drake are written here, named by content, so repeated builds of
@@ -31,26 +31,13 @@ class SceneObject:
 
 def load_object_mesh(settings: ObjectSettings) -> tuple[trimesh.Trimesh, str | None]:
     """The object's mesh (metres, mesh frame) and category, as the scenario names it."""
+    from actor_drake import objects
+
     if settings.mesh:
         path = Path(settings.mesh)
         if not path.is_file():
             raise MeshError(f"object mesh not found: {path}")
-        try:
-            from actor_drake.objects import load_mesh
-        except ImportError:  # the objects module is optional for user meshes
-            load_mesh = None
-        if load_mesh is not None:
-            mesh = load_mesh(path)
-        else:
-            try:
-                mesh = trimesh.load(path, force="mesh")
-            except Exception as error:  # trimesh raises many kinds
-                raise MeshError(f"cannot read object mesh {path}: {error}") from None
-        return mesh, (settings.category or None)
-    try:
-        from actor_drake import objects
-    except ImportError as error:
-        raise ConfigError(f"object {settings.name!r} needs actor_drake.objects ({error})") from None
+        return objects.load_mesh(path), (settings.category or None)
     # A test object's name wins over the category it shares it with ("can"); a category
     # instance is "can:SEED" or a category name with ``seed``.
     if settings.name in objects.CATEGORIES and settings.name not in objects.TEST_OBJECTS:

@@ -29,7 +29,6 @@ import numpy as np
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 UR5_URDF = MODELS_DIR / "ur5" / "ur5.urdf"
 
-UR5_MODEL_NAME = "ur5"
 UR5_JOINT_NAMES = (
     "shoulder_pan_joint",
     "shoulder_lift_joint",
@@ -106,8 +105,3 @@ def add_ur5(plant, parser, X_WBase=None, gains: Ur5PdGains | None = None):
         joint.set_default_angle(UR5_HOME_Q[index])
     plant.set_gravity_enabled(ur5, False)
     return ur5
-
-
-def ur5_positions(plant, context, ur5) -> np.ndarray:
-    """The arm's six joint angles (rad) from a plant context."""
-    return plant.GetPositions(context, ur5)
