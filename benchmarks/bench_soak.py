@@ -117,8 +117,8 @@ class _ObjectWatch:
             diagram.build_for_explore = build
 
     def _corners_now(self) -> np.ndarray:
-        X = self.world.X_WO(self.world.plant.GetMyContextFromRoot(self.context)).GetAsMatrix4()
-        return self.corners_O @ X[:3, :3].T + X[:3, 3]
+        X_WO = self.world.X_WO(self.world.plant.GetMyContextFromRoot(self.context))
+        return self.corners_O @ X_WO.rotation().matrix().T + X_WO.translation()
 
     def sample(self) -> float | None:
         if self.corners_W is None:

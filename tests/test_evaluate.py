@@ -53,10 +53,10 @@ def synthetic_result(name="can", strategy="nbt", seed=0, n_points=130, actions=6
     and a Chamfer curve that falls with the actions (rejected proposals interleaved)."""
     rng = np.random.default_rng(seed)
     model_O, normals_O = _surface(name)
-    X_WO = np.eye(4)
-    X_WO[:3, :3] = Rotation.from_euler("z", yaw_rad).as_matrix()
-    X_WO[:3, 3] = [0.05, -0.02, 0.0]
-    R, t = X_WO[:3, :3], X_WO[:3, 3]
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    R, t = Rotation.from_euler("z", yaw_rad).as_matrix(), np.array([0.05, -0.02, 0.0])
+    X_WO = RigidTransform(RotationMatrix(R), t)
     truth_W = model_O @ R.T + t
     reachable = np.flatnonzero(model_O[:, 2] > 0.005)
     pick = rng.choice(reachable, n_points, replace=False)
@@ -140,12 +140,12 @@ def test_perturbed_pose_stays_within_its_bounds_about_the_centroid():
     centre_O = np.array([0.0, 0.0, 0.1])
     angles = []
     for _ in range(200):
-        R0, t0 = perturbed_pose(R, t, centre_O, rng, np.deg2rad(30.0), 0.02)
+        R0, t0 = perturbed_pose(R, t, centre_O, rng, max_angle_rad=np.deg2rad(30.0), max_offset_m=0.02)
         angles.append(rotation_angle_deg(R, R0))
         assert np.linalg.norm((R0 @ centre_O + t0) - (R @ centre_O + t)) <= 0.02 + 1e-12
         np.testing.assert_allclose(R0.T @ R0, np.eye(3), atol=1e-12)
     assert max(angles) <= 30.0 + 1e-9 and max(angles) > 25.0
-    R0, t0 = perturbed_pose(R, t, centre_O, rng, 0.0, 0.0)
+    R0, t0 = perturbed_pose(R, t, centre_O, rng, max_angle_rad=0.0, max_offset_m=0.0)
     np.testing.assert_allclose(R0, R, atol=1e-12)
     np.testing.assert_allclose(t0, t, atol=1e-12)
 

@@ -90,15 +90,14 @@ def test_rotation_angle_and_pose_errors_against_a_known_offset(rng):
     turn = Rotation.from_rotvec([0.0, 0.0, np.deg2rad(25.0)]).as_matrix()
     assert rotation_angle_rad(R_true, turn @ R_true) == pytest.approx(np.deg2rad(25.0))
     assert rotation_angle_deg(R_true, R_true) == pytest.approx(0.0, abs=1e-6)
-    X_WO = np.eye(4)
-    X_WO[:3, :3], X_WO[:3, 3] = R_true, [0.1, -0.2, 0.0]
+    p_true = np.array([0.1, -0.2, 0.0])
     model = rng.normal(size=(200, 3)) * 0.05
-    estimate = PoseEstimate(turn @ R_true, X_WO[:3, 3] + [0.0, 0.003, 0.004])
-    errors = instance_pose_errors(model, X_WO, estimate)
+    estimate = PoseEstimate(turn @ R_true, p_true + [0.0, 0.003, 0.004])
+    errors = instance_pose_errors(model, R_true, p_true, estimate)
     assert errors["rotation_error_deg"] == pytest.approx(25.0)
     assert errors["translation_error_m"] == pytest.approx(0.005)
-    assert errors["adi"] == pytest.approx(adi(model, R_true, X_WO[:3, 3], estimate.rotation, estimate.translation))
-    assert pose_errors(X_WO, estimate) == {k: errors[k] for k in ("rotation_error_deg", "translation_error_m")}
+    assert errors["adi"] == pytest.approx(adi(model, R_true, p_true, estimate.rotation, estimate.translation))
+    assert pose_errors(R_true, p_true, estimate) == {k: errors[k] for k in ("rotation_error_deg", "translation_error_m")}
 
 
 def test_placement_error_is_adi_for_the_true_model_and_pose_metrics_prefer_the_category(rng):

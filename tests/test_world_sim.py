@@ -48,8 +48,8 @@ def _drake_force_on_pads(world, root):
 
 
 def _distance_to_object(world, root, points_W):
-    X_WO = world.X_WO(world.plant.GetMyContextFromRoot(root)).GetAsMatrix4()
-    points_O = (points_W - X_WO[:3, 3]) @ X_WO[:3, :3]
+    X_WO = world.X_WO(world.plant.GetMyContextFromRoot(root))
+    points_O = (points_W - X_WO.translation()) @ X_WO.rotation().matrix()
     _, distance, _ = trimesh.proximity.closest_point(world.scene_object.mesh, points_O)
     return distance
 
@@ -123,8 +123,8 @@ def test_a_pad_pressed_on_an_edge_lights_only_the_taxels_over_the_object(press):
     others[tip] = False
     assert not frame.contact[others].any() and not frame.forces_P[others].any()
     # The block stays put under the press.
-    X_WO = world.X_WO(world.plant.GetMyContextFromRoot(root)).translation()
-    assert np.linalg.norm(X_WO) < 1e-3
+    p_WO = world.X_WO(world.plant.GetMyContextFromRoot(root)).translation()
+    assert np.linalg.norm(p_WO) < 1e-3
 
 
 def test_a_squeeze_is_stable_and_holds_the_can_with_the_grip_force(squeeze):

@@ -22,6 +22,7 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,14 @@ from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
 from actor_drake.tactile.layout import DEFAULT_GRIPPER
+
+if TYPE_CHECKING:  # imported where the stack is built, to keep this module light
+    from pydrake.multibody.inverse_kinematics import DifferentialInverseKinematicsIntegrator
+    from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
+
+    from actor_drake.actions.arm_kinematics import ArmKinematics
+    from actor_drake.actions.executor import ActionExecutor
+    from actor_drake.world.builder import World
 
 
 @dataclass
@@ -86,13 +95,13 @@ class ActionStack:
     a DiagramBuilder by :func:`add_action_stack` (what :class:`Episode` and the ACTOR
     diagram share)."""
 
-    world: object                      # world.builder.World
-    executor: object                   # ActionExecutor
-    diff_ik: object
-    interpolator: object
+    world: World
+    executor: ActionExecutor
+    diff_ik: DifferentialInverseKinematicsIntegrator
+    interpolator: StateInterpolatorWithDiscreteDerivative
     obstacle: Aabb
     envelope: GripperEnvelope
-    kinematics: object                 # ArmKinematics
+    kinematics: ArmKinematics
     free_space: FreeSpaceShortcut | None = None
 
     def initialize(self, root_context) -> None:
@@ -115,7 +124,7 @@ class ActionStack:
         return self.free_space.advance(simulator, duration_s)
 
 
-def add_action_stack(builder, scenario=None, config: EpisodeConfig | None = None,
+def add_action_stack(builder, scenario=None, *, config: EpisodeConfig | None = None,
                      meshcat=None) -> ActionStack:
     """Add the world (UR5 at home, gripper open for a touch), the differential-IK chain
     and the ActionExecutor to ``builder`` and wire them (see the module docstring). The
@@ -182,7 +191,7 @@ class Episode:
 
         self.config = config or EpisodeConfig()
         builder = DiagramBuilder()
-        self.stack = add_action_stack(builder, scenario, self.config, meshcat)
+        self.stack = add_action_stack(builder, scenario, config=self.config, meshcat=meshcat)
         self.world = self.stack.world
         self.obstacle = self.stack.obstacle
         self.envelope = self.stack.envelope
@@ -201,7 +210,7 @@ class Episode:
         self.simulator.Initialize()
         self.plant_context = self.world.plant.GetMyContextFromRoot(context)
         self._num_actions = 0
-        self._X_WO_start = self.world.X_WO(self.plant_context).GetAsMatrix4()
+        self._X_WO_start = self.world.X_WO(self.plant_context)
 
     @property
     def time_s(self) -> float:
@@ -213,7 +222,7 @@ class Episode:
 
     def object_displacement_m(self) -> float:
         """How far the object's origin has moved since the episode began."""
-        return float(np.linalg.norm(self.object_position_W() - self._X_WO_start[:3, 3]))
+        return float(np.linalg.norm(self.object_position_W() - self._X_WO_start.translation()))
 
     def run(self, action: TouchAction | PinchAction) -> ActionResult:
         """Execute one action to its end and return what it found. Each call is a new

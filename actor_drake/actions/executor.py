@@ -46,6 +46,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -59,6 +60,9 @@ from actor_drake.actions.motion import (Aabb, CartesianPath, GripperEnvelope, Gr
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.tactile.layout import FINGERS
 from actor_drake.values import SharedOnCopy
+
+if TYPE_CHECKING:
+    from actor_drake.tactile.sensor import TactileFrame
 
 #: The touch convention's leading pad.
 LEADING_PAD = LEADING_PAD_KEY
@@ -165,7 +169,7 @@ class ExecutorInputs:
 
     t_s: float
     action: TouchAction | PinchAction | None
-    frame: object  # TactileFrame
+    frame: TactileFrame
     q_arm: np.ndarray
     q_fingers: np.ndarray  # (2,) left, right
     #: Contact force on the gripper's parts without taxels (newtons; 0 if not connected).

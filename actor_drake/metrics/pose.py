@@ -1,9 +1,9 @@
 """Pose errors against the truth (pure NumPy): what the explore job's pose.json and metrics
 and the evaluation's pose rows report, computed one way.
 
-Frames: the object O at its true pose ``X_WO`` (a 4x4 array) in the world W. An estimate
-(a :class:`~actor_drake.estimation.PoseEstimate`) places model points in W as
-``s = R (S * o) + t``.
+Frames: the object O at its true pose ``X_WO`` in the world W, given here by its rotation
+``R_WO`` (3x3) and translation ``p_WO`` (3). An estimate (a
+:class:`~actor_drake.estimation.PoseEstimate`) places model points in W as ``s = R (S * o) + t``.
 """
 
 from __future__ import annotations
@@ -28,19 +28,17 @@ def rotation_angle_deg(rotation_a, rotation_b) -> float:
     return float(np.degrees(rotation_angle_rad(rotation_a, rotation_b)))
 
 
-def pose_errors(X_WO, estimate) -> dict[str, float]:
-    """``rotation_error_deg`` and ``translation_error_m`` of an estimate against ``X_WO``."""
-    X_WO = np.asarray(X_WO, dtype=float)
-    return {"rotation_error_deg": rotation_angle_deg(X_WO[:3, :3], estimate.rotation),
-            "translation_error_m": float(np.linalg.norm(estimate.translation - X_WO[:3, 3]))}
+def pose_errors(R_WO, p_WO, estimate) -> dict[str, float]:
+    """``rotation_error_deg`` and ``translation_error_m`` of an estimate against the truth."""
+    return {"rotation_error_deg": rotation_angle_deg(R_WO, estimate.rotation),
+            "translation_error_m": float(np.linalg.norm(np.asarray(estimate.translation) - np.asarray(p_WO)))}
 
 
-def instance_pose_errors(model_points_O, X_WO, estimate) -> dict[str, float]:
+def instance_pose_errors(model_points_O, R_WO, p_WO, estimate) -> dict[str, float]:
     """The errors of an instance-level estimate (the known model in O, unit scale): the
     paper's ``adi`` (metres) and :func:`pose_errors`."""
-    X_WO = np.asarray(X_WO, dtype=float)
-    return {"adi": adi(model_points_O, X_WO[:3, :3], X_WO[:3, 3], estimate.rotation, estimate.translation),
-            **pose_errors(X_WO, estimate)}
+    return {"adi": adi(model_points_O, R_WO, p_WO, estimate.rotation, estimate.translation),
+            **pose_errors(R_WO, p_WO, estimate)}
 
 
 def placement_error(truth_points_W, placed_model_W) -> float:

@@ -125,7 +125,7 @@ def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
     category estimator's method with the global search) places the known object: ``N_IN``
     samples of its surface in O drawn with ``model_seed`` (exported as ``model_points_O``)."""
     builder = DiagramBuilder()
-    stack = add_action_stack(builder, scenario, episode_config or EpisodeConfig(), meshcat)
+    stack = add_action_stack(builder, scenario, config=episode_config or EpisodeConfig(), meshcat=meshcat)
     bounds = object_bounds_W(stack.world)
     if grid_margin_above_m is not None:
         planner_config = replace(planner_config,

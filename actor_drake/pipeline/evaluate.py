@@ -173,7 +173,7 @@ def analysis_rng(config: EvaluationConfig, episode: ExploreConfig, purpose: str)
 
 # --- experiment 1: reconstruction -------------------------------------------------------------
 
-def reconstruction_cloud(points, normals, rng: np.random.Generator, min_points: int = 100,
+def reconstruction_cloud(points, normals, rng: np.random.Generator, *, min_points: int = 100,
                          max_points: int = 120) -> tuple[np.ndarray, np.ndarray, bool]:
     """The cloud cut to a random size in [min_points, max_points] when larger, with its
     normals, and whether it is short (fewer than ``min_points``, then used whole)."""
@@ -220,12 +220,12 @@ def _usable_normals(normals: np.ndarray) -> np.ndarray | None:
 
 
 def reconstruction_rows(result: ExploreResult, reconstructors: dict[str, Reconstructor],
-                        rng: np.random.Generator, min_points: int = 100, max_points: int = 120) -> list[dict]:
+                        rng: np.random.Generator, *, min_points: int = 100, max_points: int = 120) -> list[dict]:
     """Experiment 1 on one episode: one row per method with CD, HD and EMD (metres)."""
     from actor_drake.metrics import reconstruction_metrics
 
     points, normals, short = reconstruction_cloud(result.tactile_points_W, result.tactile_normals_W, rng,
-                                                  min_points, max_points)
+                                                  min_points=min_points, max_points=max_points)
     base = {"object": result.config.object, "category": result.category, "seed": result.config.seed,
             "num_points": len(points), "short": short}
     rows = []
@@ -273,7 +273,7 @@ def random_rotation(rng: np.random.Generator, max_angle_rad: float) -> np.ndarra
     return Rotation.from_rotvec(axis * rng.uniform(0.0, max_angle_rad)).as_matrix()
 
 
-def perturbed_pose(rotation, translation, centre_O, rng: np.random.Generator, max_angle_rad: float,
+def perturbed_pose(rotation, translation, centre_O, rng: np.random.Generator, *, max_angle_rad: float,
                    max_offset_m: float) -> tuple[np.ndarray, np.ndarray]:
     """An initial pose ``(R, t)``: the true one turned about the model point ``centre_O``
     (in its true place) by :func:`random_rotation` and shifted by up to ``max_offset_m``."""
@@ -287,15 +287,14 @@ def perturbed_pose(rotation, translation, centre_O, rng: np.random.Generator, ma
     return R0, t0
 
 
-def pose_rows(result: ExploreResult, rng: np.random.Generator, point_counts=(20, 40, 60, 80, 100, 120),
+def pose_rows(result: ExploreResult, rng: np.random.Generator, *, point_counts=(20, 40, 60, 80, 100, 120),
               trials: int = 5, methods=POSE_METHODS, max_angle_rad: float = float(np.deg2rad(30.0)),
               max_offset_m: float = 0.02) -> list[dict]:
     """Experiment 3 on one episode: one row per point count, trial, level and method.
     Point counts above the cloud's size are skipped (the episode row records the size)."""
     from actor_drake.estimation import estimate_pose
 
-    X_WO = np.asarray(result.X_WO, dtype=float)
-    R_true, t_true = X_WO[:3, :3], X_WO[:3, 3]
+    R_true, t_true = result.X_WO.rotation().matrix(), result.X_WO.translation()
     model_O = np.asarray(result.model_points_O, dtype=float)
     models = {"instance": (model_O, False)}
     floor = {"instance": 0.0}
@@ -312,7 +311,8 @@ def pose_rows(result: ExploreResult, rng: np.random.Generator, point_counts=(20,
             continue
         for trial in range(trials):
             scene = scene_all[rng.choice(len(scene_all), n, replace=False)]
-            R0, t0 = perturbed_pose(R_true, t_true, centre_O, rng, max_angle_rad, max_offset_m)
+            R0, t0 = perturbed_pose(R_true, t_true, centre_O, rng, max_angle_rad=max_angle_rad,
+                                    max_offset_m=max_offset_m)
             initial = {"initial_rotation_error_deg": rotation_angle_deg(R_true, R0),
                        "initial_translation_error_m": float(np.linalg.norm(t0 - t_true))}
             for level, (model, with_scale) in models.items():
@@ -330,9 +330,9 @@ def pose_rows(result: ExploreResult, rng: np.random.Generator, point_counts=(20,
                     else:
                         if with_scale:
                             errors = {"adi": placement_error(result.truth_points_W, estimate.transform(model)),
-                                      **pose_errors(X_WO, estimate)}
+                                      **pose_errors(R_true, t_true, estimate)}
                         else:
-                            errors = instance_pose_errors(model, X_WO, estimate)
+                            errors = instance_pose_errors(model, R_true, t_true, estimate)
                         row.update(adi_m=errors["adi"], rotation_error_deg=errors["rotation_error_deg"],
                                    translation_error_m=errors["translation_error_m"],
                                    scale_x=float(estimate.scale[0]), scale_y=float(estimate.scale[1]),
@@ -376,9 +376,11 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
     reconstruction, pose = [], []
     if episode.planner.strategy == "nbt":
         reconstruction = reconstruction_rows(result, reconstructors, analysis_rng(config, episode, "reconstruction"),
-                                             config.cloud_min_points, config.cloud_max_points)
-        pose = pose_rows(result, analysis_rng(config, episode, "pose"), config.pose_point_counts, config.pose_trials,
-                         config.pose_methods, config.max_initial_rotation_rad, config.max_initial_translation_m)
+                                             min_points=config.cloud_min_points, max_points=config.cloud_max_points)
+        pose = pose_rows(result, analysis_rng(config, episode, "pose"), point_counts=config.pose_point_counts,
+                         trials=config.pose_trials, methods=config.pose_methods,
+                         max_angle_rad=config.max_initial_rotation_rad,
+                         max_offset_m=config.max_initial_translation_m)
     executed = sum(r.result.outcome != Outcome.REJECTED for r in result.records)
     final = exploration[-1] if exploration else {}
     row = _episode_row(episode, actions=executed, num_points=len(result.tactile_points_W),

@@ -12,7 +12,7 @@ import json
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -24,6 +24,9 @@ from actor_drake.pipeline.config import ExploreConfig, validate_explore
 from actor_drake.pipeline.results import ActionRecord, ExploreResult
 from actor_drake.files import write_text
 from actor_drake.pointcloud import write_ply
+
+if TYPE_CHECKING:
+    from actor_drake.world.scenario import Scenario
 
 #: A rejected action (unreachable, colliding) costs no robot time; this many rejections
 #: per budgeted action end the episode instead of looping.
@@ -89,23 +92,23 @@ def budget_monitor(diagram, budget: ActionBudget) -> Callable:
     return monitor
 
 
-def pose_document(method: str, X_WO, model_points_O, truth_points_W, instance=None, category=None,
+def pose_document(method: str, *, X_WO, model_points_O, truth_points_W, instance=None, category=None,
                   X_WR=None, reconstruction_R=None) -> dict:
     """pose.json: the true pose and the instance-level (the known model, unit scale) and
     category-level (the reconstruction in its frame R, with scale) estimates with their
-    errors (:mod:`actor_drake.metrics.pose`). ``instance`` and ``category`` are
+    errors (:mod:`actor_drake.metrics.pose`) against ``X_WO`` (a RigidTransform). ``instance`` and ``category`` are
     PoseEstimates, or the error (an exception) that stopped one, or None (no reconstruction).
 
     The category-level model carries no pose of its own, so its error is the mean distance
     from the true surface to the nearest point of the placed model: the ADI of the paper
     when the model is the true surface itself."""
-    X_WO = np.asarray(X_WO, dtype=float)
-    pose = {"method": method, "true": {"rotation": X_WO[:3, :3].tolist(), "translation": X_WO[:3, 3].tolist(),
+    R_WO, p_WO = X_WO.rotation().matrix(), X_WO.translation()
+    pose = {"method": method, "true": {"rotation": R_WO.tolist(), "translation": p_WO.tolist(),
                                        "scale": [1.0, 1.0, 1.0]}}
     if isinstance(instance, Exception):
         pose["instance"] = {"error": str(instance)}
     else:
-        pose["instance"] = {**instance.to_dict(), **instance_pose_errors(model_points_O, X_WO, instance)}
+        pose["instance"] = {**instance.to_dict(), **instance_pose_errors(model_points_O, R_WO, p_WO, instance)}
     if isinstance(category, Exception):
         pose["category"] = {"error": str(category)}
     elif category is None:
@@ -124,9 +127,9 @@ def _estimate(port, context):
         return error
 
 
-def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
+def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
                 progress: Callable[[ActionRecord], None] | None = None,
-                scenario=None) -> ExploreResult:
+                scenario: Scenario | None = None) -> ExploreResult:
     """Run one episode (see the module docstring); writes the outputs if ``out_dir``.
 
     ``scenario`` is the world (:class:`~actor_drake.world.scenario.Scenario`, e.g. from
@@ -175,9 +178,9 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
 
     # The truth: the object's pose in the plant at the start, and the known model's samples.
-    X_WO = world.X_WO(world.plant.GetMyContextFromRoot(context)).GetAsMatrix4()
+    X_WO = world.X_WO(world.plant.GetMyContextFromRoot(context))
     model_O = np.asarray(port("model_points_O").Eval(context))
-    truth_W = model_O @ X_WO[:3, :3].T + X_WO[:3, 3]
+    truth_W = model_O @ X_WO.rotation().matrix().T + X_WO.translation()
 
     records: list[ActionRecord] = []
     executed = 0
@@ -232,8 +235,8 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
     t0 = time.perf_counter()
     if len(tactile_W) >= 3:
         category_estimate = _estimate(port("pose_estimate"), context) if reconstruction_W is not None else None
-        result.pose = pose_document(config.estimator.method, X_WO, model_O, truth_W,
-                                    instance=_estimate(port("instance_pose_estimate"), context),
+        result.pose = pose_document(config.estimator.method, X_WO=X_WO, model_points_O=model_O,
+                                    truth_points_W=truth_W, instance=_estimate(port("instance_pose_estimate"), context),
                                     category=category_estimate,
                                     X_WR=port("reconstruction_frame").Eval(context),
                                     reconstruction_R=port("reconstruction_R").Eval(context))

@@ -7,11 +7,16 @@ z = 0, centred on the z axis), at pose ``X_WO`` in W. Metres and seconds through
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from actor_drake.actions.types import ActionResult
 from actor_drake.pipeline.config import ExploreConfig
+
+if TYPE_CHECKING:
+    import trimesh
+    from pydrake.math import RigidTransform
 
 
 @dataclass
@@ -34,14 +39,14 @@ class ActionRecord:
 class ExploreResult:
     config: ExploreConfig
     category: str | None
-    X_WO: np.ndarray                      # (4, 4) true object pose
+    X_WO: RigidTransform                  # the true object pose
     truth_points_W: np.ndarray            # (2048, 3) samples of the true surface in W
     model_points_O: np.ndarray            # (2048, 3) the same samples in O
     tactile_points_W: np.ndarray          # (N, 3)
     tactile_normals_W: np.ndarray         # (N, 3)
     records: list[ActionRecord] = field(default_factory=list)
     reconstruction_W: np.ndarray | None = None   # (2048, 3)
-    surface: object | None = None                 # trimesh.Trimesh (ball pivoting) or None
+    surface: trimesh.Trimesh | None = None        # ball pivoting, or None
     pose: dict | None = None                      # see pipeline.explore.pose_document
     metrics: dict = field(default_factory=dict)
     wall_time_s: float = 0.0

@@ -58,7 +58,7 @@ class PlannerState(SharedOnCopy):
 class NbtPlanner(LeafSystem):
     """Chooses tactile actions with the configured strategy (nbt, uniform or random)."""
 
-    def __init__(self, config: PlannerConfig, bbox, update_period_s: float = 0.05):
+    def __init__(self, config: PlannerConfig, bbox, *, update_period_s: float = 0.05):
         super().__init__()
         if not (np.isfinite(update_period_s) and update_period_s > 0):
             raise ConfigError(f"planner update period must be positive, got {update_period_s!r}")

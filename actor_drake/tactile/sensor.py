@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import GeometryId
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -77,7 +78,7 @@ class PadSpec:
     #: Pose of the pad frame P in that body's frame.
     X_BP: RigidTransform
     #: The pad's collision geometry id.
-    geometry_id: object
+    geometry_id: GeometryId
 
     @property
     def key(self) -> tuple[str, str]:

@@ -35,13 +35,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import (AddCompliantHydroelasticPropertiesForHalfSpace, AddContactMaterial,
-                              AddRigidHydroelasticProperties, Box, CollisionFilterDeclaration,
-                              GeometrySet, HalfSpace, Mesh, ProximityProperties)
+                              AddRigidHydroelasticProperties, Box, CollisionFilterDeclaration, GeometryId,
+                              GeometrySet, HalfSpace, Mesh, Meshcat, ProximityProperties, SceneGraph)
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlant
-from pydrake.multibody.tree import (FixedOffsetFrame, PdControllerGains, PrismaticJoint,
-                                    RevoluteJoint, RotationalInertia, SpatialInertia, UnitInertia)
+from pydrake.multibody.tree import (BodyIndex, FixedOffsetFrame, ModelInstanceIndex, PdControllerGains,
+                                    PrismaticJoint, RevoluteJoint, RotationalInertia, SpatialInertia, UnitInertia)
+from pydrake.systems.framework import LeafSystem
 
 from actor_drake.tactile.layout import DEFAULT_GRIPPER, FINGERS, PADS
 from actor_drake.tactile.sensor import PadSpec, TactileSensor, TactileSensorConfig
@@ -61,22 +62,22 @@ class World:
 
     scenario: Scenario
     plant: MultibodyPlant
-    scene_graph: object
+    scene_graph: SceneGraph
     #: The rig's or the UR5's model instance.
-    robot: object
-    gripper: object
+    robot: ModelInstanceIndex
+    gripper: ModelInstanceIndex
     #: Body of the gripper frame G, and the finger bodies by finger name.
-    gripper_body_index: object
-    finger_body_indices: dict[str, object]
+    gripper_body_index: BodyIndex
+    finger_body_indices: dict[str, BodyIndex]
     #: Free object body, or None when the object is welded to the world.
-    object_body_index: object | None
-    object_geometry_id: object
-    table_geometry_id: object
+    object_body_index: BodyIndex | None
+    object_geometry_id: GeometryId
+    table_geometry_id: GeometryId
     scene_object: SceneObject
     pads: list[PadSpec]
     sensor: TactileSensor | None = None
-    meshcat: object | None = None
-    visualizers: list = field(default_factory=list)
+    meshcat: Meshcat | None = None
+    visualizers: list[LeafSystem] = field(default_factory=list)
 
     def robot_desired_state_port(self):
         return self.plant.get_desired_state_input_port(self.robot)
@@ -96,8 +97,9 @@ class World:
     def object_box_W(self) -> tuple[np.ndarray, np.ndarray]:
         """Corners ``(lower, upper)`` of the object's axis-aligned bounding box in W at its
         default pose."""
-        X_WO = self.X_WO(self.plant.CreateDefaultContext()).GetAsMatrix4()
-        vertices = np.asarray(self.scene_object.mesh.vertices, dtype=float) @ X_WO[:3, :3].T + X_WO[:3, 3]
+        X_WO = self.X_WO(self.plant.CreateDefaultContext())
+        vertices = (np.asarray(self.scene_object.mesh.vertices, dtype=float) @ X_WO.rotation().matrix().T
+                    + X_WO.translation())
         return vertices.min(axis=0), vertices.max(axis=0)
 
     def X_WO(self, plant_context) -> RigidTransform:

@@ -77,7 +77,7 @@ class TaxelPublisher(LeafSystem):
     visibility, which Meshcat recordings replay (an animated ``color`` is not replayed).
     """
 
-    def __init__(self, meshcat, pads: list[PadSpec], publish_rate_hz: float = 30.0,
+    def __init__(self, meshcat, pads: list[PadSpec], *, publish_rate_hz: float = 30.0,
                  full_scale_n: float = 2.0):
         super().__init__()
         self._meshcat = meshcat
@@ -184,8 +184,8 @@ def add_visualization(builder, world, meshcat) -> list:
         params.newtons_per_meter = 100.0
         systems.append(ContactVisualizer.AddToBuilder(builder, world.plant, meshcat, params))
     if v.taxels and world.sensor is not None:
-        publisher = builder.AddSystem(TaxelPublisher(meshcat, world.pads, v.publish_rate_hz,
-                                                     v.taxel_full_scale_n))
+        publisher = builder.AddSystem(TaxelPublisher(meshcat, world.pads, publish_rate_hz=v.publish_rate_hz,
+                                                     full_scale_n=v.taxel_full_scale_n))
         publisher.set_name("taxel_publisher")
         builder.Connect(world.sensor.GetOutputPort("tactile_frame"), publisher.GetInputPort("tactile_frame"))
         builder.Connect(world.plant.get_body_poses_output_port(), publisher.GetInputPort("body_poses"))
