@@ -33,6 +33,7 @@ def make_frame(touched=None) -> TactileFrame:
         frame.points_W[i] = point
         frame.normals_W[i] = normal
         frame.forces_P[i] = [0.0, 0.0, force]
+        frame.forces_W[i] = -np.asarray(normal, dtype=float) * force  # the pad pushes the object
     return frame
 
 
@@ -43,8 +44,8 @@ def kinematics():
 
 @pytest.fixture
 def rig(kinematics):
-    # No arm follows the commands here, so the tracking check is off.
-    executor = ActionExecutor(CAN, ENVELOPE, kinematics, MotionConfig(), period_s=2e-3,
+    # No arm follows the commands here, so the tracking and blocked-line checks are off.
+    executor = ActionExecutor(CAN, ENVELOPE, kinematics, MotionConfig(blocked_tolerance_m=np.inf), period_s=2e-3,
                               tracking_tolerance_m=np.inf)
     simulator = Simulator(executor)
     context = simulator.get_mutable_context()
@@ -87,21 +88,44 @@ def test_idle_holds_the_current_pose(rig, kinematics):
     np.testing.assert_allclose(executor.GetOutputPort("gripper_desired_state").Eval(context), 0.0)
 
 
-def test_touch_stops_at_the_first_contact_and_records_it(rig):
+def test_touch_presses_after_the_first_contact_until_the_touch_force(rig):
+    """The first taxel contact starts a slow press; the pads pushing with its force limit
+    end it; then the gripper holds and records every taxel in contact."""
     executor, simulator, context = rig
+    config = MotionConfig()
     action = TouchAction(start_W=[-0.1, 0.0, 0.1], direction_W=[1, 0, 0], max_travel_m=0.15)
     send(executor, context, action)
     simulator.AdvanceTo(context.get_time() + 0.01)
     assert status(executor, context).phase == Phase.TRANSIT
     advance_until(simulator, executor, context, Phase.GUARDED)
-    start = touch_pose(action, MotionConfig())
+    start = touch_pose(action, config)
     np.testing.assert_allclose(pose(executor, context)[:3, 3], start.p_WG, atol=3e-3)
     simulator.AdvanceTo(context.get_time() + 0.2)
     moved = pose(executor, context)[:3, 3] - start.p_WG
     assert moved[0] > 0.02 and abs(moved[1]) < 1e-9 and abs(moved[2]) < 1e-9
-    point, normal = np.array([-0.033, 0.0, 0.1]), np.array([-1.0, 0.0, 0.0])
+    normal = np.array([-1.0, 0.0, 0.0])
+    first = np.array([-0.033, 0.0, 0.1])
+    limit = config.touch_force_limit_n(action.start_W[2])  # the force at this height
+    light = 0.2 * limit
     executor.GetInputPort("tactile_frame").FixValue(
-        context, make_frame({("left", "outer"): (4, point, normal, 0.3)}))
+        context, make_frame({("left", "outer"): (4, first, normal, light)}))
+    simulator.AdvanceTo(context.get_time() + 0.004)
+    assert status(executor, context).phase == Phase.PRESS
+    x_contact = pose(executor, context)[0, 3]
+    simulator.AdvanceTo(context.get_time() + 0.1)
+    assert status(executor, context).phase == Phase.PRESS
+    pressed = pose(executor, context)[0, 3] - x_contact  # on along the line, slowly
+    assert pressed == pytest.approx(0.1 * config.press_speed_m_per_s, rel=0.1)
+    # The pad conforms: more taxels read the surface; the force reaches the limit.
+    contacts = {4: (np.array([-0.0332, 0.0, 0.1]), 0.6), 3: (np.array([-0.0325, -0.009, 0.1]), 0.2),
+                5: (np.array([-0.0325, 0.009, 0.1]), 0.2)}
+    frame = make_frame()
+    for taxel, (point, share) in contacts.items():
+        i = frame.pad("left", "outer").start + taxel
+        frame.contact[i], frame.points_W[i], frame.normals_W[i] = True, point, normal
+        frame.forces_P[i] = [0.0, 0.0, share * limit]
+        frame.forces_W[i] = -normal * share * limit
+    executor.GetInputPort("tactile_frame").FixValue(context, frame)
     simulator.AdvanceTo(context.get_time() + 0.004)
     assert status(executor, context).phase == Phase.SETTLE
     stopped = pose(executor, context)
@@ -110,13 +134,37 @@ def test_touch_stops_at_the_first_contact_and_records_it(rig):
     advance_until(simulator, executor, context, Phase.DONE)
     result = status(executor, context).result
     assert result.outcome == Outcome.CONTACT
-    np.testing.assert_allclose(result.contact_points_W, [point])
-    np.testing.assert_allclose(result.contact_normals_W, [normal])
-    assert result.ray_origins_W.shape == (9, 3) and result.ray_hit.tolist() == [i == 4 for i in range(9)]
+    # One point per taxel in contact, from the settled reading (taxel 4's first reading is superseded).
+    np.testing.assert_allclose(result.contact_points_W, [contacts[i][0] for i in (3, 4, 5)])
+    np.testing.assert_allclose(result.contact_normals_W, [normal] * 3)
+    assert result.ray_origins_W.shape == (9, 3) and result.ray_hit.tolist() == [i in contacts for i in range(9)]
+    # A taxel that touched ends its ray where it touched; the others sweep on, free.
+    np.testing.assert_allclose(result.ray_ends_W[[3, 4, 5]], [contacts[i][0] for i in (3, 4, 5)])
     assert result.sim_duration_s > 0
     # The retreat ends back at the start pose; the finished result is published.
     np.testing.assert_allclose(pose(executor, context)[:3, 3], start.p_WG, atol=1e-9)
     assert executor.GetOutputPort("action_result").Eval(context) is not None
+
+
+def test_a_press_that_never_reaches_the_force_ends_at_the_indentation_cap(rig):
+    executor, simulator, context = rig
+    config = MotionConfig()
+    action = TouchAction(start_W=[-0.1, 0.0, 0.1], direction_W=[1, 0, 0], max_travel_m=0.15)
+    send(executor, context, action)
+    advance_until(simulator, executor, context, Phase.GUARDED)
+    simulator.AdvanceTo(context.get_time() + 0.2)
+    point, normal = np.array([-0.033, 0.0, 0.1]), np.array([-1.0, 0.0, 0.0])
+    executor.GetInputPort("tactile_frame").FixValue(
+        context, make_frame({("left", "outer"): (4, point, normal, 0.2 * config.touch_force_limit_n(0.1))}))
+    simulator.AdvanceTo(context.get_time() + 0.004)
+    assert status(executor, context).phase == Phase.PRESS
+    x_contact = pose(executor, context)[0, 3]
+    advance_until(simulator, executor, context, Phase.SETTLE, limit_s=2.0)
+    pressed = pose(executor, context)[0, 3] - x_contact
+    assert pressed == pytest.approx(config.touch_indentation_cap_m, abs=2.5e-3 * config.press_speed_m_per_s + 1e-6)
+    advance_until(simulator, executor, context, Phase.DONE)
+    result = status(executor, context).result
+    assert result.outcome == Outcome.CONTACT and len(result.contact_points_W) == 1
 
 
 def test_touch_without_contact_is_a_miss_with_free_rays(rig):

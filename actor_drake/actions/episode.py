@@ -185,6 +185,11 @@ class Episode:
         self.plant_context = self.world.plant.GetMyContextFromRoot(context)
         self._num_actions = 0
         self._X_WO_start = self.world.X_WO(self.plant_context).GetAsMatrix4()
+        # The object's extreme points: a rigid motion moves no point of it farther than these.
+        self._hull_O = np.asarray(self.world.scene_object.mesh.convex_hull.vertices, dtype=float)
+        #: Largest displacement of any point of the object during the last action, from
+        #: where it was when the action began (sampled every ``poll_s``), metres.
+        self.last_action_peak_displacement_m = 0.0
 
     @property
     def time_s(self) -> float:
@@ -197,6 +202,11 @@ class Episode:
     def object_displacement_m(self) -> float:
         """How far the object's origin has moved since the episode began."""
         return float(np.linalg.norm(self.object_position_W() - self._X_WO_start[:3, 3]))
+
+    def object_points_W(self) -> np.ndarray:
+        """The object's convex-hull vertices where the object is now."""
+        X = self.world.X_WO(self.plant_context).GetAsMatrix4()
+        return self._hull_O @ X[:3, :3].T + X[:3, 3]
 
     def run(self, action: TouchAction | PinchAction) -> ActionResult:
         """Execute one action to its end and return what it found. Each call is a new
@@ -212,6 +222,8 @@ class Episode:
         action = stamped(action, self._num_actions)
         self._action_port.FixValue(context, action)
         deadline = self.time_s + self.config.action_timeout_s
+        points_before = self.object_points_W()
+        peak = 0.0
         while True:
             status = self._status_port.Eval(context)
             if status.done and status.action is not None and status.action.action_id == action.action_id:
@@ -223,6 +235,8 @@ class Episode:
                                       f"(phase {status.phase.value})")
                 break
             self.simulator.AdvanceTo(self.time_s + self.config.poll_s)
+            peak = max(peak, float(np.linalg.norm(self.object_points_W() - points_before, axis=1).max()))
+        self.last_action_peak_displacement_m = peak
         return replace(result, wall_duration_s=time.perf_counter() - wall_start)
 
     def run_all(self, actions: Iterable[TouchAction | PinchAction],

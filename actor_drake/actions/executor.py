@@ -26,11 +26,14 @@ Ports (all declared in the constructor):
 Sequence (:class:`Phase`): ``transit`` (collision-free, see
 :func:`~actor_drake.actions.motion.plan_transit`; the fingers close for a touch and
 open for a pinch on the way) -> ``guarded`` (the straight line; stops at the first
-taxel contact, read at the executor's 1 ms period from the sensor's latest frame) ->
-for a pinch ``closing`` (each finger closes until its inner pad carries
-``pinch_force_n``, so an off-centre object is not pushed) -> ``settle`` (hold still,
-then record contact points, normals and the swept taxel rays) -> for a pinch
-``opening`` -> ``retreat`` (back to the start pose) -> ``done``. Actions that fail the
+taxel contact, read at the executor's period from the sensor's latest frame) -> for a
+touch ``press`` (on along the line at ``press_speed_m_per_s`` until the pads push with
+``touch_force_n`` or the pad has gone ``touch_indentation_cap_m`` past the first
+contact, so the compliant pad conforms to the surface), for a pinch ``closing`` (each
+finger closes until its inner pad carries ``pinch_force_n``, so an off-centre object is
+not pushed) -> ``settle`` (hold still, then record every taxel in contact, each with its
+own point and normal, and the swept taxel rays) -> for a pinch ``opening`` ->
+``retreat`` (back to the start pose) -> ``done``. Actions that fail the
 checks of :func:`~actor_drake.actions.action_plan.plan_action` finish at once as
 ``rejected`` with the reason. A phase still running ``MotionConfig.phase_overrun_limit_s``
 after its planned end is aborted (``rejected``, with the phase named), the fingers open
@@ -69,6 +72,7 @@ class Phase(str, enum.Enum):
     IDLE = "idle"
     TRANSIT = "transit"
     GUARDED = "guarded"
+    PRESS = "press"
     CLOSING = "closing"
     SETTLE = "settle"
     OPENING = "opening"
@@ -244,7 +248,7 @@ class ActionExecutor(LeafSystem):
             return self._with_deadline(state, self._abort(
                 state, inputs, f"the {state.phase.value} phase did not end within "
                 f"{self._config.phase_overrun_limit_s:g} s of its planned end"))
-        if state.phase in (Phase.TRANSIT, Phase.GUARDED, Phase.RETREAT) and self._check_due(inputs.t_s):
+        if state.phase in (Phase.TRANSIT, Phase.GUARDED, Phase.PRESS, Phase.RETREAT) and self._check_due(inputs.t_s):
             error = self._tracking_error(state, inputs)
             if error > self._tracking_tolerance_m:
                 return self._with_deadline(state, self._abort(
@@ -253,6 +257,7 @@ class ActionExecutor(LeafSystem):
         handler = {
             Phase.TRANSIT: self._after_transit,
             Phase.GUARDED: self._during_guarded,
+            Phase.PRESS: self._during_press,
             Phase.CLOSING: self._during_closing,
             Phase.SETTLE: self._after_settle,
             Phase.OPENING: self._after_opening,
@@ -353,8 +358,34 @@ class ActionExecutor(LeafSystem):
             fingers = tuple(ramp.towards(0.0, t, closing) for ramp in state.fingers)
             return replace(state, phase=Phase.CLOSING, motion=CartesianPath.hold(stop, t),
                            fingers=fingers, recording=recording)
-        return replace(state, phase=Phase.SETTLE, motion=CartesianPath.hold(stop, t),
-                       phase_end_s=t + self._config.settle_s, recording=recording)
+        if touched:
+            # Go on pressing, slowly, along the same line (see _during_press).
+            config = self._config
+            press = CartesianPath.through(stop, [(stop.moved(state.plan.direction_W * config.touch_indentation_cap_m),
+                                                  config.press_speed_m_per_s)], config)
+            return replace(state, phase=Phase.PRESS, motion=press.starting_at(t), recording=recording)
+        return self._settle_at(replace(state, recording=recording), stop, t)
+
+    def _settle_at(self, state: ExecutorState, pose: GripperPose, t_s: float) -> ExecutorState:
+        return replace(state, phase=Phase.SETTLE, motion=CartesianPath.hold(pose, t_s),
+                       phase_end_s=t_s + self._config.settle_s)
+
+    def _during_press(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
+        """A touch after its first contact: press on until the pads push with
+        ``touch_force_n``, the indentation cap is reached, or something no taxel senses
+        pushes back; then hold where the line is (the arm where it is, if blocked)."""
+        t, config = inputs.t_s, self._config
+        if self._pads_force_n(inputs.frame) >= config.touch_force_limit_n(float(state.action.start_W[2])):
+            # Keep this reading: the contact rings a little while the arm holds (see _after_settle).
+            recording = replace(state.recording, stops=state.recording.stops + ((inputs.frame, None),))
+            return self._settle_at(replace(state, recording=recording), state.motion.pose_at(t), t)
+        if inputs.unsensed_force_n > config.unsensed_force_n or self._blocked(state, inputs):
+            note = ("the press stopped where something no taxel senses pushed back (a finger link or a "
+                    f"pad's rim; {inputs.unsensed_force_n:.1f} N)")
+            return self._settle_at(replace(state, note=note), self._measured_pose(state, inputs), t)
+        if t >= state.motion.end_time_s:
+            return self._settle_at(state, state.motion.end, t)
+        return state
 
     def _blocked(self, state: ExecutorState, inputs: ExecutorInputs) -> bool:
         """Whether the slow part of a guarded move lags by more than ``blocked_tolerance_m``
@@ -371,6 +402,14 @@ class ActionExecutor(LeafSystem):
         t = inputs.t_s
         fingers, stopped = list(state.fingers), list(state.finger_stopped)
         recording = state.recording
+        if inputs.unsensed_force_n > self._config.unsensed_force_n:
+            # A finger's link or a pad's rim, not a sensing face, meets the object (a pinch
+            # that grazes its side): stop both fingers before they push it away.
+            fingers = tuple(ramp.stopped(t) for ramp in fingers)
+            note = ("the closing stopped where something no taxel senses pushed back (a finger's side "
+                    f"or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
+            return replace(state, phase=Phase.SETTLE, fingers=fingers, finger_stopped=(True, True),
+                           phase_end_s=t + self._config.settle_s, note=note)
         for i, finger in enumerate(FINGERS):
             if stopped[i]:
                 continue
@@ -390,6 +429,12 @@ class ActionExecutor(LeafSystem):
     def _after_settle(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
         t = inputs.t_s
         if t < state.phase_end_s:
+            # The held contact rings (the arm, the soft pads): a taxel near the threshold may
+            # read contact in one frame and not the next. Keep every frame that shows a
+            # taxel in contact not seen before, so each taxel that touched gives its point.
+            if _adds_contacts(state.recording.stops, inputs.frame):
+                return replace(state, recording=replace(state.recording,
+                                                        stops=state.recording.stops + ((inputs.frame, None),)))
             return state
         result = self._record(state, inputs)
         if isinstance(state.action, PinchAction):
@@ -440,8 +485,8 @@ class ActionExecutor(LeafSystem):
             return replace(state, phase=Phase.OPENING, motion=CartesianPath.hold(here, t),
                            fingers=tuple(ramp.towards(open_q, t, speed) for ramp in fingers),
                            pending=result)
-        if state.plan is not None and state.phase in (Phase.GUARDED, Phase.CLOSING, Phase.SETTLE,
-                                                      Phase.OPENING):
+        if state.plan is not None and state.phase in (Phase.GUARDED, Phase.PRESS, Phase.CLOSING,
+                                                      Phase.SETTLE, Phase.OPENING):
             retreat = state.plan.retreat_from(here, self._config).starting_at(t)
             return replace(state, phase=Phase.RETREAT, motion=retreat, fingers=fingers, pending=result)
         return replace(state, phase=Phase.DONE, motion=CartesianPath.hold(here, t), fingers=fingers,
@@ -469,32 +514,39 @@ class ActionExecutor(LeafSystem):
             return 0.0
         return float(frame.forces_P[frame.pad(*pad), 2].sum())
 
+    @staticmethod
+    def _pads_force_n(frame) -> float:
+        """Magnitude of the total force all pads apply (the leading pad's, in a clean touch)."""
+        if frame is None:
+            return 0.0
+        return float(np.linalg.norm(frame.forces_W.sum(axis=0)))
+
     def _record(self, state: ExecutorState, inputs: ExecutorInputs) -> ActionResult:
         """Contact points, normals and swept rays of the action.
 
-        Points come from the settled reading and from the readings at which motions
-        stopped on contact (merged within 1 mm). A ray hits where its taxel was in
-        contact at its sweep's stop, or, for the pads still pressing, now.
+        Every taxel in contact gives one point and normal: from the settled reading, or,
+        for a taxel no longer in contact then, from the first reading at which a motion
+        stopped on contact with it in contact (a finger that stopped before the other, a
+        descent that stopped on the tips). A ray hits where its taxel touched: it ends at
+        that taxel's contact point; the ray of a taxel that never touched ends where the
+        taxel ended its sweep (its stop, or now for the pads still pressing) and is free.
         """
         recording, frame = state.recording, inputs.frame
-        readings = [(frame, None)] + list(recording.stops)
-        points, normals = [], []
-        for reading, _ in readings:
-            if reading is not None and reading.in_contact:
-                p, n = reading.touched_points_W()
-                points.append(p)
-                normals.append(n)
-        points, normals = _merge_points(points, normals)
+        readings = [(reading, pads) for reading, pads in [(frame, None)] + list(recording.stops)
+                    if reading is not None]
+        points, normals = _per_taxel_contacts(readings)
+        in_contact = ~np.isnan(points[:, 0]) if len(points) else np.zeros(0, dtype=bool)
         origins, ends, hits = [], [], []
         for pad, start in recording.sweep_start_W.items():
             end = recording.sweep_end_W.get(pad)
+            end = (self._taxels_W(inputs, pad) if end is None else end).copy()
+            taxels = readings[0][0].pad(*pad) if readings else slice(0, 0)
+            hit = in_contact[taxels] if readings else np.zeros(len(start), dtype=bool)
+            end[hit] = points[taxels][hit]
             origins.append(start)
-            ends.append(self._taxels_W(inputs, pad) if end is None else end)
-            hit = np.zeros(len(start), dtype=bool)
-            for reading, pads in readings:
-                if reading is not None and (pads is None or pad in pads):
-                    hit |= reading.contact[reading.pad(*pad)]
+            ends.append(end)
             hits.append(hit)
+        points, normals = points[in_contact], normals[in_contact]
         outcome = Outcome.CONTACT if len(points) else Outcome.MISS
         return ActionResult(
             state.action, outcome, contact_points_W=points, contact_normals_W=normals,
@@ -547,12 +599,36 @@ class ActionExecutor(LeafSystem):
         output.set_value(self.get_state(context).result)
 
 
-def _merge_points(points: list[np.ndarray], normals: list[np.ndarray], tolerance_m: float = 1e-3):
-    """Concatenate point sets, dropping points within ``tolerance_m`` of an earlier set's."""
-    kept_p, kept_n = np.zeros((0, 3)), np.zeros((0, 3))
-    for p, n in zip(points, normals):
-        if len(kept_p) and len(p):
-            distance = np.linalg.norm(p[:, None, :] - kept_p[None, :, :], axis=2).min(axis=1)
-            p, n = p[distance > tolerance_m], n[distance > tolerance_m]
-        kept_p, kept_n = np.concatenate([kept_p, p]), np.concatenate([kept_n, n])
-    return kept_p, kept_n
+def _adds_contacts(stops, frame) -> bool:
+    """Whether ``frame`` has a taxel in contact that no reading in ``stops`` had."""
+    if frame is None or not frame.in_contact:
+        return False
+    seen = np.zeros_like(frame.contact)
+    for reading, pads in stops:
+        if pads is None:
+            seen |= reading.contact
+        else:
+            for pad in pads:
+                seen[reading.pad(*pad)] |= reading.contact[reading.pad(*pad)]
+    return bool((frame.contact & ~seen).any())
+
+
+def _per_taxel_contacts(readings) -> tuple[np.ndarray, np.ndarray]:
+    """Each taxel's contact point and normal from the first of ``readings`` (``(frame,
+    pads)``; pads None: all) in which it is in contact, ``(N, 3)`` over all taxels, NaN
+    where it is in contact in none."""
+    if not readings:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    first = readings[0][0]
+    points = np.full_like(first.points_W, np.nan)
+    normals = np.full_like(first.normals_W, np.nan)
+    for reading, pads in readings:
+        eligible = reading.contact.copy()
+        if pads is not None:
+            allowed = np.zeros_like(eligible)
+            for pad in pads:
+                allowed[reading.pad(*pad)] = True
+            eligible &= allowed
+        take = eligible & np.isnan(points[:, 0])
+        points[take], normals[take] = reading.points_W[take], reading.normals_W[take]
+    return points, normals

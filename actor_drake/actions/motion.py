@@ -68,6 +68,32 @@ class MotionConfig:
     finger_speed_m_per_s: float = 0.25
     #: A pinch holds once a finger's inner pad carries this normal force (newtons).
     pinch_force_n: float = 1.0
+    #: After a touch's first taxel contact the gripper goes on pressing along the line, at
+    #: ``press_speed_m_per_s``, so that the soft pad conforms to the surface and several
+    #: taxels read it, until its pads push the object with ``touch_force_limit_n`` (the
+    #: leading pad's force, in a clean touch) or the pad has gone
+    #: ``touch_indentation_cap_m`` past the first contact. The limit is set by what keeps
+    #: the objects still, far below the sensors' ranges (XELA uSkin and Contactile
+    #: PapillArray taxels read up to a few newtons each): a push F at height h slides an
+    #: object of mass m once F > mu m g and tips it once F h > m g r (r: its foot's
+    #: radius). The lightest test object, cup_1 (172 g, foot 31 mm, on a table whose
+    #: friction against glass is 0.62), slides at 1.04 N and has a righting moment m g r
+    #: of 0.052 N m; the wine glass (245 g) 1.48 N and 0.084 N m. Hence a force of at most
+    #: ``touch_force_n`` = 0.6 of the smallest sliding force, and a moment about the
+    #: table of at most ``touch_moment_nm`` = 0.8 of the smallest righting moment: 0.4 N
+    #: at 10 cm, 0.21 N at the wine glass's bowl (19 cm). ``benchmarks/bench_actions.py``
+    #: measures the displacement per touch on every test object.
+    touch_force_n: float = 0.6
+    touch_moment_nm: float = 0.04
+    #: Speed of that press: a 100 Hz sensor period moves the pad 0.1 mm, a few hundredths
+    #: of a newton on the soft pads (the approach's own overshoot after the first contact,
+    #: at ``guarded_speed_m_per_s``, is larger).
+    press_speed_m_per_s: float = 0.01
+    #: The press ends this far past where the first taxel contact was read (metres),
+    #: whatever the force: less than the pads' half-thickness (3 mm, where their pressure
+    #: field peaks; see world.gripper_model), so a pad never bottoms out, and a bound on
+    #: how far an object that gives way is pushed.
+    touch_indentation_cap_m: float = 0.0025
     #: Pause after a stop before recording, so that the sensor reads the settled contact.
     settle_s: float = 0.03
     #: A phase of an action still running this long after its planned end (its motion, the
@@ -75,6 +101,11 @@ class MotionConfig:
     #: fingers open and the gripper retreats. Phases end on time by construction; this
     #: keeps one that cannot (a contact that never releases a finger) from stalling the run.
     phase_overrun_limit_s: float = 2.0
+
+    def touch_force_limit_n(self, height_m: float) -> float:
+        """The force at which a touch's press stops, for a pad centre ``height_m`` above the
+        table: ``touch_force_n``, less where ``touch_moment_nm`` binds."""
+        return min(self.touch_force_n, self.touch_moment_nm / max(height_m, 1e-3))
 
 
 def R_WG(yaw_rad: float) -> np.ndarray:
