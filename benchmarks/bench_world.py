@@ -1,7 +1,7 @@
 """Real-time factor of the Drake world with and without the tactile sensor and Meshcat.
 
 Cases (rig, 1 ms lagged, polygon surfaces, the test can free on the table):
-- squeeze: the fingers close on the can at 40 N and hold (diagrams/squeeze_can.yaml);
+- squeeze: the fingers close on the can at 2 N and hold (diagrams/squeeze_can.yaml);
 - free motion: the open gripper travels through the air beside the can.
 Each runs with the sensor and without it (the same scene, the sensor disabled), and
 with and without Meshcat (visualiser, contact forces, taxel publisher). The ratio is

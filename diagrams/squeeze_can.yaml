@@ -3,7 +3,7 @@ robot: rig
 object:
   name: can
 gripper:
-  max_grip_force_n: 40.0
+  max_grip_force_n: 2.0
 keyframes:
   - {time_s: 0.0, position_m: [0.0, 0.0, 0.275], opening_m: 0.14}
   - {time_s: 0.5, position_m: [0.0, 0.0, 0.275], opening_m: 0.0}

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from actor_drake.errors import ConfigError
-from actor_drake.world.scenario import Scenario, load_scenario, loads_scenario, validate
+from actor_drake.world.scenario import Scenario, SensorSettings, load_scenario, loads_scenario, validate
 
 DIAGRAMS = Path(__file__).resolve().parents[1] / "diagrams"
 
@@ -32,7 +32,7 @@ def test_example_scenarios_load(path):
 
 def test_yaml_names_only_what_differs():
     scenario = loads_scenario("sensor: {update_rate_hz: 50}\nobject: {name: cup_1, position_m: [0.1, 0, 0]}")
-    assert scenario.sensor.update_rate_hz == 50.0 and scenario.sensor.baseline_force_n == 0.5
+    assert scenario.sensor.update_rate_hz == 50.0 and scenario.sensor.baseline_force_n == SensorSettings().baseline_force_n
     assert scenario.object.name == "cup_1" and scenario.object.position_m == [0.1, 0.0, 0.0]
 
 

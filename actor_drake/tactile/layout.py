@@ -34,8 +34,9 @@ class PadLayout:
     pitch_m: float
     #: Pad surface size (x, y) in metres; each taxel owns a pitch x pitch cell of it.
     size_m: tuple[float, float]
-    #: Pad thickness (compliant layer) in metres.
-    thickness_m: float = 0.004
+    #: Pad thickness (the compliant layer) in metres: 6 mm, so that the soft pads conform
+    #: by up to 3 mm (their half-thickness; see world.gripper_model) without bottoming out.
+    thickness_m: float = 0.006
 
     @property
     def num_taxels(self) -> int:
@@ -54,7 +55,7 @@ INNER_PAD = PadLayout("inner", rows=4, cols=4, pitch_m=0.0065, size_m=(0.026, 0.
 #: Outer face, Contactile PapillArray-like 3x3 (pitch 9 mm, 27 x 27 mm).
 OUTER_PAD = PadLayout("outer", rows=3, cols=3, pitch_m=0.009, size_m=(0.027, 0.027))
 #: Fingertip, 6x1 along the finger's width (pitch 4.5 mm, 27 x 4.5 mm).
-TIP_PAD = PadLayout("tip", rows=1, cols=6, pitch_m=0.0045, size_m=(0.027, 0.0045))
+TIP_PAD = PadLayout("tip", rows=1, cols=6, pitch_m=0.0045, size_m=(0.027, 0.0045), thickness_m=0.004)
 
 PADS = (INNER_PAD, OUTER_PAD, TIP_PAD)
 FINGERS = ("left", "right")

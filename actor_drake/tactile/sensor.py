@@ -61,8 +61,12 @@ from actor_drake.tactile.taxels import (TAU_F, TaxelGrid, bin_faces, contact_fla
 class TactileSensorConfig:
     #: Periodic update rate; the XELA and Contactile arrays stream at about 100 Hz.
     update_rate_hz: float = 100.0
-    #: Baseline of the normalised signal, newtons (contact from 0.1 x baseline).
-    baseline_force_n: float = 0.5
+    #: Baseline of the normalised signal, newtons: with tau_f = 1.1 a taxel reports contact
+    #: from 0.1 x baseline = 0.02 N, a couple of grams, about what the real arrays resolve.
+    #: (The first release used 0.5 N, contact from 0.05 N: a touch light enough to leave a
+    #: 172 g cup standing spreads over too few taxels at that threshold; 0.3 N over six
+    #: taxels is 0.05 N each.)
+    baseline_force_n: float = 0.2
     tau_f: float = TAU_F
 
 

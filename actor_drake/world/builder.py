@@ -221,7 +221,7 @@ def _add_ur5(plant: MultibodyPlant, parser: Parser, scenario: Scenario, gripper_
 
 def _add_gripper(plant: MultibodyPlant, parser: Parser, scenario: Scenario):
     g = scenario.gripper
-    (gripper,) = parser.AddModels(str(gripper_model.MODEL_DIR / gripper_model.SDF_NAME))
+    (gripper,) = parser.AddModels(g.model_sdf or str(gripper_model.MODEL_DIR / gripper_model.SDF_NAME))
     opening = scenario.keyframes[0].opening_m if scenario.keyframes else g.initial_opening_m
     for finger in FINGERS:
         joint = plant.GetJointByName(gripper_model.finger_joint_name(finger), gripper)

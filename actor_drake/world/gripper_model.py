@@ -24,11 +24,32 @@ Model (frame names as in :mod:`actor_drake.tactile.layout`):
   vertex grid subdivides every taxel cell into ``k x k`` columns, so no contact
   polygon ever straddles two taxels (see :mod:`actor_drake.tactile.taxels`).
 
-Pad material (:class:`PadMaterial`): an elastomer skin. Hydroelastic modulus
-5e5 Pa (Drake's pressure is ``E * depth / H`` with ``H`` the pad's half-thickness,
-2 mm, so a 0.1 mm press over a whole inner pad carries about 17 N and a 40 N grasp
-sinks about 0.25 mm, well inside the linear part of the field), Hunt-Crossley
-dissipation 5 s/m, friction 0.9 (silicone on glass).
+Pad materials (:data:`PAD_MATERIALS`): soft elastomer, Hunt-Crossley dissipation 5 s/m,
+friction 0.9 (silicone on glass). Drake's pressure inside a pad is ``E * depth / H``, ``H``
+its half-thickness (3 mm for the 6 mm inner and outer pads, where the field peaks), so a
+pad acts as a bed of springs of ``E / H`` pascals per metre of indentation. The moduli are
+chosen so that the pads conform as the real arrays do, with forces that leave the objects
+still (see ``MotionConfig.touch_force_n``):
+
+- outer (Contactile PapillArray-like 3x3, the leading pad of a touch): ``E`` = 1.5 kPa,
+  ``E / H`` = 5e5 Pa/m. Pressed against the can's wall (radius 33 mm) with 0.3 N it sinks
+  about 1.7 mm and the contact is about 2 x 11 mm wide, across two of the 9 mm taxel
+  columns (the soft pillars of the real array deflect by millimetres as well). The first
+  release's 5e5 Pa over 2 mm (2.5e8 Pa/m) sank 0.02 mm: a line contact on one column,
+  1 to 3 taxels at any force an object can take.
+- inner (XELA uSkin-like 4x4, the pinch's pads): ``E`` = 12 kPa, ``E / H`` = 4e6 Pa/m: the
+  pinch's 1 N per pad sinks about 0.9 mm on the can, a contact about 2 x 8 mm wide across
+  the two middle and into the outer 6.5 mm columns. Stiffer, the 1 N patch would stay on
+  the two middle columns; softer, the pad would bottom out (its pressure peaks at the
+  half-thickness, and a finger that closes past it meets less resistance the deeper it
+  goes) before carrying a firm grasp. These pads take a 2 N squeeze of the can at the
+  gripper's closing speed (``diagrams/squeeze_can.yaml``), not the first release's 40 N:
+  the compliant model is linear where a real skin stiffens as it compresses.
+- tip (6x1 strip, the descent's guard): as in the first release, ``E`` = 0.5 MPa over a
+  4 mm thickness: it only has to stop the descent on the object's top.
+
+The inner and outer pads are 6 mm thick, the tip pad 4 mm; the finger link between the
+inner and outer pads is the remaining 4 mm of the 16 mm finger.
 """
 
 from __future__ import annotations
@@ -62,12 +83,20 @@ FINGER_RECESS_M = 0.006
 
 @dataclass(frozen=True)
 class PadMaterial:
-    """Contact material of the compliant tactile pads."""
+    """Contact material of a compliant tactile pad."""
 
-    hydroelastic_modulus_pa: float = 5.0e5
+    hydroelastic_modulus_pa: float
     hunt_crossley_dissipation_s_per_m: float = 5.0
     mu_static: float = 0.9
     mu_dynamic: float = 0.9
+
+
+#: Material of each pad, by pad name (see the module docstring for the values).
+PAD_MATERIALS: dict[str, PadMaterial] = {
+    "inner": PadMaterial(hydroelastic_modulus_pa=1.2e4),
+    "outer": PadMaterial(hydroelastic_modulus_pa=1.5e3),
+    "tip": PadMaterial(hydroelastic_modulus_pa=5.0e5),
+}
 
 
 @dataclass(frozen=True)
@@ -208,9 +237,10 @@ _PAD_RGBA = {"inner": (0.15, 0.35, 0.85, 1.0), "outer": (0.95, 0.55, 0.1, 1.0),
              "tip": (0.2, 0.7, 0.3, 1.0)}
 
 
-def gripper_sdf(geometry: GripperGeometry = DEFAULT_GRIPPER, material: PadMaterial = PadMaterial(),
-                inertia: GripperInertia = GripperInertia()) -> str:
-    """The SDFormat text of the gripper; pad meshes are referenced by relative URI."""
+def gripper_sdf(geometry: GripperGeometry = DEFAULT_GRIPPER, materials: dict[str, PadMaterial] = PAD_MATERIALS,
+                inertia: GripperInertia = GripperInertia(), pads: tuple[PadLayout, ...] = PADS) -> str:
+    """The SDFormat text of the gripper; pad meshes are referenced by relative URI.
+    ``pads`` may change the pads' thickness, not where their surfaces and taxels are."""
     g = geometry
     half_stroke = g.stroke_m / 2.0
     housing = (*g.housing_size_xy_m, g.housing_z_m[1] - g.housing_z_m[0])
@@ -231,7 +261,7 @@ def gripper_sdf(geometry: GripperGeometry = DEFAULT_GRIPPER, material: PadMateri
     links = [f'<link name="gripper_base">{_inertial_at(inertia.base_mass_kg, (0.09, 0.064, 0.12), (0, 0, 0.06))}'
              + "".join(base_parts) + "</link>"]
     joints = []
-    layouts = {pad.name: pad for pad in PADS}
+    layouts = {pad.name: pad for pad in pads}
     frames = pad_frames_F(g)
     pad_z_low = g.tcp_z_m - g.pad_center_from_tip_m - layouts["inner"].size_m[1] / 2.0
     for finger, sign in zip(FINGERS, (1.0, -1.0)):
@@ -251,8 +281,9 @@ def gripper_sdf(geometry: GripperGeometry = DEFAULT_GRIPPER, material: PadMateri
         for part, (size, xyz) in (("upper", upper), ("web", web)):
             parts.append(_box_visual(f"{finger}_{part}_visual", size, xyz, _GREY))
             parts.append(_box_collision(f"{finger}_{part}_collision", size, xyz))
-        for pad in PADS:
+        for pad in pads:
             X = frames[(finger, pad.name)]
+            material = materials[pad.name]
             rpy = _rpy(X[:3, :3])
             # The visual box, centred half a thickness below the sensing surface.
             centre = X[:3, 3] - X[:3, 2] * pad.thickness_m / 2.0
@@ -288,21 +319,23 @@ def gripper_sdf(geometry: GripperGeometry = DEFAULT_GRIPPER, material: PadMateri
 
 
 def model_files(geometry: GripperGeometry = DEFAULT_GRIPPER,
-                material: PadMaterial = PadMaterial()) -> dict[str, str]:
+                materials: dict[str, PadMaterial] = PAD_MATERIALS,
+                pads: tuple[PadLayout, ...] = PADS) -> dict[str, str]:
     """File name -> text of every file of the model."""
-    files = {SDF_NAME: gripper_sdf(geometry, material)}
-    for pad in PADS:
+    files = {SDF_NAME: gripper_sdf(geometry, materials, pads=pads)}
+    for pad in pads:
         vertices, tets = pad_tetrahedra(pad)
         files[pad_mesh_name(pad)] = vtk_text(vertices, tets, f"{pad.name} tactile pad, pad frame P")
     return files
 
 
 def write_model(out_dir: Path | str = MODEL_DIR, geometry: GripperGeometry = DEFAULT_GRIPPER,
-                material: PadMaterial = PadMaterial()) -> Path:
+                materials: dict[str, PadMaterial] = PAD_MATERIALS,
+                pads: tuple[PadLayout, ...] = PADS) -> Path:
     """Write the model's files into ``out_dir``; returns the SDFormat file's path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    for name, text in model_files(geometry, material).items():
+    for name, text in model_files(geometry, materials, pads).items():
         (out_dir / name).write_text(text)
     return out_dir / SDF_NAME
 

@@ -49,6 +49,10 @@ class GripperSettings:
     kd_n_s_per_m: float = 60.0
     #: Inner-surface gap at t = 0, metres (0 closed, 0.14 fully open).
     initial_opening_m: float = 0.14
+    #: The gripper's SDFormat file; empty: the shipped model (``models/robotiq_2f140``, written
+    #: by ``actor_drake.world.gripper_model``, which can write variants with other pad
+    #: materials). Its pads must sit where ``actor_drake.tactile.layout`` puts them.
+    model_sdf: str = ""
 
 
 @dataclass
@@ -84,8 +88,9 @@ class SensorSettings:
     #: Rate of the sensor's periodic update (XELA uSkin streams at about 100 Hz).
     update_rate_hz: float = 100.0
     #: Baseline of the normalised reading ``(baseline + |F|) / baseline``: with the
-    #: paper's tau_f = 1.1 a taxel reports contact from 0.1 x baseline = 0.05 N.
-    baseline_force_n: float = 0.5
+    #: paper's tau_f = 1.1 a taxel reports contact from 0.1 x baseline = 0.02 N, about
+    #: what the XELA and Contactile arrays resolve (see tactile.sensor).
+    baseline_force_n: float = 0.2
     tau_f: float = 1.1
 
 
@@ -201,6 +206,8 @@ def validate(scenario: Scenario) -> Scenario:
     _check(g.kp_n_per_m > 0 and g.kd_n_s_per_m >= 0, "scenario: gripper gains must be positive")
     _check(0 <= g.initial_opening_m <= 0.14,
            f"scenario: gripper.initial_opening_m must be in [0, 0.14] m, got {g.initial_opening_m}")
+    _check(not g.model_sdf or Path(g.model_sdf).is_file(),
+           f"scenario: gripper.model_sdf not found: {g.model_sdf}")
     _finite(s.rig.rpy_deg, 3, "rig.rpy_deg")
     if s.ur5.initial_q_rad:
         _finite(s.ur5.initial_q_rad, 6, "ur5.initial_q_rad")
