@@ -1,16 +1,29 @@
 """Tactile actions proposed by the planners, executed on the simulated UR5: how many run, touch
-and miss, how far they move the object, and what they cost in wall and simulated time.
+and miss, how many tactile points each kind of action records, how far they move the object,
+and what they cost in wall and simulated time; the touch as it was (``before``) next to the
+touch that presses until the pad conforms (``after``), measured in the same run.
 
-For every test object (``actor_drake.objects.TEST_OBJECTS``, placed at the origin) and every
-strategy (nbt, uniform, random) one Episode runs the planner's next action, feeds the result
-back, and repeats N times (rejected actions count: the table shows the fraction of proposals
-that were rejected, executed with contact, or executed as a miss). The planner's grid ends
-3 cm above the object's box, as in ``actor-drake explore``. Displacement is the largest move
-of the object's origin after any one executed touch (targets: < 20 % rejected, < 2 mm).
-Wall seconds per touch and per pinch are next to simulated seconds (real-time factor); the
-machine is shared, so compare runs made together.
+For every test object (``actor_drake.objects.TEST_OBJECTS``, placed at the origin), strategy
+(nbt, uniform, random) and variant, one Episode runs the planner's next action, feeds the
+result back, and repeats N times (rejected actions count: the table shows the fraction of
+proposals that were rejected or touched the object). The planner's grid ends 3 cm above the
+object's box, as in ``actor-drake explore``.
 
-    .venv/bin/python benchmarks/bench_actions.py [N] [object ...] [--strategies nbt,random]
+Variants:
+
+- ``before``: the touch of the first release: it stops at the first taxel contact; pads 4 mm
+  thick with a hydroelastic modulus of 5e5 Pa; taxel contact from 0.05 N (baseline 0.5 N).
+- ``after``: the defaults: the press to ``MotionConfig.touch_force_n``, the soft pads of
+  ``actor_drake.world.gripper_model.PAD_MATERIALS``, the sensor's default baseline.
+
+Columns: points per touch, per pinch and per executed action; ``first3``: the points of the
+first three executed actions (NBT's random start: touches); object displacement per touch:
+the largest distance any point of the object (its convex hull's vertices) moved from where it
+was when the touch began, sampled every 20 ms through the touch, max and 95th percentile over
+the touches of the row; wall and simulated seconds per touch and per pinch. The machine may be
+shared: compare wall times only within one run.
+
+    .venv/bin/python -m benchmarks actions [N] [object ...] [--strategies nbt,random] [--variants before,after]
 """
 
 from __future__ import annotations
@@ -18,20 +31,48 @@ from __future__ import annotations
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from actor_drake import objects
-from actor_drake.actions.episode import Episode
+from actor_drake.actions.episode import Episode, EpisodeConfig
+from actor_drake.actions.motion import MotionConfig
 from actor_drake.actions.types import Outcome, TouchAction
 from actor_drake.planning.planner import STRATEGIES, PlannerConfig, make_planner
+from actor_drake.tactile.layout import PADS
+from actor_drake.world import gripper_model
 from actor_drake.world.scenario import Scenario
 
 GRID_MARGIN_ABOVE_M = 0.03
+#: Simulated time the object rests on the table before the first action.
+SETTLE_S = 0.3
+VARIANTS = ("before", "after")
 
 
-def test_object_scenario(name: str, work: Path) -> Scenario:
+@dataclass(frozen=True)
+class Variant:
+    """How the touch and the pads are set up."""
+
+    motion: MotionConfig
+    baseline_force_n: float | None  # None: the sensor's default
+    model_sdf: str                  # "": the shipped gripper
+
+
+def make_variant(name: str, work: Path) -> Variant:
+    if name == "after":
+        return Variant(MotionConfig(), None, "")
+    if name != "before":
+        raise SystemExit(f"unknown variant {name!r}; choose from {', '.join(VARIANTS)}")
+    model_dir = work / "gripper_before"
+    pads = tuple(replace(pad, thickness_m=0.004) for pad in PADS)
+    materials = {pad.name: gripper_model.PadMaterial(hydroelastic_modulus_pa=5.0e5) for pad in PADS}
+    sdf = gripper_model.write_model(model_dir, materials=materials, pads=pads)
+    return Variant(MotionConfig(touch_force_n=0.0), 0.5, str(sdf))
+
+
+def test_object_scenario(name: str, work: Path, variant: Variant | None = None) -> Scenario:
     """The default world with test object ``name`` (its exact mesh) at the origin."""
     mesh, category = objects.load_object(name)
     path = work / f"{name}.obj"
@@ -39,22 +80,31 @@ def test_object_scenario(name: str, work: Path) -> Scenario:
     scenario = Scenario()
     scenario.object.mesh = str(path)
     scenario.object.category = category
+    if variant is not None:
+        scenario.gripper.model_sdf = variant.model_sdf
+        if variant.baseline_force_n is not None:
+            scenario.sensor.baseline_force_n = variant.baseline_force_n
     return scenario
 
 
-def run_strategy(name: str, strategy: str, n: int, work: Path, seed: int = 0) -> dict:
-    episode = Episode(test_object_scenario(name, work))
+def run_strategy(name: str, strategy: str, n: int, work: Path, variant: Variant | None = None,
+                 seed: int = 0) -> dict:
+    variant = variant or make_variant("after", work)
+    episode = Episode(test_object_scenario(name, work, variant), EpisodeConfig(motion=variant.motion))
     box = episode.obstacle
     config = PlannerConfig(strategy=strategy, seed=seed,
                            grid_height_m=round(float(box.upper[2]) + GRID_MARGIN_ABOVE_M, 3))
     planner = make_planner(config, (box.lower[:2], box.upper[:2]))
     rng = np.random.default_rng(seed)
+    # Let the object settle into the (compliant) table first, so that the first touch's
+    # displacement is its own.
+    episode.simulator.AdvanceTo(SETTLE_S)
     counts = {"rejected": 0, "contact": 0, "miss": 0}
+    points = {"touch": [], "pinch": []}
     times = {"touch": [], "pinch": []}
-    displacement, reasons = [], {}
+    executed_points, displacement, reasons = [], [], {}
     for _ in range(n):
         action = planner.next_action(rng)
-        before = episode.object_position_W()
         result = episode.run(action)
         planner.update(result)
         counts[result.outcome.value] += 1
@@ -62,49 +112,76 @@ def run_strategy(name: str, strategy: str, n: int, work: Path, seed: int = 0) ->
             reasons[result.reason[:60]] = reasons.get(result.reason[:60], 0) + 1
             continue
         kind = "touch" if isinstance(action, TouchAction) else "pinch"
+        points[kind].append(len(result.contact_points_W))
+        executed_points.append(len(result.contact_points_W))
         times[kind].append((result.wall_duration_s, result.sim_duration_s))
         if kind == "touch":
-            displacement.append(float(np.linalg.norm(episode.object_position_W() - before)))
-    return {"counts": counts, "times": times, "displacement": displacement, "reasons": reasons}
+            displacement.append(episode.last_action_peak_displacement_m)
+    return {"counts": counts, "points": points, "first3": sum(executed_points[:3]), "times": times,
+            "displacement": displacement, "reasons": reasons, "executed_points": executed_points}
 
 
-def _mean(pairs, i):
-    return float(np.mean([p[i] for p in pairs])) if pairs else float("nan")
+def _mean(values) -> float:
+    return float(np.mean(values)) if len(values) else float("nan")
+
+
+def _times(pairs) -> str:
+    if not pairs:
+        return f"{'-':>13s}"
+    return f"{_mean([p[0] for p in pairs]):6.2f}/{_mean([p[1] for p in pairs]):<6.2f}"
+
+
+def _row(label: str, n: int, r: dict) -> str:
+    c, pts, disp = r["counts"], r["points"], 1000 * np.asarray(r["displacement"])
+    per_action = _mean(r["executed_points"])
+    dmax = f"{disp.max():5.2f}" if len(disp) else f"{'-':>5s}"
+    dp95 = f"{np.percentile(disp, 95):5.2f}" if len(disp) else f"{'-':>5s}"
+    first3 = f"{r['first3']:6d}" if r["first3"] is not None else f"{'-':>6s}"
+    return (f"{label} {n:3d} {100 * c['rejected'] / max(n, 1):5.0f} {100 * c['contact'] / max(n, 1):5.0f} "
+            f"{_mean(pts['touch']):6.1f} {_mean(pts['pinch']):6.1f} {per_action:6.1f} {first3} "
+            f"{dmax} {dp95}  {_times(r['times']['touch'])} {_times(r['times']['pinch'])}")
+
+
+def _pooled(results: list[dict]) -> dict:
+    pooled = {"counts": {k: sum(r["counts"][k] for r in results) for k in ("rejected", "contact", "miss")},
+              "points": {k: [p for r in results for p in r["points"][k]] for k in ("touch", "pinch")},
+              "times": {k: [t for r in results for t in r["times"][k]] for k in ("touch", "pinch")},
+              "displacement": [d for r in results for d in r["displacement"]],
+              "executed_points": [p for r in results for p in r["executed_points"]], "first3": None}
+    return pooled
 
 
 def main(argv: list[str] | None = None) -> None:
     argv = list(argv or [])
-    strategies = list(STRATEGIES)
-    if "--strategies" in argv:
-        i = argv.index("--strategies")
-        strategies = argv[i + 1].split(",")
-        argv = argv[:i] + argv[i + 2:]
+    options = {"--strategies": list(STRATEGIES), "--variants": list(VARIANTS)}
+    for flag in options:
+        if flag in argv:
+            i = argv.index(flag)
+            options[flag] = argv[i + 1].split(",")
+            argv = argv[:i] + argv[i + 2:]
     n = int(argv[0]) if argv else 10
     names = argv[1:] or list(objects.TEST_OBJECTS)
     work = Path(tempfile.mkdtemp(prefix="bench_actions_"))
-    header = (f"{'object':10s} {'strategy':8s} {'n':>3s} {'rej %':>6s} {'cont %':>6s} {'miss %':>6s} "
-              f"{'disp mm':>7s} {'touch wall/sim s':>16s} {'pinch wall/sim s':>16s}")
-    print(header)
-    total = {"rejected": 0, "contact": 0, "miss": 0}
+    variants = {name: make_variant(name, work) for name in options["--variants"]}
+    print(f"{'object':10s} {'strategy':8s} {'variant':7s} {'n':>3s} {'rej%':>5s} {'cont%':>5s} "
+          f"{'pts/t':>6s} {'pts/p':>6s} {'pts/a':>6s} {'first3':>6s} {'dmax':>5s} {'dp95':>5s}  "
+          f"{'touch wall/sim':>13s} {'pinch wall/sim':>13s}   (points; displacement mm; seconds)")
+    by_variant: dict[str, list[dict]] = {v: [] for v in variants}
     all_reasons: dict = {}
     wall_start = time.perf_counter()
     for name in names:
-        for strategy in strategies:
-            r = run_strategy(name, strategy, n, work)
-            c = r["counts"]
-            for k in total:
-                total[k] += c[k]
-            for k, v in r["reasons"].items():
-                all_reasons[k] = all_reasons.get(k, 0) + v
-            disp = 1000 * max(r["displacement"]) if r["displacement"] else float("nan")
-            t, p = r["times"]["touch"], r["times"]["pinch"]
-            print(f"{name:10s} {strategy:8s} {n:3d} {100 * c['rejected'] / n:6.0f} {100 * c['contact'] / n:6.0f} "
-                  f"{100 * c['miss'] / n:6.0f} {disp:7.2f} {_mean(t, 0):7.2f}/{_mean(t, 1):<8.2f} "
-                  f"{_mean(p, 0):7.2f}/{_mean(p, 1):<8.2f}", flush=True)
-    count = sum(total.values())
-    print(f"all: {count} actions, {100 * total['rejected'] / count:.0f} % rejected, "
-          f"{100 * total['contact'] / count:.0f} % contact, {100 * total['miss'] / count:.0f} % miss, "
-          f"{time.perf_counter() - wall_start:.0f} s wall")
+        for strategy in options["--strategies"]:
+            for label, variant in variants.items():
+                r = run_strategy(name, strategy, n, work, variant)
+                by_variant[label].append(r)
+                for k, v in r["reasons"].items():
+                    all_reasons[k] = all_reasons.get(k, 0) + v
+                print(_row(f"{name:10s} {strategy:8s} {label:7s}", n, r), flush=True)
+    for label, results in by_variant.items():
+        pooled = _pooled(results)
+        count = sum(pooled["counts"].values())
+        print(_row(f"{'all':10s} {'':8s} {label:7s}", count, pooled).replace(f"{count:3d}", f"{count:3d}", 1))
+    print(f"{time.perf_counter() - wall_start:.0f} s wall")
     for reason, k in sorted(all_reasons.items(), key=lambda item: -item[1]):
         print(f"  rejected x{k}: {reason}")
 
