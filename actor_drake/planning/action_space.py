@@ -26,10 +26,18 @@ class ActionSpaceConfig:
     (pointing down, below the pad) at least ``min_tip_height_m`` above the table and the pad
     inside the grid. Pinches start at the grid height and descend until the fingertips are
     between ``min_tip_height_m`` above the table and ``pinch_min_depth_m`` below the start.
+
+    The jitter is small because a touch's heading, not its aim, decides which surface point
+    it meets on a round object (the one whose normal opposes the heading); the aim decides
+    where on the pad that point lands. Aimed 0.3 rad off the centre (the first release), a
+    touch from the ring put the contact up to 2.3 cm off the pad's centre on the can, beyond
+    the pad's 1.35 cm half-width (onto its rim or the finger beside it) in about 4 touches
+    of 10; at 0.08 rad it stays within 6 to 10 mm (the can to the detergent jug), where
+    two taxel columns read it.
     """
 
     touch_standoff_m: float = 0.03
-    touch_jitter_rad: float = 0.3
+    touch_jitter_rad: float = 0.08
     min_tip_height_m: float = 0.01
     pinch_min_depth_m: float = 0.05
 
