@@ -4,7 +4,7 @@ import pytest
 from actor_drake.actions.types import PinchAction, TouchAction
 from actor_drake.errors import ConfigError
 from actor_drake.planning.baselines import bounding_box_patches
-from actor_drake.planning.action_space import touch_ring_radius_m
+from actor_drake.planning.action_space import ActionSpaceConfig, touch_ring_radius_m
 from actor_drake.planning.nbt import (
     MEASUREMENT_MODELS,
     choose_next_best_touch,
@@ -27,7 +27,10 @@ def _explored_grid(n_actions=16, seed=5):
     """A grid after some actions in the voxel world, so that gains vary and rays stop."""
     grid = make_grid(BOX)
     truth = VoxelWorld.cylinder(grid.geometry, radius_m=0.035, height_m=0.12)
-    for action in sample_candidates(np.random.default_rng(seed), grid.bbox, n_actions, grid.config.height_m):
+    # The nominal extent: the grid is 40 cm tall, and the executor's extent (pinches end 8.5 cm
+    # below the grid top) would keep most rays off the 12 cm object.
+    nominal = ActionSpaceConfig(cut_to_executable=False)
+    for action in sample_candidates(np.random.default_rng(seed), grid.bbox, n_actions, grid.config.height_m, nominal):
         grid.integrate_result(truth.execute(action))
     return grid
 

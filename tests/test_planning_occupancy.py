@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from actor_drake.errors import ConfigError
+from actor_drake.planning.action_space import ActionSpaceConfig
 from actor_drake.planning.nbt import sample_candidates
 from actor_drake.planning.occupancy import (
     BoundingBox2D,
@@ -81,7 +82,9 @@ def test_contact_points_count_as_hits():
 def test_entropy_drops_with_observations_and_never_rises_for_consistent_data():
     grid = make_grid(BOX)
     truth = VoxelWorld.cylinder(grid.geometry, radius_m=0.035, height_m=0.12)
-    candidates = sample_candidates(np.random.default_rng(3), grid.bbox, 40, grid.config.height_m)
+    # The nominal extent (in a 40 cm grid the executor's would keep pinches above the object).
+    candidates = sample_candidates(np.random.default_rng(3), grid.bbox, 40, grid.config.height_m,
+                                   ActionSpaceConfig(cut_to_executable=False))
     entropies = [grid.entropy_bits()]
     for action in candidates:
         grid.integrate_result(truth.execute(action))

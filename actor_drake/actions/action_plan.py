@@ -105,7 +105,7 @@ def touch_line(action: TouchAction, obstacle: Aabb, envelope: GripperEnvelope,
     (None: never) and how far it may run; raises MotionRejected if the touch cannot be
     made (fingertips at the table, the body reaching the box first). The one feasibility
     rule for touches: the executor plans with it and the planner's sampler filters by it
-    (:func:`actor_drake.planning.action_space.touch_feasible`)."""
+    (:func:`actor_drake.planning.action_space.executable_touch_travel_m`)."""
     start = touch_pose(action, config, envelope.geometry)
     check_above_table([start], envelope.geometry, config, "the touch")
     entry = _pad_entry(action, obstacle, envelope, config)
@@ -144,6 +144,17 @@ def _pad_entry(action: TouchAction, obstacle: Aabb, envelope: GripperEnvelope,
     return min(entries) if entries else None
 
 
+def pinch_depth_m(action: PinchAction, obstacle: Aabb, envelope: GripperEnvelope, config: MotionConfig) -> float:
+    """How far a pinch descends: its ``depth_m`` at most, short of the table and with the
+    gripper body kept ``clearance_m`` above the box. The one depth rule for pinches: the
+    executor plans with it and the planner's virtual sensor casts its rays with it
+    (:func:`actor_drake.planning.action_space.executable_pinch_depth_m`)."""
+    start = pinch_pose(action, envelope.geometry)
+    depth = min(action.depth_m, action.start_W[2] - config.table_clearance_m)
+    return max_clear_travel(start, np.array([0.0, 0.0, -1.0]), depth, envelope.body_lower_G,
+                            envelope.body_upper_G, obstacle.inflated(config.clearance_m))
+
+
 def _plan_pinch(action: PinchAction, current: GripperPose, current_opening_m: float,
                 obstacle: Aabb, envelope: GripperEnvelope, config: MotionConfig) -> ActionPlan:
     geometry = envelope.geometry
@@ -152,10 +163,7 @@ def _plan_pinch(action: PinchAction, current: GripperPose, current_opening_m: fl
     start = pinch_pose(action, geometry)
     check_above_table([start], geometry, config, "the pinch")
     down = np.array([0.0, 0.0, -1.0])
-    # A most: stop short of the table and keep the gripper body above the box.
-    depth = min(action.depth_m, action.start_W[2] - config.table_clearance_m)
-    depth = max_clear_travel(start, down, depth, envelope.body_lower_G, envelope.body_upper_G,
-                             obstacle.inflated(config.clearance_m))
+    depth = pinch_depth_m(action, obstacle, envelope, config)
     opening = geometry.stroke_m
     f_lower, f_upper = envelope.fingers_box_G(opening)
     fingers_over_box = max_clear_travel(start, down, 1.0, f_lower, f_upper, obstacle) < 1.0

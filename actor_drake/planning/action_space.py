@@ -40,6 +40,13 @@ class ActionSpaceConfig:
     touch_jitter_rad: float = 0.08
     min_tip_height_m: float = 0.01
     pinch_min_depth_m: float = 0.05
+    #: Sampled actions carry the extent the executor will give them: a touch's travel cut
+    #: where the gripper body would come within its clearance of the box, a pinch's depth
+    #: where the body would come down onto it (the executor's own rules; the box is the
+    #: footprint extruded to the grid height). False: the nominal extent (the first
+    #: release), whose rays, for a pinch over a tall object, close the fingers near the
+    #: table while the real pinch closes them 8 cm below the object's top at most.
+    cut_to_executable: bool = True
 
     def __post_init__(self):
         for name in ("touch_standoff_m", "touch_jitter_rad", "min_tip_height_m", "pinch_min_depth_m"):
@@ -75,23 +82,44 @@ def pinch_depth_range_m(height_m: float, space: ActionSpaceConfig) -> tuple[floa
     return space.pinch_min_depth_m, deepest
 
 
-def touch_feasible(starts_W: np.ndarray, directions_W: np.ndarray, travels_m: np.ndarray,
-                   bbox: BoundingBox2D, height_m: float,
-                   gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
-    """Which touches ``(N, 3)``, ``(N, 3)``, ``(N,)`` the executor would accept against the box
-    ``bbox`` extruded to ``height_m`` (conservative where the object is lower): the executor's
-    own rule, :func:`actor_drake.actions.action_plan.touch_line`, with the model's body box."""
+def _planner_world(bbox: BoundingBox2D, height_m: float, gripper: GripperGeometry):
+    from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig
+
+    return (Aabb([*bbox.min_xy_m, 0.0], [*bbox.max_xy_m, height_m]), GripperEnvelope(*gripper.body_box_G(), gripper),
+            MotionConfig())
+
+
+def executable_touch_travel_m(starts_W: np.ndarray, directions_W: np.ndarray, travels_m: np.ndarray,
+                              bbox: BoundingBox2D, height_m: float,
+                              gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
+    """How far the executor would run touches ``(N, 3)``, ``(N, 3)``, ``(N,)`` against the box
+    ``bbox`` extruded to ``height_m`` (conservative where the object is lower), NaN for those
+    it would reject: the executor's own rule, :func:`actor_drake.actions.action_plan.touch_line`
+    (the line is cut where the gripper body would come within its clearance of the box), with
+    the model's body box."""
     from actor_drake.actions.action_plan import touch_line
-    from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig, MotionRejected
+    from actor_drake.actions.motion import MotionRejected
     from actor_drake.actions.types import TouchAction
 
-    box = Aabb([*bbox.min_xy_m, 0.0], [*bbox.max_xy_m, height_m])
-    envelope = GripperEnvelope(*gripper.body_box_G(), gripper)
-    config = MotionConfig()
-    ok = np.ones(len(starts_W), dtype=bool)
-    for i, (start, direction, travel) in enumerate(zip(starts_W, directions_W, travels_m)):
+    box, envelope, config = _planner_world(bbox, height_m, gripper)
+    travel = np.full(len(starts_W), np.nan)
+    for i, (start, direction, most) in enumerate(zip(starts_W, directions_W, travels_m)):
         try:
-            touch_line(TouchAction(start, direction, float(travel)), box, envelope, config)
+            travel[i] = touch_line(TouchAction(start, direction, float(most)), box, envelope, config)[2]
         except MotionRejected:
-            ok[i] = False
-    return ok
+            pass
+    return travel
+
+
+def executable_pinch_depth_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_m: np.ndarray,
+                             bbox: BoundingBox2D, height_m: float,
+                             gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
+    """How far the executor would let pinches descend (the executor's rule,
+    :func:`actor_drake.actions.action_plan.pinch_depth_m`: the gripper body stays above the
+    box ``bbox`` extruded to ``height_m``, the fingertips above the table)."""
+    from actor_drake.actions.action_plan import pinch_depth_m
+    from actor_drake.actions.types import PinchAction
+
+    box, envelope, config = _planner_world(bbox, height_m, gripper)
+    return np.array([pinch_depth_m(PinchAction(start, yaw_rad=float(yaw), depth_m=float(depth)), box, envelope, config)
+                     for start, yaw, depth in zip(starts_W, yaws_rad, depths_m)])

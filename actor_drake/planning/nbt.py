@@ -37,8 +37,8 @@ import numpy as np
 
 from actor_drake.actions.types import PinchAction, TouchAction
 from actor_drake.errors import ConfigError
-from actor_drake.planning.action_space import (ActionSpaceConfig, pinch_depth_range_m, touch_feasible, touch_height_range_m,
-                                               touch_ring_radius_m)
+from actor_drake.planning.action_space import (ActionSpaceConfig, executable_pinch_depth_m, executable_touch_travel_m,
+                                               pinch_depth_range_m, touch_height_range_m, touch_ring_radius_m)
 from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGrid, binary_entropy_bits, probability, updated_log_odds
 from actor_drake.planning.raycast import traverse, traverse_reference
 from actor_drake.planning.sensor_model import (
@@ -104,15 +104,21 @@ class CandidateSet:
 
 def _sample_touch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, space: ActionSpaceConfig,
                          max_rounds: int = 10):
-    """``n`` touches that the executor accepts (:func:`touch_feasible`): infeasible draws
-    (a grazing line on which the body would reach the box first) are drawn again."""
+    """``n`` touches that the executor accepts (:func:`executable_touch_travel_m`): infeasible
+    draws (a grazing line on which the body would reach the box first) are drawn again. With
+    ``space.cut_to_executable`` each touch's travel is the executor's, cut where the gripper
+    body would come too near the box, so the virtual sensor's rays end where the real ones can."""
     starts, directions, travel = _draw_touch_arrays(rng, bbox, n, height_m, space)
+    executable = executable_touch_travel_m(starts, directions, travel, bbox, height_m)
     for _ in range(max_rounds):
-        bad = ~touch_feasible(starts, directions, travel, bbox, height_m)
+        bad = np.isnan(executable)
         if not bad.any():
             break
         redrawn = _draw_touch_arrays(rng, bbox, int(bad.sum()), height_m, space)
         starts[bad], directions[bad], travel[bad] = redrawn
+        executable[bad] = executable_touch_travel_m(starts[bad], directions[bad], travel[bad], bbox, height_m)
+    if space.cut_to_executable:
+        travel = np.where(np.isnan(executable), travel, executable)
     return starts, directions, travel
 
 
@@ -133,6 +139,10 @@ def _sample_pinch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
     xy = rng.uniform(bbox.min_xy_m, bbox.max_xy_m, (n, 2))
     yaw = rng.uniform(0.0, np.pi, n)
     depth = rng.uniform(depth_low, depth_high, n)
+    if space.cut_to_executable:
+        # The executor stops the descent where the gripper body would come down onto the box.
+        starts = np.column_stack([xy, np.full(n, height_m)])
+        depth = executable_pinch_depth_m(starts, yaw, depth, bbox, height_m)
     return np.column_stack([xy, np.full(n, height_m)]), yaw, depth
 
 

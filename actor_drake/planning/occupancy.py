@@ -220,6 +220,20 @@ class OccupancyGrid:
     def cell_centers_W(self) -> np.ndarray:
         return self.geometry.cell_centers_W()
 
+    def mark_free_outside_footprint(self) -> None:
+        """Set the cells that lie wholly outside the bounding box's footprint (the margin) to
+        the lower clamp, "known free": the box is known a priori, so nothing is there."""
+        res, lower = self.geometry.resolution_m, self.geometry.lower_W
+        outside = np.zeros(self.shape, dtype=bool)
+        for axis in (0, 1):
+            edges = lower[axis] + np.arange(self.shape[axis] + 1) * res
+            lo, hi = self.bbox.min_xy_m[axis], self.bbox.max_xy_m[axis]
+            cell_outside = (edges[1:] <= lo + 1e-9) | (edges[:-1] >= hi - 1e-9)
+            shape = [1, 1, 1]
+            shape[axis] = -1
+            outside |= cell_outside.reshape(shape)
+        self.log_odds[outside] = self.config.log_odds_limits[0]
+
     def integrate_scan(self, hit_cells, miss_cells) -> None:
         """Apply one hit to each of ``hit_cells`` and one miss to each of ``miss_cells`` (flat)."""
         flat = self.log_odds.reshape(-1)

@@ -60,6 +60,11 @@ class PlannerConfig:
     random_with_replacement: bool = False
     #: Where actions may go (standoff, jitter, fingertip clearance, pinch depth).
     action_space: ActionSpaceConfig = field(default_factory=ActionSpaceConfig)
+    #: The grid starts with the cells outside the object's 2D bounding box (its margin)
+    #: known free: the box is given a priori, so nothing can be there. False: every cell
+    #: starts unknown (the paper's p = 0.5), and NBT spends actions sweeping the margin,
+    #: whose unknown cells are as much entropy as the box's own.
+    free_outside_footprint: bool = True
 
     def __post_init__(self):
         if self.strategy not in STRATEGIES:
@@ -119,6 +124,8 @@ class _GridTrackingPlanner:
         self.config = config
         self.bbox = BoundingBox2D.coerce(bbox)
         self.grid = make_grid(self.bbox, config.grid_config())
+        if config.free_outside_footprint:
+            self.grid.mark_free_outside_footprint()
         self.num_tactile_points = 0
         self.num_results = 0
 
