@@ -146,10 +146,12 @@ def build_from_scenario(actor_scenario, meshcat=None) -> ActorDiagram:
     return build_for_explore(actor_scenario.explore, actor_scenario.world, meshcat)
 
 
-def build_for_explore(config, scenario, meshcat=None) -> ActorDiagram:
-    """The ACTOR diagram for an explore job's settings (pipeline.results.ExploreConfig)."""
-    planner = PlannerConfig(strategy=config.strategy, seed=config.seed,
-                            random_with_replacement=config.random_with_replacement)
+def build_for_explore(config, scenario, meshcat=None, planner_base: PlannerConfig | None = None) -> ActorDiagram:
+    """The ACTOR diagram for an explore job's settings (pipeline.results.ExploreConfig).
+    ``planner_base`` holds planner settings the job does not name (default: PlannerConfig's);
+    the job's strategy, seed and random draw rule override it."""
+    planner = replace(planner_base or PlannerConfig(), strategy=config.strategy, seed=config.seed,
+                      random_with_replacement=config.random_with_replacement)
     if config.grid_height_m is not None:
         planner = replace(planner, grid_height_m=config.grid_height_m)
     return build_actor_diagram(

@@ -106,12 +106,14 @@ def estimate_poses(tactile_W, model_O, X_WO, reconstruction_W, truth_W, method: 
 
 def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
                 progress: Callable[[ActionRecord], None] | None = None,
-                scenario=None) -> ExploreResult:
+                scenario=None, planner_base=None) -> ExploreResult:
     """Run one episode (see the module docstring); writes the outputs if ``out_dir``.
 
     ``scenario`` is the world (:class:`~actor_drake.world.scenario.Scenario`, e.g. from
     :func:`~actor_drake.pipeline.scenario.load_actor_scenario`); by default the default
-    world with ``config.object`` on the table at the origin."""
+    world with ``config.object`` on the table at the origin. ``planner_base`` (a
+    :class:`~actor_drake.planning.planner.PlannerConfig`) sets what ``config`` does not
+    name (NBT's candidates, grid, criterion); by default PlannerConfig's defaults."""
     from pydrake.systems.analysis import Simulator
 
     from actor_drake.pipeline.diagram import build_for_explore
@@ -130,7 +132,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-    actor = build_for_explore(config, scenario, meshcat)
+    actor = build_for_explore(config, scenario, meshcat, planner_base)
     world = actor.world
     category = config.category or world.scene_object.category
 

@@ -1,0 +1,213 @@
+"""Experiment 2 (Chamfer after each action, NBT against random and uniform) under planner
+variants, resumable: what ``actor-drake evaluate`` measures for exploration, without its
+reconstruction and pose analyses, with planner settings it does not expose.
+
+Every episode (object x seed x strategy x variant) is one ``run_explore`` without a replay;
+its Chamfer after each executed action, points and outcomes are appended as one JSON line to
+``OUT/episodes.jsonl`` as soon as it finishes, and a rerun skips the episodes already there,
+so a sweep can be stopped and resumed, and widened (more objects, seeds or variants) later.
+
+A variant is a name and PlannerConfig settings (``name:key=value,key=value``; values are
+Python literals), applied to every strategy's planner (the baselines ignore NBT's settings).
+``--summary`` prints, per variant, the mean Chamfer (objects averaged per seed, as in
+``evaluate``'s exploration table) after 4, 10, 15 and 20 actions, and the first action count
+at which NBT's mean reaches random's after 20, over the episodes that ran.
+
+    .venv/bin/python -m benchmarks.ablate_nbt --out runs/ablation --objects can,cup_1 --seeds 2 \\
+        --strategies nbt,random --variant default --variant "n400:n_nbt=400"
+    .venv/bin/python -m benchmarks.ablate_nbt --out runs/ablation --summary
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from actor_drake.objects import TEST_OBJECTS
+
+REPORT_ACTIONS = (4, 10, 15, 20)
+
+
+def parse_variant(text: str) -> tuple[str, dict]:
+    name, _, settings = text.partition(":")
+    values = {}
+    for item in filter(None, settings.split(",")):
+        key, _, value = item.partition("=")
+        values[key.strip()] = ast.literal_eval(value.strip())
+    return name.strip(), values
+
+
+def planner_base(settings: dict):
+    from actor_drake.planning.planner import PlannerConfig
+
+    return PlannerConfig.from_dict(settings)
+
+
+def run_one(task: dict) -> dict:
+    """One episode (the task of a worker process)."""
+    from actor_drake.actions.types import Outcome
+    from actor_drake.pipeline.evaluate import exploration_rows
+    from actor_drake.pipeline.explore import run_explore
+    from actor_drake.pipeline.results import ExploreConfig
+
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ[name] = "1"
+    config = ExploreConfig(object=task["object"], category=TEST_OBJECTS[task["object"]], strategy=task["strategy"],
+                           actions=task["actions"], seed=task["seed"], html=False)
+    start = time.perf_counter()
+    row = {**task, "error": ""}
+    try:
+        result = run_explore(config, planner_base=planner_base(task["settings"]))
+    except Exception as error:  # reported, the sweep goes on
+        row.update(error=f"{type(error).__name__}: {error}".splitlines()[0], wall_s=time.perf_counter() - start)
+        return row
+    records = result.records
+    row.update(
+        wall_s=time.perf_counter() - start, sim_s=result.sim_time_s,
+        exploration=[{"actions": r["actions"], "num_points": r["num_points"], "chamfer_m": r["chamfer_m"]}
+                     for r in exploration_rows(result)],
+        outcomes=[{"kind": r.result.action.kind, "outcome": r.result.outcome.value,
+                   "points": int(len(r.result.contact_points_W)), "reason": r.result.reason[:80]}
+                  for r in records],
+        num_points=int(len(result.tactile_points_W)),
+        executed=sum(r.result.outcome != Outcome.REJECTED for r in records))
+    return row
+
+
+def _key(task: dict) -> tuple:
+    return (task["variant"], task["object"], task["strategy"], task["seed"], task["actions"])
+
+
+def load_rows(out: Path) -> list[dict]:
+    path = out / "episodes.jsonl"
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def run_sweep(args) -> None:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    variants = [parse_variant(v) for v in (args.variant or ["default"])]
+    for _, settings in variants:
+        planner_base(settings)  # fail now on a bad setting
+    done = {_key(row) for row in load_rows(out) if not row.get("error")}
+    tasks = [{"variant": name, "settings": settings, "object": obj, "strategy": strategy, "seed": seed,
+              "actions": args.actions}
+             for seed in range(args.seeds) for obj in args.objects for name, settings in variants
+             for strategy in args.strategies]
+    tasks = [t for t in tasks if _key(t) not in done]
+    print(f"{len(tasks)} episodes to run ({len(done)} done) on {args.workers} worker(s)", flush=True)
+    start = time.perf_counter()
+    with (out / "episodes.jsonl").open("a") as log:
+        def record(row):
+            log.write(json.dumps(row) + "\n")
+            log.flush()
+            final = row["exploration"][-1]["chamfer_m"] if row.get("exploration") else None
+            text = row["error"] or (f"{row['executed']} actions, {row['num_points']} points, final CD "
+                                    f"{'-' if final is None else f'{1000 * final:.1f} mm'}")
+            print(f"[{time.perf_counter() - start:6.0f} s] {row['variant']:12s} {row['object']:10s} "
+                  f"{row['strategy']:7s} seed {row['seed']}: {text} ({row['wall_s']:.0f} s)", flush=True)
+
+        if args.workers == 1:
+            for task in tasks:
+                record(run_one(task))
+        else:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
+                for future in as_completed([pool.submit(run_one, task) for task in tasks]):
+                    record(future.result())
+
+
+def curves(rows: list[dict], variant: str, strategies) -> dict:
+    """Per strategy: {actions: mean Chamfer over seeds of the object-averaged Chamfer}, using the
+    objects and seeds that every strategy of the variant ran."""
+    from actor_drake.pipeline.evaluation_tables import exploration_table
+
+    rows = [r for r in rows if r["variant"] == variant and not r.get("error")]
+    objects = sorted({r["object"] for r in rows})
+    pairs = {(r["object"], r["seed"]) for r in rows}
+    complete = {p for p in pairs if all(any(r["object"] == p[0] and r["seed"] == p[1] and r["strategy"] == s
+                                            for r in rows) for s in strategies)}
+    seeds = sorted({s for _, s in complete})
+    keep = [r for r in rows if (r["object"], r["seed"]) in complete
+            and all((o, r["seed"]) in complete for o in objects)]
+    flat = [{"object": r["object"], "strategy": r["strategy"], "seed": r["seed"], **e}
+            for r in keep for e in r["exploration"]]
+    table = exploration_table(flat, objects, strategies)
+    out = {s: {} for s in strategies}
+    for row in table:
+        if row["object"] == "mean":
+            out[row["strategy"]][row["actions"]] = (row["chamfer_mean_m"], row["n"])
+    return {"curves": out, "objects": objects, "seeds": seeds, "episodes": len(keep)}
+
+
+def actions_to_reach(curve: dict, target: float) -> int | None:
+    for count in sorted(curve):
+        if curve[count][0] <= target:
+            return count
+    return None
+
+
+def summarize(args) -> None:
+    rows = load_rows(Path(args.out))
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    for variant in variants:
+        vrows = [r for r in rows if r["variant"] == variant and not r.get("error")]
+        own = {r["strategy"] for r in vrows}
+        # A variant of NBT alone is compared with the baselines of the first variant (their
+        # planners do not read NBT's settings).
+        borrowed = [dict(r, variant=variant) for r in rows if r["variant"] == variants[0]
+                    and r["strategy"] not in own and not r.get("error")]
+        vrows = vrows + borrowed
+        strategies = [s for s in ("nbt", "random", "uniform") if any(r["strategy"] == s for r in vrows)]
+        c = curves(vrows, variant, [s for s in strategies if s != "uniform" or len(
+            {r["seed"] for r in vrows if r["strategy"] == "uniform"}) >= len({r["seed"] for r in vrows})])
+        print(f"\n{variant}: {c['episodes']} episodes, objects {','.join(c['objects'])}, seeds {c['seeds']}")
+        print(f"  {'strategy':8s} " + " ".join(f"CD@{n:<2d} mm" for n in REPORT_ACTIONS)
+              + "  pts/action  touch pts  pinch pts  rejected")
+        for strategy in strategies:
+            curve = c["curves"][strategy]
+            cells = " ".join(f"{1000 * curve[n][0]:8.2f}" if n in curve else f"{'-':>8s}" for n in REPORT_ACTIONS)
+            outs = [o for r in vrows if r["strategy"] == strategy for o in r["outcomes"]]
+            executed = [o for o in outs if o["outcome"] != "rejected"]
+            touch = [o["points"] for o in executed if o["kind"] == "touch"]
+            pinch = [o["points"] for o in executed if o["kind"] == "pinch"]
+            print(f"  {strategy:8s} {cells}  {np.mean([o['points'] for o in executed]):10.1f} "
+                  f"{np.mean(touch) if touch else float('nan'):9.1f} {np.mean(pinch) if pinch else float('nan'):9.1f} "
+                  f"{len(outs) - len(executed):9d}")
+        if "nbt" in strategies and "random" in strategies and 20 in c["curves"]["random"]:
+            target = c["curves"]["random"][20][0]
+            reach = actions_to_reach(c["curves"]["nbt"], target)
+            print(f"  NBT reaches random's 20-action mean Chamfer ({1000 * target:.2f} mm) after "
+                  f"{reach if reach is not None else 'more than 20'} actions")
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--objects", type=lambda s: tuple(s.split(",")), default=tuple(TEST_OBJECTS))
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--strategies", type=lambda s: tuple(s.split(",")), default=("nbt", "random", "uniform"))
+    parser.add_argument("--actions", type=int, default=20)
+    parser.add_argument("--variant", action="append", help="name:key=value,... (PlannerConfig settings)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--summary", action="store_true", help="print the summary of OUT and exit")
+    args = parser.parse_args(argv)
+    if args.summary:
+        summarize(args)
+    else:
+        run_sweep(args)
+        summarize(args)
+
+
+if __name__ == "__main__":
+    main()
