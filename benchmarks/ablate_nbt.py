@@ -7,14 +7,16 @@ its Chamfer after each executed action, points and outcomes are appended as one 
 ``OUT/episodes.jsonl`` as soon as it finishes, and a rerun skips the episodes already there,
 so a sweep can be stopped and resumed, and widened (more objects, seeds or variants) later.
 
-A variant is a name and PlannerConfig settings (``name:key=value,key=value``; values are
-Python literals), applied to every strategy's planner (the baselines ignore NBT's settings).
+A variant is a name, optionally the strategies it runs, and PlannerConfig settings
+(``name[@nbt+random]:key=value,key=value``; values are Python literals). A variant that runs
+NBT alone is compared with the baselines of the first variant named in the results (the
+baselines' planners do not read NBT's settings).
 ``--summary`` prints, per variant, the mean Chamfer (objects averaged per seed, as in
 ``evaluate``'s exploration table) after 4, 10, 15 and 20 actions, and the first action count
 at which NBT's mean reaches random's after 20, over the episodes that ran.
 
     .venv/bin/python -m benchmarks.ablate_nbt --out runs/ablation --objects can,cup_1 --seeds 2 \\
-        --strategies nbt,random --variant default --variant "n400:n_nbt=400"
+        --strategies nbt,random --variant default --variant "n400@nbt:n_nbt=400"
     .venv/bin/python -m benchmarks.ablate_nbt --out runs/ablation --summary
 """
 
@@ -36,13 +38,15 @@ from actor_drake.objects import TEST_OBJECTS
 REPORT_ACTIONS = (4, 10, 15, 20)
 
 
-def parse_variant(text: str) -> tuple[str, dict]:
+def parse_variant(text: str) -> tuple[str, dict, tuple | None]:
+    """``name[@strategy+strategy]:key=value,...`` -> name, settings, strategies (None: all)."""
     name, _, settings = text.partition(":")
+    name, _, only = name.partition("@")
     values = {}
     for item in filter(None, settings.split(",")):
         key, _, value = item.partition("=")
         values[key.strip()] = ast.literal_eval(value.strip())
-    return name.strip(), values
+    return name.strip(), values, (tuple(only.split("+")) if only else None)
 
 
 def planner_base(settings: dict):
@@ -97,13 +101,13 @@ def run_sweep(args) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     variants = [parse_variant(v) for v in (args.variant or ["default"])]
-    for _, settings in variants:
+    for _, settings, _ in variants:
         planner_base(settings)  # fail now on a bad setting
     done = {_key(row) for row in load_rows(out) if not row.get("error")}
     tasks = [{"variant": name, "settings": settings, "object": obj, "strategy": strategy, "seed": seed,
               "actions": args.actions}
-             for seed in range(args.seeds) for obj in args.objects for name, settings in variants
-             for strategy in args.strategies]
+             for seed in range(args.seeds) for obj in args.objects for name, settings, only in variants
+             for strategy in args.strategies if only is None or strategy in only]
     tasks = [t for t in tasks if _key(t) not in done]
     print(f"{len(tasks)} episodes to run ({len(done)} done) on {args.workers} worker(s)", flush=True)
     start = time.perf_counter()

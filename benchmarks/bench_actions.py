@@ -11,8 +11,10 @@ object's box, as in ``actor-drake explore``.
 
 Variants:
 
-- ``before``: the touch of the first release: it stops at the first taxel contact; pads 4 mm
-  thick with a hydroelastic modulus of 5e5 Pa; taxel contact from 0.05 N (baseline 0.5 N).
+- ``before``: the first release: the touch stops at the first taxel contact; pads 4 mm thick
+  with a hydroelastic modulus of 5e5 Pa; taxel contact from 0.05 N (baseline 0.5 N); the
+  planners aim touches within 0.3 rad of the box centre, with nominal extents, on a grid
+  whose margin starts unknown.
 - ``after``: the defaults: the press to ``MotionConfig.touch_force_n``, the soft pads of
   ``actor_drake.world.gripper_model.PAD_MATERIALS``, the sensor's default baseline.
 
@@ -58,18 +60,21 @@ class Variant:
     motion: MotionConfig
     baseline_force_n: float | None  # None: the sensor's default
     model_sdf: str                  # "": the shipped gripper
+    planner: dict                   # PlannerConfig settings
 
 
 def make_variant(name: str, work: Path) -> Variant:
     if name == "after":
-        return Variant(MotionConfig(), None, "")
+        return Variant(MotionConfig(), None, "", {})
     if name != "before":
         raise SystemExit(f"unknown variant {name!r}; choose from {', '.join(VARIANTS)}")
     model_dir = work / "gripper_before"
     pads = tuple(replace(pad, thickness_m=0.004) for pad in PADS)
     materials = {pad.name: gripper_model.PadMaterial(hydroelastic_modulus_pa=5.0e5) for pad in PADS}
     sdf = gripper_model.write_model(model_dir, materials=materials, pads=pads)
-    return Variant(MotionConfig(touch_force_n=0.0), 0.5, str(sdf))
+    planner = {"free_outside_footprint": False,
+               "action_space": {"touch_jitter_rad": 0.3, "cut_to_executable": False, "box_height_m": None}}
+    return Variant(MotionConfig(touch_force_n=0.0), 0.5, str(sdf), planner)
 
 
 def test_object_scenario(name: str, work: Path, variant: Variant | None = None) -> Scenario:
@@ -92,8 +97,10 @@ def run_strategy(name: str, strategy: str, n: int, work: Path, variant: Variant 
     variant = variant or make_variant("after", work)
     episode = Episode(test_object_scenario(name, work, variant), EpisodeConfig(motion=variant.motion))
     box = episode.obstacle
-    config = PlannerConfig(strategy=strategy, seed=seed,
-                           grid_height_m=round(float(box.upper[2]) + GRID_MARGIN_ABOVE_M, 3))
+    settings = {**variant.planner, "action_space": {"box_height_m": float(box.upper[2]),
+                                                    **variant.planner.get("action_space", {})}}
+    config = replace(PlannerConfig.from_dict(settings), strategy=strategy, seed=seed,
+                     grid_height_m=round(float(box.upper[2]) + GRID_MARGIN_ABOVE_M, 3))
     planner = make_planner(config, (box.lower[:2], box.upper[:2]))
     rng = np.random.default_rng(seed)
     # Let the object settle into the (compliant) table first, so that the first touch's

@@ -93,7 +93,10 @@ def test_a_pinch_finds_two_antipodal_point_sets(episode):
     axis = np.array([np.cos(PINCH.yaw_rad), np.sin(PINCH.yaw_rad), 0.0])
     side = result.contact_points_W @ axis
     left, right = result.contact_points_W[side > 0], result.contact_points_W[side < 0]
-    assert len(left) >= 2 and len(right) >= 2
+    # Both soft inner pads conform: each records its full patch, one point per taxel that
+    # touched (two of its four 6.5 mm columns at least), and every such taxel's ray hits.
+    assert len(left) >= 8 and len(right) >= 8
+    assert result.ray_hit.sum() == len(result.contact_points_W)
     assert surface_distance(result.contact_points_W).max() < 3e-3
     # Opposite each other across the closing axis, normals facing apart.
     span = (left.mean(axis=0) - right.mean(axis=0)) @ axis

@@ -101,7 +101,8 @@ def build_actor_diagram(scenario, planner_config: PlannerConfig,
     bounds = object_bounds_W(stack.world)
     if grid_margin_above_m is not None:
         planner_config = replace(planner_config,
-                                 grid_height_m=round(float(bounds.upper[2]) + grid_margin_above_m, 3))
+                                 grid_height_m=round(float(bounds.upper[2]) + grid_margin_above_m, 3),
+                                 action_space=replace(planner_config.action_space, box_height_m=float(bounds.upper[2])))
     # The planner knows the object's 2D bounding box a priori (as the paper assumes).
     planner = builder.AddSystem(NbtPlanner(planner_config, (bounds.lower[:2], bounds.upper[:2])))
     planner.set_name("nbt_planner")

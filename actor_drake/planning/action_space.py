@@ -47,12 +47,19 @@ class ActionSpaceConfig:
     #: release), whose rays, for a pinch over a tall object, close the fingers near the
     #: table while the real pinch closes them 8 cm below the object's top at most.
     cut_to_executable: bool = True
+    #: Height of the object's bounding box, when known (the explore job knows it: it puts
+    #: the grid 3 cm above it); the executor's extent is computed against the footprint
+    #: extruded to this height. None: to the grid height, which errs short: a touch whose
+    #: gripper body passes over the object's top would be cut as if the object were taller.
+    box_height_m: float | None = None
 
     def __post_init__(self):
         for name in ("touch_standoff_m", "touch_jitter_rad", "min_tip_height_m", "pinch_min_depth_m"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"action space {name} must be a non-negative number, got {value!r}")
+        if self.box_height_m is not None and not (np.isfinite(self.box_height_m) and self.box_height_m > 0):
+            raise ConfigError(f"action space box_height_m must be a positive number, got {self.box_height_m!r}")
 
     def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
         return self
@@ -65,10 +72,15 @@ def touch_ring_radius_m(bbox: BoundingBox2D, space: ActionSpaceConfig) -> float:
 
 def touch_height_range_m(height_m: float, space: ActionSpaceConfig,
                          gripper: GripperGeometry = DEFAULT_GRIPPER) -> tuple[float, float]:
-    """Lowest and highest pad-centre height of a touch."""
+    """Lowest and highest pad-centre height of a touch: the pad inside the grid and, when the
+    box's height is known, its centre no higher than the box's top (a pad centred above it
+    meets no more than the top edge with its lowest taxels, while the finger below it
+    meets the object's side)."""
     half_pad = OUTER_PAD.size_m[1] / 2.0
     low = max(gripper.pad_center_from_tip_m + space.min_tip_height_m, half_pad)
     high = height_m - half_pad
+    if space.box_height_m is not None:
+        high = min(high, space.box_height_m)
     if high < low:
         raise ConfigError(f"grid height {height_m} m leaves no room for a touch with its pad centre above {low} m")
     return low, high

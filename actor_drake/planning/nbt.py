@@ -109,14 +109,15 @@ def _sample_touch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
     ``space.cut_to_executable`` each touch's travel is the executor's, cut where the gripper
     body would come too near the box, so the virtual sensor's rays end where the real ones can."""
     starts, directions, travel = _draw_touch_arrays(rng, bbox, n, height_m, space)
-    executable = executable_touch_travel_m(starts, directions, travel, bbox, height_m)
+    box_height = space.box_height_m or height_m
+    executable = executable_touch_travel_m(starts, directions, travel, bbox, box_height)
     for _ in range(max_rounds):
         bad = np.isnan(executable)
         if not bad.any():
             break
         redrawn = _draw_touch_arrays(rng, bbox, int(bad.sum()), height_m, space)
         starts[bad], directions[bad], travel[bad] = redrawn
-        executable[bad] = executable_touch_travel_m(starts[bad], directions[bad], travel[bad], bbox, height_m)
+        executable[bad] = executable_touch_travel_m(starts[bad], directions[bad], travel[bad], bbox, box_height)
     if space.cut_to_executable:
         travel = np.where(np.isnan(executable), travel, executable)
     return starts, directions, travel
@@ -142,7 +143,7 @@ def _sample_pinch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
     if space.cut_to_executable:
         # The executor stops the descent where the gripper body would come down onto the box.
         starts = np.column_stack([xy, np.full(n, height_m)])
-        depth = executable_pinch_depth_m(starts, yaw, depth, bbox, height_m)
+        depth = executable_pinch_depth_m(starts, yaw, depth, bbox, space.box_height_m or height_m)
     return np.column_stack([xy, np.full(n, height_m)]), yaw, depth
 
 

@@ -1,0 +1,61 @@
+"""A touch presses until the soft pad conforms: several taxels, each its own point, the object still.
+
+Simulated on the UR5 (slow). The numbers over all test objects and the planners' actions are
+in ``benchmarks/bench_actions.py``; these are the cases the issue names.
+"""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pydrake")
+
+from actor_drake import objects  # noqa: E402
+from actor_drake.actions.episode import Episode  # noqa: E402
+from actor_drake.actions.types import Outcome, TouchAction  # noqa: E402
+from actor_drake.world.scenario import Scenario  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def _episode(name: str, tmp_path) -> Episode:
+    mesh, category = objects.load_object(name)
+    path = tmp_path / f"{name}.obj"
+    mesh.export(path)
+    scenario = Scenario()
+    scenario.object.mesh, scenario.object.category = str(path), category
+    episode = Episode(scenario)
+    episode.simulator.AdvanceTo(0.3)  # let the object settle into the table first
+    return episode, mesh
+
+
+def _surface_distance(mesh, points_W):
+    import trimesh
+
+    return trimesh.proximity.closest_point(mesh, points_W)[1]
+
+
+@pytest.mark.parametrize("name, height_m", [("can", 0.06), ("bottle_1", 0.13)], ids=["can wall", "bottle shoulder"])
+def test_a_touch_records_several_taxels_and_leaves_the_object_still(tmp_path, name, height_m):
+    episode, mesh = _episode(name, tmp_path)
+    action = TouchAction(start_W=[-0.11, 0.0, height_m], direction_W=[1, 0, 0], max_travel_m=0.15)
+    result = episode.run(action)
+    assert result.outcome == Outcome.CONTACT, result.reason
+    points, normals = result.contact_points_W, result.contact_normals_W
+    assert len(points) >= 4
+    # One point per taxel, all on the surface, normals facing the pad.
+    assert len(np.unique(np.round(points, 4), axis=0)) == len(points)
+    assert _surface_distance(mesh, points).max() < 2e-3
+    assert (normals @ -action.direction_W > 0.3).all()
+    # The rays of the taxels that touched end at their points.
+    np.testing.assert_allclose(np.sort(result.ray_ends_W[result.ray_hit], axis=0), np.sort(points, axis=0))
+    assert episode.last_action_peak_displacement_m < 1e-3
+
+
+def test_the_first_three_actions_of_an_nbt_episode_on_the_can_give_twenty_points():
+    from actor_drake.pipeline.explore import run_explore
+    from actor_drake.pipeline.results import ExploreConfig
+
+    result = run_explore(ExploreConfig(object="can", strategy="nbt", actions=3, seed=0, html=False))
+    executed = [r for r in result.records if r.result.outcome != Outcome.REJECTED]
+    assert len(executed) == 3 and all(isinstance(r.result.action, TouchAction) for r in executed)
+    assert len(result.tactile_points_W) >= 20
