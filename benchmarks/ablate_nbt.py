@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from actor_drake.objects import TEST_OBJECTS
+from actor_drake.pipeline.evaluation_tables import actions_to_reach
 
 REPORT_ACTIONS = (4, 10, 15, 20)
 
@@ -154,13 +155,6 @@ def curves(rows: list[dict], variant: str, strategies) -> dict:
     return {"curves": out, "objects": objects, "seeds": seeds, "episodes": len(keep)}
 
 
-def actions_to_reach(curve: dict, target: float) -> int | None:
-    for count in sorted(curve):
-        if curve[count][0] <= target:
-            return count
-    return None
-
-
 def summarize(args) -> None:
     rows = load_rows(Path(args.out))
     variants = list(dict.fromkeys(r["variant"] for r in rows))
@@ -188,11 +182,13 @@ def summarize(args) -> None:
             print(f"  {strategy:8s} {cells}  {np.mean([o['points'] for o in executed]):10.1f} "
                   f"{np.mean(touch) if touch else float('nan'):9.1f} {np.mean(pinch) if pinch else float('nan'):9.1f} "
                   f"{len(outs) - len(executed):9d}")
-        if "nbt" in strategies and "random" in strategies and 20 in c["curves"]["random"]:
-            target = c["curves"]["random"][20][0]
-            reach = actions_to_reach(c["curves"]["nbt"], target)
-            print(f"  NBT reaches random's 20-action mean Chamfer ({1000 * target:.2f} mm) after "
-                  f"{reach if reach is not None else 'more than 20'} actions")
+        finals = {s: c["curves"][s][20][0] for s in c["curves"] if 20 in c["curves"][s]}
+        if "nbt" in finals:
+            averaged = [{"strategy": "nbt", "actions": n, "chamfer_mean_m": v}
+                        for n, (v, _) in c["curves"]["nbt"].items()]
+            for other, reach in actions_to_reach(averaged, "nbt", finals).items():
+                print(f"  NBT reaches {other}'s 20-action mean Chamfer ({1000 * finals[other]:.2f} mm) after "
+                      f"{reach if reach is not None else 'more than 20'} actions")
 
 
 def main(argv=None) -> None:

@@ -228,6 +228,14 @@ def test_exploration_table_averages_objects_per_seed_before_the_spread():
     assert {r["actions"] for r in table} == {4, 5, 6}
 
 
+def test_actions_to_reach_a_baselines_final_chamfer():
+    from actor_drake.pipeline.evaluation_tables import actions_to_reach
+
+    averaged = [{"strategy": "nbt", "actions": n, "chamfer_mean_m": v} for n, v in ((4, 0.02), (5, 0.012), (6, 0.009))]
+    assert actions_to_reach(averaged, "nbt", {"nbt": 0.009, "random": 0.012, "uniform": 0.005}) == \
+        {"random": 5, "uniform": None}
+
+
 def test_pose_table_reports_the_reduction_against_each_baseline():
     rows = []
     for trial in range(5):

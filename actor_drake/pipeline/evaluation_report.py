@@ -228,8 +228,12 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
         lines.append(f"| {METHOD_LABELS[row['strategy']]} | {row['episodes']} | {row['reconstructed']} | "
                      f"{_mm_text(row['final_chamfer_mean_m'])} | {_mm_text(row['final_chamfer_median_m'])} | {points} |")
     if explo["nbt_lowest_at_final"] is not None:
+        reach = "; ".join(f"{METHOD_LABELS[other]}'s after {count if count is not None else 'no count up to the last'}"
+                          + (" actions" if count is not None else "")
+                          for other, count in explo["nbt_actions_to_reach_final"].items())
         lines += ["", f"NBT {'has' if explo['nbt_lowest_at_final'] else 'does not have'} the lowest mean Chamfer "
-                      f"after {explo['final_actions']} actions. Per-object curves: `exploration.csv`, "
+                      f"after {explo['final_actions']} actions. It reaches each baseline's mean Chamfer after "
+                      f"{explo['final_actions']} actions as follows: {reach}. Per-object curves: `exploration.csv`, "
                       "`exploration.png`."]
     lines.append("")
 
@@ -285,6 +289,9 @@ def short_table(head: dict, wall_time_s: float) -> str:
     explo = head["exploration"]
     for strategy, value in explo["final_chamfer_mean_m"].items():
         lines.append(f"CD after {explo['final_actions']} actions {METHOD_LABELS[strategy]:8s} {_mm_text(value):>6s} mm")
+    for other, count in explo.get("nbt_actions_to_reach_final", {}).items():
+        lines.append(f"NBT reaches {METHOD_LABELS[other]}'s CD after {explo['final_actions']} in "
+                     f"{count if count is not None else '-'} actions")
     for row in head.get("final", ()):
         lines.append(f"final CD {METHOD_LABELS[row['strategy']]:8s} {_mm_text(row['final_chamfer_mean_m']):>6s} mm "
                      f"({row['reconstructed']}/{row['episodes']} episodes reconstructed)")

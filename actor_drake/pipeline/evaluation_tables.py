@@ -191,6 +191,15 @@ def _float_or_none(value) -> float | None:
 
 # --- headline ---------------------------------------------------------------------------------
 
+def actions_to_reach(averaged: list[dict], strategy: str, targets: dict) -> dict:
+    """For every other strategy, the first action count at which ``strategy``'s mean Chamfer
+    (rows of object ``mean``) is at or below that strategy's value in ``targets``; None if it
+    never is."""
+    curve = sorted((r["actions"], r["chamfer_mean_m"]) for r in averaged if r["strategy"] == strategy)
+    return {other: next((count for count, value in curve if value <= target), None)
+            for other, target in targets.items() if other != strategy}
+
+
 def headline(reconstruction: list[dict], exploration: list[dict], pose: list[dict], strategies,
              methods) -> dict:
     """Our numbers next to the paper's claims (what summary.md and summary.json lead with)."""
@@ -207,14 +216,16 @@ def headline(reconstruction: list[dict], exploration: list[dict], pose: list[dic
     common = [count for count in sorted({r["actions"] for r in averaged})
               if {r["strategy"] for r in averaged if r["actions"] == count} >= set(strategies)]
     explo = {"paper": PAPER["exploration"], "first_actions": None, "final_actions": None,
-             "first_chamfer_mean_m": {}, "final_chamfer_mean_m": {}, "nbt_lowest_at_final": None}
+             "first_chamfer_mean_m": {}, "final_chamfer_mean_m": {}, "nbt_lowest_at_final": None,
+             "nbt_actions_to_reach_final": {}}
     if common:
         def at(count):
             return {r["strategy"]: r["chamfer_mean_m"] for r in averaged if r["actions"] == count}
         final = at(common[-1])
         explo.update(first_actions=common[0], final_actions=common[-1], first_chamfer_mean_m=at(common[0]),
                      final_chamfer_mean_m=final,
-                     nbt_lowest_at_final=bool(final["nbt"] <= min(final.values())))
+                     nbt_lowest_at_final=bool(final["nbt"] <= min(final.values())),
+                     nbt_actions_to_reach_final=actions_to_reach(averaged, "nbt", final))
     out["exploration"] = explo
     out["pose"] = {}
     for level in POSE_LEVELS:
