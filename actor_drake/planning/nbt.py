@@ -107,20 +107,41 @@ def _sample_touch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
     """``n`` touches that the executor accepts (:func:`executable_touch_travel_m`): infeasible
     draws (a grazing line on which the body would reach the box first) are drawn again. With
     ``space.cut_to_executable`` each touch's travel is the executor's, cut where the gripper
-    body would come too near the box, so the virtual sensor's rays end where the real ones can."""
+    body would come too near the box, so the virtual sensor's rays end where the real ones can;
+    and a touch whose cut line cannot bring the pad to the ellipse inscribed in the footprint
+    (where a round object's wall would be) is drawn again too: low on a tall object, a
+    diagonal line stops in the box's empty corner."""
     starts, directions, travel = _draw_touch_arrays(rng, bbox, n, height_m, space)
     box_height = space.box_height_m or height_m
-    executable = executable_touch_travel_m(starts, directions, travel, bbox, box_height)
+
+    def usable(starts, directions, travel):
+        executable = executable_touch_travel_m(starts, directions, travel, bbox, box_height)
+        if space.cut_to_executable:
+            executable = np.where(_segment_enters_ellipse(starts, directions, executable, bbox), executable, np.nan)
+        return executable
+
+    executable = usable(starts, directions, travel)
     for _ in range(max_rounds):
         bad = np.isnan(executable)
         if not bad.any():
             break
         redrawn = _draw_touch_arrays(rng, bbox, int(bad.sum()), height_m, space)
         starts[bad], directions[bad], travel[bad] = redrawn
-        executable[bad] = executable_touch_travel_m(starts[bad], directions[bad], travel[bad], bbox, box_height)
+        executable[bad] = usable(starts[bad], directions[bad], travel[bad])
     if space.cut_to_executable:
         travel = np.where(np.isnan(executable), travel, executable)
     return starts, directions, travel
+
+
+def _segment_enters_ellipse(starts, directions, travel, bbox: BoundingBox2D) -> np.ndarray:
+    """Whether the pad centre's path (``travel`` along ``directions`` from ``starts``; NaN:
+    none) comes inside the ellipse inscribed in the footprint."""
+    half = bbox.size_xy_m / 2.0
+    u0 = (starts[:, :2] - bbox.center_xy_m) / half
+    du = directions[:, :2] * np.nan_to_num(travel)[:, None] / half
+    # The segment's point nearest the ellipse's centre, in coordinates where it is a unit circle.
+    s = np.clip(-(u0 * du).sum(axis=1) / np.maximum((du * du).sum(axis=1), 1e-18), 0.0, 1.0)
+    return (np.linalg.norm(u0 + s[:, None] * du, axis=1) <= 1.0) & ~np.isnan(travel)
 
 
 def _draw_touch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, space: ActionSpaceConfig):
