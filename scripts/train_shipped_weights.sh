@@ -1,41 +1,92 @@
 #!/usr/bin/env bash
 # Reproduce the shipped reconstruction weights models/reconstruction/actor_net.pt, their
-# benchmark and their model card, on a CPU (the shipped file: one process, one torch thread,
-# on a 2-core machine shared with other jobs: about 80 min of training, 6 min of benchmark).
+# benchmark and their model card, on a CPU (one process, one torch thread, on a 2-core
+# machine shared with other jobs; see MODEL_CARD.md for the hours each phase took).
 #
-#   scripts/train_shipped_weights.sh            # train from scratch into runs/actor_net
+#   scripts/train_shipped_weights.sh            # train from scratch into runs/
 #
-# Two phases, as the shipped file was made (see MODEL_CARD.md):
-#   1. steps 0-10000: inputs normalised by their own box, tactile-like inputs from 4 mm up;
+# Three phases:
+#   1. steps 0-10000 (runs/actor_net): the parametric generator only, 200 instances per
+#      category; inputs normalised by their own box, tactile-like inputs from 4 mm up;
 #      learning rate 1e-3, dropped to 1e-4 at step 8000 (with a constant 1e-3 the loss rose
 #      again after step 3500); BN decay 0.5 -> 0.99 over 8000 steps.
 #   2. steps 10000-16000, resumed: the floor normalisation (the box reaches down to the
 #      table) and tactile-like inputs starting 4 to 45 mm up, as the simulated UR5 reaches;
-#      learning rate 1e-4.
+#      learning rate 1e-4. Exported as runs/actor_net/phase2.pt (the weights shipped before
+#      the generator families existed).
+#   3. a fresh run (runs/actor_net_families) started from phase 2's weights: the mixed
+#      generator families (600 instances per category, one family per category held out
+#      and validated on), non-uniform scale and tilt augmentation, and the even-coverage
+#      term (sliced 1-Wasserstein) added to the Chamfer loss: weight 1 for steps 0-500, 0.5
+#      to step 1350, then 0.25 with the learning rate halved to 1e-4 (the EMD was far below
+#      GPIS's while the validation Chamfer stayed above phase 2's: the weight was lowered).
 # The paper's schedule (TrainConfig's defaults: 1e-4 constant, BN over 2e5 steps) would take
 # about 20 h here. Batches are generated from the seed (seed, rank, step): the run is
-# deterministic on one thread, and an interrupted phase continues with --resume.
-# Environment: RUN (run directory), OUT (weights file), PYTHON_BIN (venv bin directory).
+# deterministic on one thread, and an interrupted phase continues with --resume (running
+# this script again resumes phase 3).
+# Environment: RUN (phases 1-2), RUN3 (phase 3), OUT (weights file), PYTHON_BIN (venv bin),
+# STEPS3 (phase 3's steps).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 RUN=${RUN:-runs/actor_net}
+RUN3=${RUN3:-runs/actor_net_families}
 OUT=${OUT:-models/reconstruction/actor_net.pt}
 BIN=${PYTHON_BIN:-.venv/bin}
+STEPS3=${STEPS3:-1950}  # the shipped file stopped at 1950; its schedule runs to 12000
 export OMP_NUM_THREADS=1
 SCHEDULE=(--lr 1e-3 --lr-drop-at 8000 --bn-decay-steps 8000 --seed 0 --threads 1 --no-progress)
-NOTE="Phase 1 (steps 0-10000) used inputs normalised by their own box and tactile-like inputs from 4 mm up; \
-its learning rate dropped to 1e-4 at step 8000 because with a constant 1e-3 the training loss rose from 5.6 \
-(steps 3000-3500) to 7.3 (steps 4000-4500). Phase 2 (steps 10000-16000) fine-tuned with the floor \
-normalisation and tactile-like inputs above 4-45 mm: explored clouds never reach an object's lowest 3-4 cm, \
-and the first network, normalising by the cloud's own box, put their bottom too high (Chamfer 15-20 mm on \
-explored clouds against 5-6 mm on clouds reaching the base). The shipped file is the last step."
+PARAMETRIC=(--generator parametric --instances-per-category 200)
+NOTE="Phase 1 (steps 0-10000) used the parametric generator alone, inputs normalised by their own box and \
+tactile-like inputs from 4 mm up; its learning rate dropped to 1e-4 at step 8000 because with a constant 1e-3 \
+the training loss rose from 5.6 (steps 3000-3500) to 7.3 (steps 4000-4500). Phase 2 (steps 10000-16000) \
+fine-tuned with the floor normalisation and tactile-like inputs above 4-45 mm: explored clouds never reach an \
+object's lowest 3-4 cm. Phase 3 is a fresh run started from phase 2's weights on the generator families with \
+the even-coverage term, weighted 1 up to step 500, 0.5 up to step 1350 and 0.25 after it, with the learning \
+rate halved to 1e-4 at step 1350 (the EMD was far below GPIS's while the validation Chamfer stayed above \
+phase 2's, so the weight was lowered twice). Phase 3 was stopped at step 1950 (its schedule runs to 12000) to \
+leave time for the benchmark in its session: STEPS3=12000 bash scripts/train_shipped_weights.sh resumes it. \
+The shipped file is that step."
+AB="Choice of the coverage term (a 400-step fine-tune of phase 2's weights per loss, learning rate 1e-4, 400 \
+instances per category, 96 validation inputs per split; EMD by the block-exact approximation; measured by the \
+logic of python -m benchmarks.tune_coverage_loss on an earlier version of the freeform generator, before the \
+shoulder of flattened bodies was eased with the radius): phase 2's weights CD 9.52 / EMD 24.39 mm on the \
+instance split and 12.13 / 24.56 mm on the family split; Chamfer only 9.72 / 21.99 and 11.52 / 22.30; Chamfer \
++ sliced 1-Wasserstein (weight 1) 10.50 / 13.34 and 11.96 / 14.32. The sliced term cut the EMD by 40 % for a \
+few per cent of Chamfer, at 20 % more time per step; PU-Net repulsion (--repulsion-weight) is implemented but \
+was not compared for lack of CPU time, and geomloss was not tried: a tensorised Sinkhorn on 8 x 2048 x 2048 \
+costs would take longer on this CPU than the rest of a training step."
+EXPLORED="The explore job's clouds are of bottle_1 and bottle_2 only (20 and 15 points: NBT's random start \
+used most of the 20 actions); the other seven episodes were not recorded for lack of time (each took 20 to \
+25 min on the busy machine), so that row is no measurement over the nine objects."
 
-"$BIN/actor-drake" train --out "$RUN" --steps 10000 "${SCHEDULE[@]}" \
-    --no-floor-normalization --tactile-reach-floor 0.004 0.004
-"$BIN/actor-drake" train --out "$RUN" --resume --steps 16000 "${SCHEDULE[@]}" --export "$OUT"
+if [[ ! -f "$RUN/phase2.pt" ]]; then
+    "$BIN/actor-drake" train --out "$RUN" --steps 10000 "${SCHEDULE[@]}" "${PARAMETRIC[@]}" \
+        --no-floor-normalization --tactile-reach-floor 0.004 0.004
+    "$BIN/actor-drake" train --out "$RUN" --resume --steps 16000 "${SCHEDULE[@]}" "${PARAMETRIC[@]}" \
+        --export "$RUN/phase2.pt"
+fi
 
-"$BIN/python" -m benchmarks.bench_reconstruction --weights "$OUT" --json "$RUN/bench_reconstruction.json"
+PHASE3=(--out "$RUN3" --lr 2e-4 --lr-drop-factor 0.5 --bn-decay-steps 2000 --seed 1 --threads 1 --no-progress
+        --instances-per-category 600 --family-val-instances-per-category 8 --scale-augmentation 0.9 1.1
+        --max-tilt 0.05)
+step_of() { "$BIN/python" -c "import torch; print(torch.load('$RUN3/checkpoint.pt', weights_only=False)['step'])"; }
+if [[ ! -f "$RUN3/checkpoint.pt" ]]; then
+    "$BIN/actor-drake" train "${PHASE3[@]}" --steps 500 --sliced-wasserstein-weight 1.0 \
+        --init-weights "$RUN/phase2.pt"
+fi
+if (( $(step_of) < 1350 )); then
+    "$BIN/actor-drake" train "${PHASE3[@]}" --resume --steps 1350 --sliced-wasserstein-weight 0.5
+fi
+"$BIN/actor-drake" train "${PHASE3[@]}" --resume --steps "$STEPS3" --lr-drop-at 1350 8000 \
+    --sliced-wasserstein-weight 0.25 --export "$OUT"
 
-"$BIN/python" scripts/make_model_card.py --run "$RUN" --weights "$OUT" \
-    --bench "$RUN/bench_reconstruction.json" --out "$(dirname "$OUT")/MODEL_CARD.md" --note "$NOTE"
+# Robot-explored clouds (one NBT episode per object; the card's used bottle_1 and bottle_2 only:
+# on this busy machine an episode took 20 to 25 min).
+"$BIN/python" -m benchmarks.explored_clouds --out out/explored --objects bottle_1 bottle_2
+"$BIN/python" -m benchmarks.bench_reconstruction --clouds 3 --weights "$OUT" --explored out/explored \
+    --json "$RUN3/bench_reconstruction.json"
+
+"$BIN/python" scripts/make_model_card.py --run "$RUN3" --weights "$OUT" \
+    --bench "$RUN3/bench_reconstruction.json" --out "$(dirname "$OUT")/MODEL_CARD.md" --note "$NOTE" \
+    --note "$AB" --note "$EXPLORED" --init-weights "$RUN/phase2.pt"

@@ -78,7 +78,8 @@ def synthetic_result(name="can", strategy="nbt", seed=0, n_points=130, actions=6
 
 
 def fake_reconstructors(truth_W):
-    """'actor' returns the true surface with 1 mm noise, 'gpis' a 20 % inflated copy."""
+    """'actor' returns the true surface with 1 mm noise, 'gpis' a 20 % inflated copy, 'hull'
+    a 30 % inflated one and 'input' the input."""
     def actor(points, normals, category):
         assert normals is not None and normals.shape == points.shape
         return truth_W + np.random.default_rng(0).normal(0.0, 1e-3, truth_W.shape)
@@ -87,13 +88,23 @@ def fake_reconstructors(truth_W):
         centre = truth_W.mean(axis=0)
         return centre + 1.2 * (truth_W - centre)
 
-    return {"actor": actor, "gpis": gpis}
+    def hull(points, normals, category):
+        centre = truth_W.mean(axis=0)
+        return centre + 1.3 * (truth_W - centre)
+
+    return {"actor": actor, "gpis": gpis, "hull": hull, "input": lambda points, normals, category: points}
 
 
 def fake_episode_task(episode: ExploreConfig, config: EvaluationConfig):
     """A worker task without simulation (module level, so that it pickles for spawn)."""
     result = synthetic_result(episode.object, episode.strategy, episode.seed, actions=episode.actions)
     return analyse_episode(result, config, fake_reconstructors(result.truth_points_W))
+
+
+def failing_episode_task(episode: ExploreConfig, config: EvaluationConfig):
+    if episode.object == "cup_1":
+        raise ValueError("no cup today")
+    return fake_episode_task(episode, config)
 
 
 # --- experiment inputs ------------------------------------------------------------------------
@@ -305,16 +316,29 @@ def test_run_evaluation_in_spawned_workers_matches_one_process():
 
 def test_a_failed_episode_is_reported_not_fatal(monkeypatch):
     import actor_drake.pipeline.explore as explore
-    from actor_drake.pipeline.evaluate import format_outcome, run_episode
+    from actor_drake.pipeline.evaluate import format_outcome
 
     def stuck(config, out_dir=None, progress=None):
-        raise RuntimeError("the executor is stuck\nsecond line")
+        if config.object == "cup_1":
+            raise RuntimeError("the executor is stuck\nsecond line")
+        return synthetic_result(config.object, config.strategy, config.seed, actions=config.actions)
 
     monkeypatch.setattr(explore, "run_explore", stuck)
-    config = _small_config(seeds=1, strategies=("nbt",))
-    outcome = run_episode(config.episode_configs()[0], config)
-    assert outcome.failed and outcome.episode["error"] == "RuntimeError: the executor is stuck"
-    assert "FAILED" in format_outcome(outcome) and not outcome.reconstruction
+    monkeypatch.setattr("actor_drake.pipeline.evaluate.default_reconstructors",
+                        lambda weights: fake_reconstructors(synthetic_result("can", "nbt", 0).truth_points_W))
+    config = _small_config(seeds=1, strategies=("nbt", "random"), workers=1)
+    lines = []
+    evaluation = run_evaluation(config, progress=lines.append)  # the real episode task, one process
+    failed = [o for o in evaluation.outcomes if o.failed]
+    assert [o.episode["object"] for o in failed] == ["cup_1", "cup_1"]
+    assert all(o.episode["error"] == "RuntimeError: the executor is stuck" for o in failed)
+    assert all(not o.failed and o.reconstruction for o in evaluation.outcomes
+               if o.episode["object"] != "cup_1" and o.episode["strategy"] == "nbt")
+    assert sum("FAILED" in line for line in lines) == 2 and "FAILED" in format_outcome(failed[0])
+    # Any episode task (not only the default one, which catches for itself) is guarded the same way.
+    evaluation = run_evaluation(config, progress=None, episode_task=failing_episode_task)
+    assert [o.episode["error"] for o in evaluation.outcomes if o.failed] == ["ValueError: no cup today"] * 2
+    assert len(evaluation.outcomes) == 4 and len(evaluation.failures) == 2
 
 
 @pytest.mark.parametrize("overrides, message", [
@@ -345,7 +369,7 @@ def test_cli_rejects_an_unknown_object_in_one_line(tmp_path, capsys):
     assert "teapot" in err and len(err.splitlines()) == 1
 
 
-def test_default_reconstructors_run_the_network_and_gpis(tmp_path):
+def test_default_reconstructors_run_the_network_gpis_and_the_baselines(tmp_path):
     import torch
 
     from actor_drake.pipeline.evaluate import default_reconstructors
@@ -360,11 +384,15 @@ def test_default_reconstructors_run_the_network_and_gpis(tmp_path):
     save_weights(net.eval(), weights, categories=("bottle", "can", "cup", "wineglass", "spray", "detergent"))
     result = synthetic_result(n_points=110)
     rows = reconstruction_rows(result, default_reconstructors(str(weights)), np.random.default_rng(0))
-    assert [r["method"] for r in rows] == ["actor", "gpis"]
+    assert [r["method"] for r in rows] == ["actor", "gpis", "hull", "input"]
     assert all(not r["error"] and math.isfinite(r["chamfer_m"]) and r["emd_m"] > 0 for r in rows)
-    # GPIS through a dense tactile cloud of the true surface lies close to it.
-    gpis = next(r for r in rows if r["method"] == "gpis")
-    assert gpis["chamfer_m"] < 0.02
+    # GPIS and the hull through a dense tactile cloud of the true surface lie close to it.
+    by_method = {r["method"]: r for r in rows}
+    assert by_method["gpis"]["chamfer_m"] < 0.02 and by_method["hull"]["chamfer_m"] < 0.02
+    table = reconstruction_table(rows, [result.config.object])
+    assert table[0]["clouds"] == 1 and table[0]["hull_chamfer_m"] == pytest.approx(by_method["hull"]["chamfer_m"])
+    assert table[0]["chamfer_improvement_vs_hull"] == pytest.approx(
+        1 - by_method["actor"]["chamfer_m"] / by_method["hull"]["chamfer_m"])
 
 
 def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows():
@@ -379,3 +407,63 @@ def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows
     assert (nbt["episodes"], nbt["reconstructed"], nbt["final_chamfer_mean_m"], nbt["num_points_mean"]) == (2, 1, 0.010, 29.0)
     assert (random_["episodes"], random_["reconstructed"]) == (2, 2)
     assert random_["final_chamfer_mean_m"] == pytest.approx(0.030) and random_["final_chamfer_median_m"] == pytest.approx(0.030)
+
+
+# --- resuming, failures and backends -----------------------------------------------------------
+
+_CALLS = []
+
+
+def counting_task(episode: ExploreConfig, config: EvaluationConfig):
+    """The fake task, recording which episodes ran (in this process: one worker)."""
+    _CALLS.append((episode.strategy, episode.object, episode.seed))
+    return fake_episode_task(episode, config)
+
+
+def flaky_task(episode: ExploreConfig, config: EvaluationConfig):
+    """The fake task, raising for the uniform episodes (a crash outside run_episode's guard)."""
+    if episode.strategy == "uniform":
+        raise RuntimeError(f"{episode.object} broke\nsecond line")
+    return fake_episode_task(episode, config)
+
+
+def _numbers(outcome):
+    """An episode's results without its timings."""
+    episode = {k: v for k, v in outcome.episode.items() if not k.endswith("wall_s")}
+    pose = [{k: v for k, v in row.items() if k != "seconds"} for row in outcome.pose]
+    reconstruction = [{k: v for k, v in row.items() if k != "seconds"} for row in outcome.reconstruction]
+    return episode, outcome.exploration, reconstruction, pose
+
+
+def test_finished_episodes_are_kept_and_a_rerun_reuses_them(tmp_path):
+    config = _small_config(seeds=1)
+    _CALLS.clear()
+    first = run_evaluation(config, progress=None, episode_task=counting_task, out_dir=tmp_path)
+    assert len(_CALLS) == 4 and len(list((tmp_path / "episodes").glob("*.json"))) == 4
+    # Gone half way (one file lost): only that episode runs again; the others come back the same.
+    (tmp_path / "episodes" / "uniform-cup_1-seed0.json").unlink()
+    _CALLS.clear()
+    lines = []
+    second = run_evaluation(config, progress=lines.append, episode_task=counting_task, out_dir=tmp_path)
+    assert _CALLS == [("uniform", "cup_1", 0)] and "3 reused" in lines[0]
+    assert [_numbers(a) for a in first.outcomes] == [_numbers(b) for b in second.outcomes]
+    # Other settings (another analysis seed) make other numbers: nothing is reused.
+    _CALLS.clear()
+    run_evaluation(EvaluationConfig(**{**config.__dict__, "seed": 1}), progress=None, episode_task=counting_task,
+                   out_dir=tmp_path)
+    assert len(_CALLS) == 4
+
+
+def test_a_crashed_task_is_reported_with_its_error_and_the_rest_go_on(tmp_path):
+    config = _small_config(seeds=1, workers=2)
+    lines = []
+    evaluation = run_evaluation(config, progress=lines.append, episode_task=flaky_task, out_dir=tmp_path)
+    failed = {(f["strategy"], f["object"]): f["error"] for f in evaluation.failures}
+    assert failed == {("uniform", "can"): "RuntimeError: can broke", ("uniform", "cup_1"): "RuntimeError: cup_1 broke"}
+    assert all(not o.failed for o in evaluation.outcomes if o.episode["strategy"] == "nbt")
+    assert sum("FAILED" in line for line in lines) == 2 and "2 failed" in lines[-1]
+    # A re-run tries the failed episodes again, and only them.
+    _CALLS.clear()
+    run_evaluation(EvaluationConfig(**{**config.__dict__, "workers": 1}), progress=None,
+                   episode_task=counting_task, out_dir=tmp_path)
+    assert sorted(_CALLS) == [("uniform", "can", 0), ("uniform", "cup_1", 0)]

@@ -28,8 +28,8 @@ def test_explore_rejects_bad_input_with_one_line(capsys, tmp_path):
                              "--out", out], "weights")
     _one_line_error(capsys, ["explore", "--object", str(tmp_path / "missing.obj"), "--out", out],
                     "not found")
-    with pytest.raises(SystemExit):
-        main(["explore", "--object", "can", "--strategy", "greedy", "--out", out])
+    _one_line_error(capsys, ["explore", "--object", "can", "--strategy", "greedy", "--out", out],
+                    "invalid choice: 'greedy'")
 
 
 def test_actor_scenario_reads_world_and_explore_settings(tmp_path):
@@ -106,6 +106,10 @@ def test_explore_writes_every_output_and_sane_metrics(capsys, tmp_path):
         R = np.asarray(estimate["rotation"])
         np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-6)
         assert len(estimate["translation"]) == 3 and len(estimate["scale"]) == 3
+        # The confidence, with the free space of the planner's grid (globally initialised).
+        confidence = estimate["confidence"]
+        assert 0.0 <= confidence["inlier_fraction"] <= 1.0 and confidence["residual_m"] > 0.0
+        assert 0.0 <= confidence["free_space_fraction"] < 0.2 and estimate["hypotheses"] > 1
     assert pose["true"]["scale"] == [1.0, 1.0, 1.0]
 
     metrics = json.loads((out / "metrics.json").read_text())
@@ -116,8 +120,9 @@ def test_explore_writes_every_output_and_sane_metrics(capsys, tmp_path):
     html = (out / "replay.html").read_text()
     assert "<html" in html[:2000].lower()
     recorded = _replay_payload(html)
-    for path in (b"/drake/visualizer/ur5", b"/drake/contact_forces", b"/drake/tactile/points",
-                 b"/drake/tactile/left_outer", b"/occupancy_grid", b"/actor/reconstruction", b"/actor/surface"):
+    for path in (b"/drake/world/ur5", b"/drake/world/object", b"/drake/contact_forces", b"/drake/tactile_points",
+                 b"/drake/taxels/left_outer", b"/drake/occupancy_grid", b"/drake/reconstruction", b"/drake/surface",
+                 b"/drake/actions/action_010"):
         assert path in recorded, path
 
 

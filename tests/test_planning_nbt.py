@@ -253,3 +253,39 @@ def test_planner_config_validation_and_from_dict():
     with pytest.raises(ConfigError, match="p_hit"):
         PlannerConfig(p_hit=0.3)
     assert isinstance(make_planner(PlannerConfig(), BOX), NbtStrategy)
+
+
+def test_the_sampler_keeps_exactly_the_touches_the_executor_accepts():
+    """executable_touch_travel_m (all candidates at once) says of every touch what the
+    executor's own rule, touch_line on that one touch, says: feasible ones plan with the
+    same travel, the others (NaN) are rejected."""
+    from actor_drake.actions.action_plan import touch_line
+    from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig, MotionRejected
+    from actor_drake.planning.action_space import executable_touch_travel_m
+    from actor_drake.planning.nbt import _draw_touch_arrays
+    from actor_drake.planning.action_space import ActionSpaceConfig
+    from actor_drake.tactile.layout import DEFAULT_GRIPPER
+
+    rng = np.random.default_rng(3)
+    envelope = GripperEnvelope(*DEFAULT_GRIPPER.body_box_G(), DEFAULT_GRIPPER)
+    checked = rejected = 0
+    for _ in range(6):
+        half, height = rng.uniform(0.02, 0.1, 2), rng.uniform(0.05, 0.35)
+        bbox = BoundingBox2D(tuple(-half), tuple(half))
+        starts, directions, travel = _draw_touch_arrays(rng, bbox, 40, height + 0.03, ActionSpaceConfig())
+        starts[:, 2] = rng.uniform(-0.05, height + 0.05, 40)  # some at the table, some over the box
+        travel = travel * rng.uniform(0.2, 1.5, 40)
+        executable = executable_touch_travel_m(starts, directions, travel, bbox, height)
+        box = Aabb([*bbox.min_xy_m, 0.0], [*bbox.max_xy_m, height])
+        for start, direction, length, planned in zip(starts, directions, travel, executable):
+            try:
+                line_travel = touch_line(TouchAction(start, direction, float(length)), box, envelope, MotionConfig())[2]
+                accepted = True
+            except MotionRejected:
+                accepted = False
+            assert accepted == (not np.isnan(planned))
+            if accepted:
+                assert line_travel == pytest.approx(planned, abs=1e-12)
+            checked += 1
+            rejected += not accepted
+    assert checked == 240 and 20 < rejected < 220

@@ -51,7 +51,8 @@ def test_reconstruction_transforms_with_the_input(tiny_weights, cylinder_cloud):
     (np.zeros((0, 3)), "empty"),
     (np.full((30, 3), np.nan), "NaN"),
     (np.random.default_rng(0).random((5, 3)), "at least 10"),
-    (np.ones((30, 3)), "zero extent"),
+    (np.ones((30, 3)), "degenerate: its 30 points are collinear \\(or coincident\\)"),
+    (np.outer(np.linspace(0.0, 0.2, 30), [1.0, 0.5, 0.2]), "collinear"),
     (np.zeros((30, 2)), "shape"),
 ])
 def test_bad_clouds_raise_point_cloud_errors(tiny_weights, points, message):
@@ -140,7 +141,21 @@ def test_floor_height_is_used_only_by_weights_trained_with_the_floor_normalisati
         path = tmp_path / f"floor_{floor}.pt"
         config = TrainConfig(dataset=DatasetConfig(floor_normalization=floor), network=NetworkConfig.tiny())
         save_weights(net.eval(), path, categories=("can",), train_config=config)
-        outputs[floor] = (reconstruct(upper, weights=path, floor_z_m=0.0), reconstruct(upper, weights=path))
+        outputs[floor] = (reconstruct(upper, weights=path, floor_z_m=0.0, merge=False),
+                          reconstruct(upper, weights=path, merge=False))
     with_floor, without = outputs[True]
     assert with_floor[:, 2].min() < without[:, 2].min() - 0.01  # the box now reaches the table
     np.testing.assert_array_equal(*outputs[False])  # older weights ignore the floor
+
+
+def test_reconstruction_passes_through_its_input_unless_told_not_to(tiny_weights, cylinder_cloud):
+    from actor_drake.metrics import nearest_distances
+
+    _, points = cylinder_cloud
+    sparse = points[np.random.default_rng(1).choice(len(points), 60, replace=False)]
+    merged = reconstruct(sparse, weights=tiny_weights)
+    alone = reconstruct(sparse, weights=tiny_weights, merge=False)
+    assert merged.shape == alone.shape
+    assert nearest_distances(sparse, merged).max() < 1e-12  # every measured point is kept
+    assert nearest_distances(sparse, alone).max() > 1e-6
+    assert np.count_nonzero(np.any(merged != alone, axis=1)) == len(sparse)

@@ -12,6 +12,7 @@
                                          │                 │
                                          ▼                 ▼ (in its own frame)
                                       TiqfEstimator ──> pose_estimate
+                                         ▲ occupancy (free space), from the NbtPlanner
 
 Every connection is a named port; the wiring of the robot itself (plant, sensor, motion,
 executor) is :func:`actor_drake.actions.episode.add_action_stack`, shared with the
@@ -38,6 +39,8 @@ from actor_drake.reconstruction.system import ReconstructionSystem, Reconstructi
 #: grid height and knows the 2D box; knowing the box's height too keeps a 20-action budget
 #: from being spent on the empty space above short objects.
 GRID_MARGIN_ABOVE_M = 0.03
+#: The table top (world z up): the object stands on it, which the pose search uses.
+TABLE_TOP_Z_M = 0.0
 
 
 class ReconstructionFrame(LeafSystem):
@@ -123,6 +126,7 @@ def build_actor_diagram(scenario, planner_config: PlannerConfig,
     builder.Connect(reconstruction.GetOutputPort("reconstruction"), frame.GetInputPort("points_W"))
     builder.Connect(cloud.GetOutputPort("tactile_points"), estimator.GetInputPort("scene_points"))
     builder.Connect(frame.GetOutputPort("points_R"), estimator.GetInputPort("model_points"))
+    builder.Connect(planner.GetOutputPort("occupancy"), estimator.GetInputPort("occupancy"))
 
     grid_visualizer = None
     if meshcat is not None:
@@ -155,11 +159,14 @@ def build_for_explore(config, scenario, meshcat=None, planner_base: PlannerConfi
                       random_with_replacement=config.random_with_replacement)
     if config.grid_height_m is not None:
         planner = replace(planner, grid_height_m=config.grid_height_m)
+    from actor_drake.actions.free_space import FreeSpaceConfig
+
     return build_actor_diagram(
         scenario, planner,
         ReconstructionSystemConfig(n_min=config.n_min_points, method=config.reconstruction,
                                    category=config.category, weights=config.weights),
-        EstimatorConfig(method=config.pose_method, estimate_scale=True),
+        EstimatorConfig(method=config.pose_method, estimate_scale=True, support_z_m=TABLE_TOP_Z_M),
+        episode_config=EpisodeConfig(free_space=FreeSpaceConfig(enabled=not config.full_physics)),
         meshcat=meshcat,
         grid_margin_above_m=GRID_MARGIN_ABOVE_M if config.grid_height_m is None else None)
 

@@ -20,6 +20,7 @@ from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError, EstimationError, PointCloudError
 from actor_drake.metrics import adi, chamfer, hausdorff, nearest_distances, reconstruction_metrics
 from actor_drake.pipeline.results import ActionRecord, ExploreConfig, ExploreResult
+from actor_drake.files import write_text
 from actor_drake.pointcloud import N_IN, sample_surface, write_ply
 
 #: A rejected action (unreachable, colliding) costs no robot time; this many rejections
@@ -73,21 +74,26 @@ def _rotation_error_deg(R_a, R_b) -> float:
 
 
 def estimate_poses(tactile_W, model_O, X_WO, reconstruction_W, truth_W, method: str,
-                   category_estimate=None, X_WR=None) -> dict:
+                   category_estimate=None, X_WR=None, free_space=None, support_z_m=None) -> dict:
     """Instance-level (the true model, unit scale) and category-level (the reconstruction,
-    with scale) pose estimates with their errors against the truth.
+    with scale) pose estimates with their errors against the truth. The instance level
+    starts from the global initialisation (no initial guess), scored against
+    ``free_space`` (an :class:`~actor_drake.estimation.FreeSpace`) and resting its starts
+    on the table at ``support_z_m`` when given.
 
     The category-level model carries no pose of its own (it is the reconstruction in its
     frame R), so its error is measured as the mean distance from the true surface to the
     nearest point of the placed model: the ADI of the paper when the model is the true
     surface itself."""
+    from actor_drake.estimation import GlobalInitConfig
     from actor_drake.estimation.methods import estimate_pose
 
     R_true, t_true = X_WO[:3, :3], X_WO[:3, 3]
     pose = {"method": method,
             "true": {"rotation": R_true.tolist(), "translation": t_true.tolist(), "scale": [1.0, 1.0, 1.0]}}
     try:
-        instance = estimate_pose(tactile_W, model_O, method, estimate_scale=False)
+        instance = estimate_pose(tactile_W, model_O, method, estimate_scale=False, initialization=GlobalInitConfig(),
+                                 free_space=free_space, support_z_m=support_z_m)
         pose["instance"] = {**instance.to_dict(),
                             "adi": adi(model_O, R_true, t_true, instance.rotation, instance.translation),
                             "rotation_error_deg": _rotation_error_deg(R_true, instance.rotation),
@@ -134,6 +140,11 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
         meshcat = Meshcat()
     actor = build_for_explore(config, scenario, meshcat, planner_base)
     world = actor.world
+    bounds = actor.stack.obstacle
+    if meshcat is not None:
+        from actor_drake.world.visualization import frame_camera
+
+        frame_camera(meshcat, bounds.lower, bounds.upper)
     category = config.category or world.scene_object.category
 
     simulator = Simulator(actor.diagram)
@@ -157,7 +168,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
     stage = {"simulation": 0.0, "reconstruction_metrics": 0.0}
     while executed < config.actions and consumed < MAX_ATTEMPTS_PER_ACTION * config.actions:
         t0 = time.perf_counter()
-        simulator.AdvanceTo(context.get_time() + POLL_S)
+        actor.stack.advance(simulator, POLL_S)
         stage["simulation"] += time.perf_counter() - t0
         cloud = actor.cloud.cloud(cloud_context)
         if len(cloud.results) == consumed:
@@ -175,7 +186,8 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
             if result.outcome != Outcome.REJECTED:
                 executed += 1
             num_points = sum(len(r.contact_points_W) for r in cloud.results[:consumed])
-            record = ActionRecord(index=consumed - 1, result=result, num_points=num_points)
+            record = ActionRecord(index=consumed - 1, result=result, num_points=num_points,
+                                  end_time_s=context.get_time())
             records.append(record)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
         if executed >= config.reconstruct_from_action and len(cloud.points_W) > config.n_min_points:
@@ -198,7 +210,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
     result = ExploreResult(config=config, category=category, X_WO=X_WO, truth_points_W=truth_W,
                            model_points_O=model_O, tactile_points_W=tactile_W, tactile_normals_W=normals_W,
                            records=records, reconstruction_W=reconstruction_W,
-                           sim_time_s=context.get_time())
+                           sim_time_s=context.get_time(), object_bounds_W=(bounds.lower, bounds.upper))
     t0 = time.perf_counter()
     category_estimate, X_WR = None, None
     if reconstruction_W is not None:
@@ -209,8 +221,14 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
                 actor.reconstruction_frame.GetMyContextFromRoot(context))
         except (EstimationError, PointCloudError):
             category_estimate = None
+    from actor_drake.estimation import FreeSpace
+    from actor_drake.pipeline.diagram import TABLE_TOP_Z_M
+
+    grid = actor.planner.GetOutputPort("occupancy").Eval(actor.planner.GetMyContextFromRoot(context))
     result.pose = estimate_poses(tactile_W, model_O, X_WO, reconstruction_W, truth_W, config.pose_method,
-                                 category_estimate, X_WR) if len(tactile_W) >= 3 else {
+                                 category_estimate, X_WR, free_space=FreeSpace.from_occupancy(grid),
+                                 support_z_m=TABLE_TOP_Z_M) \
+        if len(tactile_W) >= 3 else {
         "method": config.pose_method, "error": f"only {len(tactile_W)} tactile points"}
     result.stage_wall_s["pose_estimation"] = time.perf_counter() - t0
 
@@ -260,15 +278,10 @@ def _current_reconstruction(actor, simulator, points_W: np.ndarray) -> np.ndarra
 
 
 def prepare_out_dir(out_dir: str | Path) -> Path:
-    """Create the output directory (before any work, so a bad path fails at once)."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ConfigError(f"--out {out}: cannot create the directory ({error.strerror or error})") from None
-    return out
+    """Check and create the output folder (before any work, so a bad path fails at once)."""
+    from actor_drake.files import check_output_dir, make_dir
+
+    return make_dir(check_output_dir(out_dir, "--out"), "--out")
 
 
 def _actions_document(config: ExploreConfig, category, records: list[ActionRecord]) -> dict:
@@ -282,24 +295,12 @@ def _actions_document(config: ExploreConfig, category, records: list[ActionRecor
             "seed": config.seed, "actions": actions}
 
 
-def _write_text_atomic(path: Path, text: str) -> None:
-    temporary = path.with_name(f".{path.name}.tmp")
-    temporary.write_text(text)
-    temporary.replace(path)
-
-
-def _write_ply_atomic(path: Path, points, normals=None, faces=None) -> None:
-    temporary = path.with_name(f".{path.name}.tmp{path.suffix}")
-    write_ply(temporary, points, normals, faces=faces)
-    temporary.replace(path)
-
-
 def write_progress(out_dir: Path, config: ExploreConfig, category, records: list[ActionRecord],
                    points_W: np.ndarray, normals_W: np.ndarray) -> None:
-    """The files an episode keeps after every action (each replaced atomically, so an
+    """The files an episode keeps after every action (each written atomically, so an
     interrupted run leaves the actions it finished): actions.json, tactile_points.ply."""
-    _write_ply_atomic(out_dir / "tactile_points.ply", points_W, normals_W)
-    _write_text_atomic(out_dir / "actions.json", json.dumps(_actions_document(config, category, records), indent=1))
+    write_ply(out_dir / "tactile_points.ply", points_W, normals_W)
+    write_text(out_dir / "actions.json", json.dumps(_actions_document(config, category, records), indent=1))
 
 
 def write_outputs(result: ExploreResult, out_dir: str | Path, meshcat=None) -> dict[str, Path]:
@@ -311,37 +312,24 @@ def write_outputs(result: ExploreResult, out_dir: str | Path, meshcat=None) -> d
                    result.tactile_normals_W)
     if result.reconstruction_W is not None:
         paths["reconstruction"] = out / "reconstruction.ply"
-        _write_ply_atomic(paths["reconstruction"], result.reconstruction_W)
+        write_ply(paths["reconstruction"], result.reconstruction_W)
     if result.surface is not None:
         paths["surface"] = out / "surface.ply"
-        _write_ply_atomic(paths["surface"], result.surface.vertices, faces=result.surface.faces)
-    _write_text_atomic(paths["pose"], json.dumps(result.pose, indent=1))
-    _write_text_atomic(paths["metrics"], json.dumps({"object": result.config.object, "category": result.category,
+        write_ply(paths["surface"], result.surface.vertices, faces=result.surface.faces)
+    write_text(paths["pose"], json.dumps(result.pose, indent=1))
+    write_text(paths["metrics"], json.dumps({"object": result.config.object, "category": result.category,
                                                      "strategy": result.config.strategy, **result.metrics}, indent=1))
     if meshcat is not None:
-        _draw_final(meshcat, result)
+        from actor_drake.pipeline.replay import draw_action_labels, draw_reconstruction
         from actor_drake.world.visualization import record_html
+
+        if result.object_bounds_W is not None:
+            lower, upper = result.object_bounds_W
+            draw_action_labels(meshcat, result.records, lower, upper, result.sim_time_s)
+        draw_reconstruction(meshcat, result)
 
         paths["replay"] = record_html(meshcat, out / "replay.html")
     return paths
-
-
-def _draw_final(meshcat, result: ExploreResult) -> None:
-    """Add the reconstruction (points and surface) to the replay, shown from the end."""
-    from pydrake.geometry import Rgba
-    from pydrake.perception import PointCloud
-
-    if result.reconstruction_W is None:
-        return
-    cloud = PointCloud(len(result.reconstruction_W))
-    cloud.mutable_xyzs()[:] = result.reconstruction_W.T
-    meshcat.SetObject("/actor/reconstruction", cloud, point_size=0.004, rgba=Rgba(0.95, 0.45, 0.1, 1.0))
-    if result.surface is not None:
-        meshcat.SetTriangleMesh("/actor/surface", np.asarray(result.surface.vertices).T,
-                                np.asarray(result.surface.faces).T, Rgba(0.95, 0.6, 0.2, 0.5))
-    for path in ("/actor/reconstruction", "/actor/surface"):
-        meshcat.SetProperty(path, "visible", False, 0.0)
-        meshcat.SetProperty(path, "visible", True, result.sim_time_s)
 
 
 def format_record(record: ActionRecord, budget: int) -> str:

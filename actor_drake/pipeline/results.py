@@ -45,6 +45,10 @@ class ExploreConfig:
     #: metres). None: 3 cm above the object's bounding box, which the planner knows a priori
     #: (pipeline.diagram.GRID_MARGIN_ABOVE_M); the planner's own default is 0.4 m.
     grid_height_m: float | None = None
+    #: Simulate every step on the full contact physics, free motion included (the slow
+    #: reference, about twice the wall time); by default free space is driven kinematically
+    #: and the object held while the robot is away (actions.free_space), with the same result.
+    full_physics: bool = False
 
 
 @dataclass
@@ -58,6 +62,9 @@ class ActionRecord:
     #: Reconstruction metrics against the true surface after this action, or None
     #: before ``reconstruct_from_action`` / ``n_min_points``.
     metrics: dict[str, float] | None = None
+    #: Simulated time at which the episode received the action's result (its start is this
+    #: less ``result.sim_duration_s``).
+    end_time_s: float = 0.0
 
 
 @dataclass
@@ -77,3 +84,5 @@ class ExploreResult:
     wall_time_s: float = 0.0
     sim_time_s: float = 0.0
     stage_wall_s: dict[str, float] = field(default_factory=dict)
+    #: The object's axis-aligned bounding box in W at the start, ``(lower, upper)``.
+    object_bounds_W: tuple[np.ndarray, np.ndarray] | None = None

@@ -106,21 +106,20 @@ def executable_touch_travel_m(starts_W: np.ndarray, directions_W: np.ndarray, tr
                               gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
     """How far the executor would run touches ``(N, 3)``, ``(N, 3)``, ``(N,)`` against the box
     ``bbox`` extruded to ``height_m`` (conservative where the object is lower), NaN for those
-    it would reject: the executor's own rule, :func:`actor_drake.actions.action_plan.touch_line`
+    it would reject: the executor's own rule, :func:`actor_drake.actions.action_plan.touch_lines`
     (the line is cut where the gripper body would come within its clearance of the box), with
-    the model's body box."""
-    from actor_drake.actions.action_plan import touch_line
-    from actor_drake.actions.motion import MotionRejected
-    from actor_drake.actions.types import TouchAction
+    the model's body box, for all touches at once."""
+    from actor_drake.actions.action_plan import touch_lines
 
     box, envelope, config = _planner_world(bbox, height_m, gripper)
-    travel = np.full(len(starts_W), np.nan)
-    for i, (start, direction, most) in enumerate(zip(starts_W, directions_W, travels_m)):
-        try:
-            travel[i] = touch_line(TouchAction(start, direction, float(most)), box, envelope, config)[2]
-        except MotionRejected:
-            pass
-    return travel
+    # Horizontal unit directions exactly as TouchAction makes them (row by row, so that
+    # the executor later judges the very same numbers).
+    directions = np.array(directions_W, dtype=np.float64).reshape(-1, 3)
+    directions[:, 2] = 0.0
+    directions /= np.array([np.linalg.norm(row) for row in directions])[:, None]
+    lines = touch_lines(np.asarray(starts_W, dtype=np.float64).reshape(-1, 3), directions,
+                        np.asarray(travels_m, dtype=np.float64).reshape(-1), box, envelope, config)
+    return np.where(lines.feasible, lines.travel_m, np.nan)
 
 
 def executable_pinch_depth_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_m: np.ndarray,

@@ -216,7 +216,7 @@ def _max_per_pair(action: np.ndarray, cell: np.ndarray, num_cells: int, values: 
     key = action * num_cells + cell
     if len(key) == 0:
         return key, key.copy(), np.asarray(values)[:0]
-    order = np.argsort(key, kind="stable")
+    order = np.argsort(key)  # the order within a pair does not change its maximum
     key = key[order]
     starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
     return key[starts] // num_cells, key[starts] % num_cells, np.maximum.reduceat(values[order], starts)
@@ -238,7 +238,7 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
                                           scan.visit_hit)  # a hit wins over a miss
         gain = np.where(hit, gain_if_hit[cell], gain_if_miss[cell])
     else:
-        traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry)
+        traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry, distances=False)
         action, cell, reach = _max_per_pair(rays.action_index[traversal.ray_index], traversal.cell_index,
                                             grid.num_cells, reach_probability(p, traversal))
         gain = reach * (p[cell] * gain_if_hit[cell] + (1.0 - p[cell]) * gain_if_miss[cell])

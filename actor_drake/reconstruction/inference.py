@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from actor_drake.errors import MeshError, PointCloudError, UnknownCategoryError, WeightsError
-from actor_drake.pointcloud import UnitCubeNormalization, as_points
+from actor_drake.pointcloud import (N_IN, UnitCubeNormalization, as_points, check_spread, limit_point_count,
+                                    farthest_point_indices)
 
 #: The shipped weights (fp16 state dict + config), overridable by ACTOR_DRAKE_WEIGHTS.
 DEFAULT_WEIGHTS = Path(os.environ.get(
@@ -19,6 +20,15 @@ DEFAULT_WEIGHTS = Path(os.environ.get(
 #: Fewest input points :func:`reconstruct` accepts (the network was trained on 40 to 120;
 #: below ~10 the unit-cube normalisation of the input is not a meaningful frame).
 MIN_INPUT_POINTS = 10
+
+#: Most input points :func:`reconstruct` passes to the network; a larger cloud (a dense scan)
+#: is voxel-grid subsampled to this many, with a warning. The network was trained on 40 to 120
+#: points, and its self-attention holds an N x N map (16 MB at this size, 160 GB at 200,000).
+MAX_INPUT_POINTS = N_IN
+
+#: How far below the cloud a given floor may lie, in units of the cloud's largest extent
+#: (training clouds start 4 to 45 mm above the floor of objects 8 to 30 cm tall).
+MAX_FLOOR_GAP_EXTENTS = 2.0
 
 
 class LoadedModel:
@@ -56,6 +66,8 @@ def _load_cached(path: str, mtime_ns: int) -> LoadedModel:
 def load_model(weights=None) -> LoadedModel:
     """Load (once per file version) the network from ``weights`` (default: the shipped file)."""
     path = Path(weights) if weights is not None else DEFAULT_WEIGHTS
+    if path.is_dir():
+        raise WeightsError(f"reconstruction weights {path} is a folder, not a weights file")
     if not path.is_file():
         raise WeightsError(f"reconstruction weights not found: {path}")
     return _load_cached(str(path.resolve()), path.stat().st_mtime_ns)
@@ -74,7 +86,16 @@ def _check_category(category: str | None, model: LoadedModel) -> None:
         raise UnknownCategoryError(f"weights {model.path} were not trained on category {category!r}")
 
 
-def reconstruct(points, category: str | None = None, weights=None, floor_z_m: float | None = None) -> np.ndarray:
+#: Whether :func:`reconstruct` swaps the measured input points into its output by default
+#: (:func:`merge_input`); the model card's benchmark compares both.
+MERGE_INPUT = True
+#: At most this share of the output is replaced by input points: a dense input (a scan) is
+#: merged through an evenly spread subset of it, so the output stays a completion.
+MAX_MERGED_FRACTION = 0.25
+
+
+def reconstruct(points, category: str | None = None, weights=None, floor_z_m: float | None = None,
+                merge: bool | None = None) -> np.ndarray:
     """The network's dense reconstruction ``(2048, 3)`` of a sparse cloud ``(N, 3)`` (metres).
 
     The cloud is normalised into the unit cube by its own bounding box (as in training),
@@ -83,12 +104,17 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     ``floor_z_m`` (the table top, z = 0 in a scene); None means the lowest input point,
     right for a cloud that reaches the object's bottom, not for a tactile one. ``category`` is checked against the
     categories the weights were trained on; the shipped model is one network for all
-    categories, so it does not otherwise change the result. Raises PointCloudError for
-    empty, non-finite, degenerate or too small clouds and WeightsError for missing or
-    unreadable weights."""
+    categories, so it does not otherwise change the result. A cloud of more than
+    :data:`MAX_INPUT_POINTS` is voxel-grid subsampled (with an InputWarning). ``merge``
+    (default :data:`MERGE_INPUT`): the measured input points replace the output points they
+    are matched to (:func:`merge_input`; the cloud keeps 2048 points; an input of more than
+    :data:`MAX_MERGED_FRACTION` of them is merged through an evenly spread subset). Raises
+    PointCloudError for empty, non-finite, degenerate (collinear) or too small clouds and
+    WeightsError for missing or unreadable weights."""
     import torch
 
-    p = as_points(points, "input point cloud", min_points=MIN_INPUT_POINTS)
+    p = check_spread(as_points(points, "input point cloud", min_points=MIN_INPUT_POINTS), "input point cloud")
+    p = p[limit_point_count(p, MAX_INPUT_POINTS, "input point cloud", "the most the network takes")]
     model = load_model(weights)
     _check_category(category, model)
     normalization = UnitCubeNormalization.fit(p, floor_z_m=floor_z_m if model.floor_normalization else None)
@@ -97,7 +123,72 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
         y = model.net(x)[0].double().numpy()
     if not np.all(np.isfinite(y)):
         raise WeightsError(f"weights {model.path} produced non-finite points")
-    return normalization.invert(y)
+    dense = normalization.invert(y)
+    if MERGE_INPUT if merge is None else merge:
+        most = int(MAX_MERGED_FRACTION * len(dense))
+        dense = merge_input(dense, p[farthest_point_indices(p, most)])
+    return dense
+
+
+def merge_input(dense, sparse, candidates: int = 8) -> np.ndarray:
+    """``dense`` with the measured ``sparse`` points swapped in: each input point replaces
+    one output point, a different one for each, so the cloud keeps its size (and its
+    density) and passes through every measured point. Pairs are taken greedily, closest
+    first, among each input point's ``candidates`` nearest output points; input points left
+    without a free candidate are assigned by an exact minimum-distance matching to the
+    output points still free."""
+    from scipy.spatial import cKDTree
+
+    dense = as_points(dense, "reconstruction")
+    sparse = as_points(sparse, "input point cloud")
+    if len(sparse) > len(dense):
+        raise PointCloudError(f"cannot merge {len(sparse)} input points into {len(dense)} output points")
+    k = min(candidates, len(dense))
+    distances, indices = cKDTree(dense).query(sparse, k=k)
+    distances, indices = distances.reshape(len(sparse), k), indices.reshape(len(sparse), k)
+    target = np.full(len(sparse), -1)
+    taken = np.zeros(len(dense), dtype=bool)
+    # Most input points have a nearest output point of their own: assign those at once.
+    claims = np.bincount(indices[:, 0], minlength=len(dense))
+    sole = claims[indices[:, 0]] == 1
+    target[sole] = indices[sole, 0]
+    taken[target[sole]] = True
+    order = np.argsort(np.where(sole[:, None], np.inf, distances), axis=None, kind="stable")
+    for flat in order[: np.count_nonzero(~sole) * k]:  # the contested ones, closest pair first
+        i, j = divmod(int(flat), k)
+        if target[i] < 0 and not taken[indices[i, j]]:
+            target[i] = indices[i, j]
+            taken[indices[i, j]] = True
+    left = np.flatnonzero(target < 0)
+    if left.size:
+        from scipy.optimize import linear_sum_assignment
+        from scipy.spatial.distance import cdist
+
+        free = np.flatnonzero(~taken)
+        rows, cols = linear_sum_assignment(cdist(sparse[left], dense[free]))
+        target[left[rows]] = free[cols]
+    merged = dense.copy()
+    merged[target] = sparse
+    return merged
+
+
+def check_floor_height(points, floor_z_m: float, max_gap_extents: float = MAX_FLOOR_GAP_EXTENTS) -> None:
+    """Refuse a floor height that cannot be the plane a cloud's object rests on: above its
+    lowest point (beyond contact noise), or more than ``max_gap_extents`` times the cloud's
+    largest extent below it (the object would be mostly empty space)."""
+    p = as_points(points, "input point cloud")
+    if not np.isfinite(floor_z_m):
+        raise PointCloudError(f"floor height must be finite, got {floor_z_m!r}")
+    extent = float(np.max(p.max(axis=0) - p.min(axis=0)))
+    lowest = float(p[:, 2].min())
+    tolerance_m = max(2e-3, 0.02 * extent)
+    if floor_z_m > lowest + tolerance_m:
+        above = int(np.count_nonzero(p[:, 2] < floor_z_m))
+        raise PointCloudError(f"floor height {floor_z_m:g} m is above {above} of the {len(p)} points "
+                              f"(lowest z = {lowest:.4g} m)")
+    if lowest - floor_z_m > max_gap_extents * extent:
+        raise PointCloudError(f"floor height {floor_z_m:g} m is {lowest - floor_z_m:.3g} m below the cloud, more than "
+                              f"{max_gap_extents:g} times its size ({extent:.3g} m): is it in the cloud's frame and units?")
 
 
 def estimate_outward_normals(points, k: int = 16) -> np.ndarray:
@@ -141,5 +232,5 @@ def surface_from_points(points, normals=None, radius_factors=(1.0, 2.0, 4.0)):
     return trimesh.Trimesh(np.asarray(mesh.vertices), faces, process=False)
 
 
-__all__ = ["DEFAULT_WEIGHTS", "MIN_INPUT_POINTS", "LoadedModel", "estimate_outward_normals", "load_model",
-           "reconstruct", "surface_from_points"]
+__all__ = ["DEFAULT_WEIGHTS", "MAX_INPUT_POINTS", "MERGE_INPUT", "MIN_INPUT_POINTS", "LoadedModel", "check_floor_height",
+           "estimate_outward_normals", "load_model", "merge_input", "reconstruct", "surface_from_points"]

@@ -33,20 +33,30 @@ import os
 import queue
 import threading
 import time
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from actor_drake.errors import CheckpointError, ConfigError, InputWarning
+from actor_drake.files import atomic_path, make_dir, stale_temporaries, write_text
 from actor_drake.reconstruction.dataset import (
     DEFAULT_CACHE_DIR,
     CloudSet,
     DatasetConfig,
+    family_validation_clouds,
     make_batch,
     train_and_validation_clouds,
 )
-from actor_drake.reconstruction.losses import CHAMFER_ALPHA, chamfer_loss
+from actor_drake.reconstruction.losses import (
+    CHAMFER_ALPHA,
+    chamfer_loss,
+    random_directions,
+    repulsion,
+    sliced_wasserstein,
+)
 from actor_drake.reconstruction.network import ActorNet, NetworkConfig, set_batch_norm_momentum
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -72,6 +82,18 @@ class TrainConfig:
     bn_decay_end: float = 0.99
     bn_decay_steps: int = 200_000
     loss_alpha: float = CHAMFER_ALPHA
+    #: Even coverage (not the paper's; 0 turns a term off): ``loss_alpha`` times this weight
+    #: times the sliced 1-Wasserstein distance over ``sliced_wasserstein_directions`` random
+    #: directions per step, and times this weight times PU-Net's repulsion (neighbours closer
+    #: than ``repulsion_radius`` / sqrt(2), unit-cube units, are pushed apart).
+    sliced_wasserstein_weight: float = 0.0
+    sliced_wasserstein_directions: int = 32
+    repulsion_weight: float = 0.0
+    repulsion_radius: float = 0.03
+    repulsion_neighbours: int = 8
+    #: Weights file (as exported) to start a fresh run from instead of a random
+    #: initialisation; a resumed run takes its checkpoint instead.
+    init_weights: str | None = None
     #: "auto" (KD-tree on a CPU, cdist on a GPU), "kdtree" or "cdist".
     chamfer_method: str = "auto"
     seed: int = 0
@@ -102,6 +124,9 @@ class TrainConfig:
         network = NetworkConfig.from_dict(values.pop("network", {}) or {})
         values["adam_betas"] = tuple(values.get("adam_betas", (0.9, 0.999)))
         values["lr_drop_steps"] = tuple(int(s) for s in values.get("lr_drop_steps", ()))
+        for name in ("tactile_reach_floor_range_m", "anisotropic_scale_range"):
+            if name in dataset:
+                dataset[name] = tuple(dataset[name])
         known = set(cls.__dataclass_fields__)
         return cls(dataset=DatasetConfig(**dataset), network=network,
                    **{k: v for k, v in values.items() if k in known})
@@ -130,6 +155,24 @@ def learning_rate_at(step: int, config: TrainConfig) -> float:
     its (possibly extended) config rather than the optimiser state's saved rate."""
     drops = sum(step >= s for s in config.lr_drop_steps)
     return config.learning_rate * config.lr_drop_factor ** drops
+
+
+def training_loss(prediction: torch.Tensor, target: torch.Tensor, config: TrainConfig, step: int) -> dict:
+    """The loss of one step and its terms: ``total`` (to minimise), ``chamfer`` (the paper's
+    loss, alpha x Chamfer) and, when weighted, ``sliced_wasserstein`` and ``repulsion`` (each
+    as added to the total). The sliced directions are drawn from (seed, step), so a resumed
+    run draws the same ones."""
+    terms = {"chamfer": chamfer_loss(prediction, target, config.loss_alpha, config.chamfer_method)}
+    if config.sliced_wasserstein_weight > 0:
+        generator = torch.Generator().manual_seed(int(config.seed) * 1_000_003 + int(step))
+        directions = random_directions(config.sliced_wasserstein_directions, generator, prediction.device)
+        terms["sliced_wasserstein"] = (config.loss_alpha * config.sliced_wasserstein_weight
+                                       * sliced_wasserstein(prediction, target, directions).mean())
+    if config.repulsion_weight > 0:
+        terms["repulsion"] = config.repulsion_weight * repulsion(
+            prediction, config.repulsion_radius, config.repulsion_neighbours).mean()
+    terms["total"] = sum(terms.values())
+    return terms
 
 
 def bn_momentum_at(step: int, config: TrainConfig) -> float:
@@ -265,10 +308,36 @@ def validate(model: torch.nn.Module, val, categories, device: str, chunk: int = 
 
 # -- checkpoints --------------------------------------------------------------------------------
 
+#: What a resumable checkpoint holds.
+CHECKPOINT_KEYS = ("model", "optimiser", "step", "elapsed_s", "torch_rng", "config")
+
+
 def _save_atomic(payload: dict, path: Path) -> None:
-    temporary = path.with_suffix(".tmp")
-    torch.save(payload, temporary)
-    os.replace(temporary, path)
+    """Save through a temporary file renamed over ``path``: a process killed while saving
+    leaves the previous file intact (and a stale temporary, removed on the next start)."""
+    with atomic_path(path) as temporary:
+        torch.save(payload, temporary)
+
+
+def load_checkpoint(path, device: str = "cpu") -> dict | None:
+    """The training state saved in ``path``; None, with an InputWarning, when there is no
+    checkpoint to resume. A truncated or foreign file is a CheckpointError."""
+    path = Path(path)
+    if not path.exists():
+        warnings.warn(f"no checkpoint {path} to resume from; training starts at step 0", InputWarning, stacklevel=2)
+        return None
+    if path.is_dir():
+        raise CheckpointError(f"cannot resume: {path} is a folder, not a checkpoint file")
+    try:
+        state = torch.load(path, map_location=device, weights_only=False)
+    except Exception as error:  # torch raises many types for truncated or garbage files
+        message = str(error).splitlines()[0] if str(error) else ""
+        raise CheckpointError(f"cannot resume from {path}: not a readable checkpoint "
+                              f"({type(error).__name__}{': ' + message if message else ''})") from None
+    missing = [key for key in CHECKPOINT_KEYS if not isinstance(state, dict) or key not in state]
+    if missing:
+        raise CheckpointError(f"cannot resume from {path}: not a training checkpoint (missing {', '.join(missing)})")
+    return state
 
 
 def _log(path: Path, record: dict) -> None:
@@ -277,10 +346,12 @@ def _log(path: Path, record: dict) -> None:
 
 
 def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
-          cache_dir: Path | None = DEFAULT_CACHE_DIR, progress: bool = True) -> "TrainResult":
+          cache_dir: Path | None = DEFAULT_CACHE_DIR, progress: bool = True, family_factory=None) -> "TrainResult":
     """Train (or resume training) into ``out_dir``: ``checkpoint.pt`` (latest, resumable),
-    ``best.pt`` (best validation Chamfer), ``metrics.jsonl`` (one JSON record per log or
-    validation event). Returns a :class:`TrainResult`."""
+    ``best.pt`` (best validation Chamfer on the instance split), ``metrics.jsonl`` (one JSON
+    record per log or validation event; validation also on the held-out generator families
+    when the dataset config asks for them, made by ``family_factory``, default the objects'
+    held-out families). Returns a :class:`TrainResult`."""
     out_dir = Path(out_dir)
     dist_info = _init_distributed(config.device)
     torch.set_num_threads(config.num_threads)
@@ -290,28 +361,47 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
         device = f"cuda:{int(os.environ.get('LOCAL_RANK', dist_info.rank))}"
         torch.cuda.set_device(device)
 
+    checkpoint_path = out_dir / CHECKPOINT_NAME
+    # The checkpoint is read before the dataset is built: a bad one fails in a second.
+    state = load_checkpoint(checkpoint_path, device) if resume else None
+    if state is not None and NetworkConfig.from_dict(state["config"]["network"]) != config.network:
+        raise ConfigError(f"{checkpoint_path} was trained with a different network config")
+    if dist_info.is_main:
+        make_dir(out_dir)
+        for stale in stale_temporaries(checkpoint_path) + stale_temporaries(out_dir / BEST_NAME):
+            stale.unlink(missing_ok=True)  # a save interrupted by a kill; the file itself is intact
+
     train_clouds, val_clouds = train_and_validation_clouds(config.dataset, factory, cache_dir,
                                                            progress=progress and dist_info.is_main)
     categories = train_clouds.categories
     val = validation_batches(val_clouds, config.dataset) if dist_info.is_main else None
+    family_clouds = (family_validation_clouds(config.dataset, family_factory, cache_dir, progress=progress)
+                     if dist_info.is_main else None)
+    val_family = validation_batches(family_clouds, config.dataset) if family_clouds is not None else None
 
     model = ActorNet(config.network).to(device)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate, betas=config.adam_betas)
     step, elapsed_s, best = 0, 0.0, float("inf")
-    checkpoint_path = out_dir / CHECKPOINT_NAME
-    if resume and checkpoint_path.exists():
-        state = torch.load(checkpoint_path, map_location=device, weights_only=False)
-        if NetworkConfig.from_dict(state["config"]["network"]) != config.network:
-            from actor_drake.errors import ConfigError
-
-            raise ConfigError(f"{checkpoint_path} was trained with a different network config")
-        model.load_state_dict(state["model"])
-        optimiser.load_state_dict(state["optimiser"])
+    if state is not None:
+        try:
+            model.load_state_dict(state["model"])
+            optimiser.load_state_dict(state["optimiser"])
+        except (RuntimeError, ValueError, KeyError) as error:
+            raise CheckpointError(f"cannot resume from {checkpoint_path}: its weights do not fit this network "
+                                  f"({str(error).splitlines()[0]})") from None
         step, elapsed_s, best = state["step"], state["elapsed_s"], state.get("best_chamfer_m", best)
         torch.set_rng_state(state["torch_rng"])
+    elif config.init_weights:
+        from actor_drake.reconstruction.inference import load_model
+
+        initial = load_model(config.init_weights)
+        if initial.net.config != config.network:
+            from actor_drake.errors import ConfigError
+
+            raise ConfigError(f"{config.init_weights} has a different network config")
+        model.load_state_dict(initial.net.state_dict())
     if dist_info.is_main:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2))
+        write_text(out_dir / "config.json", json.dumps(config.to_dict(), indent=2))
 
     net = model
     if dist_info.world_size > 1:
@@ -337,7 +427,7 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
     model.train()
     started = time.perf_counter() - elapsed_s
     last_checkpoint = time.perf_counter()
-    running, running_n = 0.0, 0
+    running, running_n, running_terms = 0.0, 0, {}
     last_val: dict = {}
     try:
         while step < config.steps:
@@ -347,27 +437,34 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
                 group["lr"] = learning_rate_at(step, config)
             x = torch.as_tensor(inputs, device=device)
             y = torch.as_tensor(targets, device=device)
-            loss = chamfer_loss(net(x), y, config.loss_alpha, config.chamfer_method)
+            terms = training_loss(net(x), y, config, step)
             optimiser.zero_grad(set_to_none=True)
-            loss.backward()
+            terms["total"].backward()
             optimiser.step()
             step += 1
             elapsed_s = time.perf_counter() - started
-            running += float(loss.detach())
+            running += float(terms["total"].detach())
+            for name, value in terms.items():
+                if name != "total":
+                    running_terms[name] = running_terms.get(name, 0.0) + float(value.detach())
             running_n += 1
             if bar is not None:
                 bar.update(1)
             if dist_info.is_main and (step % config.log_every_steps == 0 or step == config.steps):
                 record = {"kind": "train", "step": step, "time_s": round(elapsed_s, 2), "loss": running / running_n,
                           "bn_momentum": bn_momentum_at(step, config), "lr": learning_rate_at(step - 1, config)}
+                if len(running_terms) > 1:
+                    record["terms"] = {name: value / running_n for name, value in running_terms.items()}
                 _log(metrics_path, record)
                 if bar is not None:
                     bar.set_postfix(loss=f"{record['loss']:.3f}", val_cd_mm=f"{best * 1e3:.2f}")
-                running, running_n = 0.0, 0
+                running, running_n, running_terms = 0.0, 0, {}
             if step % config.val_every_steps == 0 or step == config.steps:
                 _broadcast_buffers(model, dist_info)
                 if dist_info.is_main:
                     last_val = validate(model, val, categories, device)
+                    if val_family is not None:
+                        last_val["held_out_families"] = validate(model, val_family, categories, device)
                     _log(metrics_path, {"kind": "val", "step": step, "time_s": round(elapsed_s, 2), **last_val})
                     if last_val["chamfer_m_mean"] < best:
                         best = last_val["chamfer_m_mean"]
@@ -413,7 +510,9 @@ def export_weights(checkpoint_path, out_path, factory=None, cache_dir: Path | No
     categories and ``metadata`` (to which the training wall time ``train_elapsed_s``, the
     number of ``recalibration_batches`` used, 0 for none, and the torch version are added).
     BN statistics are recalibrated on training data first."""
-    state = torch.load(checkpoint_path, map_location="cpu", weights_only=False)
+    state = load_checkpoint(checkpoint_path)
+    if state is None:
+        raise CheckpointError(f"no checkpoint {checkpoint_path} to export")
     config = TrainConfig.from_dict(state["config"])
     model = ActorNet(config.network)
     model.load_state_dict(state["model"])
@@ -435,11 +534,10 @@ def save_weights(model: ActorNet, out_path, categories=None, step: int | None = 
     payload = {"format": "actor-drake-reconstruction/1", "state_dict": half, "network": model.config.to_dict(),
                "categories": list(categories) if categories else None, "step": step,
                "train_config": train_config.to_dict() if train_config else None, "metadata": metadata or {}}
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    _save_atomic(payload, out_path)
+    _save_atomic(payload, Path(out_path))
     return payload
 
 
-__all__ = ["TrainConfig", "TrainResult", "bn_momentum_at", "export_weights", "learning_rate_at", "recalibrate_batch_norm",
+__all__ = ["TrainConfig", "TrainResult", "bn_momentum_at", "export_weights", "learning_rate_at", "load_checkpoint",
+           "recalibrate_batch_norm", "training_loss",
            "save_weights", "train", "validate", "validation_batches"]
