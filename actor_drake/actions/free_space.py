@@ -73,9 +73,11 @@ class FreeSpaceConfig:
     #: Skip only while no point of the object has moved more than this since the
     #: previous check (metres): a touch leaves a tall object rocking on its stiff base at
     #: about 25 Hz for a second or so, by up to 0.15 mm per 20 ms at first; one that
-    #: slides or tips moves millimetres. The skip pauses the rocking, which goes on
-    #: decaying in the transit's tail and the next approach.
-    object_rest_motion_m: float = 2e-4
+    #: slides or tips moves millimetres. The skip pauses that motion, which goes on in the
+    #: transit's tail and the next approach. With the soft pads a light cup still drifts
+    #: some 0.1 mm per check as the pressed pad lets go: skipping then (at 0.2 mm) left it
+    #: 0.08 mm from where the full physics puts it, and the next pinch saw 22 taxels, not 20.
+    object_rest_motion_m: float = 2e-5
     #: Hold the object still only once it has settled (moved less than this since the
     #: previous check): holding stops it where it is, so a rocking one would start again
     #: from there when released, just before the next touch.
