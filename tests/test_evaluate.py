@@ -398,13 +398,16 @@ def test_default_reconstructors_run_the_network_gpis_and_the_baselines(tmp_path)
 def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows():
     from actor_drake.pipeline.evaluation_tables import final_table
 
-    rows = [{"strategy": "nbt", "final_chamfer_m": 0.010, "num_points": 40, "error": ""},
-            {"strategy": "nbt", "final_chamfer_m": None, "num_points": 18, "error": ""},
+    rows = [{"strategy": "nbt", "final_chamfer_m": 0.010, "num_points": 40, "error": "",
+             "max_object_displacement_m": 0.0004},
+            {"strategy": "nbt", "final_chamfer_m": None, "num_points": 18, "error": "",
+             "max_object_displacement_m": "0.0021"},
             {"strategy": "random", "final_chamfer_m": "0.020", "num_points": "30", "error": ""},
             {"strategy": "random", "final_chamfer_m": "0.040", "num_points": "50", "error": ""},
             {"strategy": "random", "final_chamfer_m": "", "num_points": "", "error": "ActorError: stuck"}]
     nbt, random_ = final_table(rows, ("nbt", "random"))
     assert (nbt["episodes"], nbt["reconstructed"], nbt["final_chamfer_mean_m"], nbt["num_points_mean"]) == (2, 1, 0.010, 29.0)
+    assert nbt["max_object_displacement_m"] == pytest.approx(0.0021)
     assert (random_["episodes"], random_["reconstructed"]) == (2, 2)
     assert random_["final_chamfer_mean_m"] == pytest.approx(0.030) and random_["final_chamfer_median_m"] == pytest.approx(0.030)
 

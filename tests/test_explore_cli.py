@@ -88,6 +88,8 @@ def test_explore_writes_every_output_and_sane_metrics(capsys, tmp_path):
     actions = json.loads((out / "actions.json").read_text())
     executed = [a for a in actions["actions"] if a["outcome"] != "rejected"]
     assert len(executed) == 10 and all(a["sim_duration_s"] > 0 for a in executed)
+    # The paper's condition: the touches leave the object where it stood (under 1 mm).
+    assert all(0.0 <= a["object_displacement_m"] < 1e-3 for a in actions["actions"])
 
     points, normals = read_ply(out / "tactile_points.ply", with_normals=True)
     assert len(points) > 20 and normals is not None

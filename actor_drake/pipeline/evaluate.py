@@ -372,8 +372,8 @@ class EpisodeOutcome:
 def _episode_row(episode: ExploreConfig, **values) -> dict:
     row = {"object": episode.object, "category": episode.category, "strategy": episode.strategy,
            "seed": episode.seed, "actions": None, "num_points": None, "final_chamfer_m": None,
-           "final_hausdorff_m": None, "final_emd_m": None, "sim_time_s": None, "episode_wall_s": None,
-           "analysis_wall_s": None, "error": ""}
+           "final_hausdorff_m": None, "final_emd_m": None, "max_object_displacement_m": None,
+           "sim_time_s": None, "episode_wall_s": None, "analysis_wall_s": None, "error": ""}
     row.update(values)
     return row
 
@@ -394,7 +394,9 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
     final = exploration[-1] if exploration else {}
     row = _episode_row(episode, actions=executed, num_points=len(result.tactile_points_W),
                        final_chamfer_m=final.get("chamfer_m"), final_hausdorff_m=final.get("hausdorff_m"),
-                       final_emd_m=final.get("emd_m"), sim_time_s=result.sim_time_s,
+                       final_emd_m=final.get("emd_m"),
+                       max_object_displacement_m=max((r.object_displacement_m for r in result.records), default=0.0),
+                       sim_time_s=result.sim_time_s,
                        episode_wall_s=result.wall_time_s, analysis_wall_s=time.perf_counter() - start)
     return EpisodeOutcome(row, exploration, reconstruction, pose)
 

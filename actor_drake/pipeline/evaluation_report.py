@@ -228,12 +228,14 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
         lines.append(f"| {METHOD_LABELS[strategy]} | " + " | ".join(cells) + " |")
     lines += ["", "After the last action, over all episodes of each strategy (Chamfer in mm; episodes whose "
               "cloud never exceeded n_min points have no reconstruction):", "",
-              "| strategy | episodes | reconstructed | final CD mean | final CD median | tactile points |",
-              "|---|---|---|---|---|---|"]
+              "| strategy | episodes | reconstructed | final CD mean | final CD median | tactile points "
+              "| object moved (max, mm) |",
+              "|---|---|---|---|---|---|---|"]
     for row in tables["final"]:
         points = "-" if row["num_points_mean"] is None else f"{row['num_points_mean']:.0f}"
         lines.append(f"| {METHOD_LABELS[row['strategy']]} | {row['episodes']} | {row['reconstructed']} | "
-                     f"{_mm_text(row['final_chamfer_mean_m'])} | {_mm_text(row['final_chamfer_median_m'])} | {points} |")
+                     f"{_mm_text(row['final_chamfer_mean_m'])} | {_mm_text(row['final_chamfer_median_m'])} | {points} "
+                     f"| {_mm_text(row['max_object_displacement_m'])} |")
     if explo["nbt_lowest_at_final"] is not None:
         reach = "; ".join(f"{METHOD_LABELS[other]}'s after {count if count is not None else 'no count up to the last'}"
                           + (" actions" if count is not None else "")

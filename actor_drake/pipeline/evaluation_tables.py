@@ -176,8 +176,8 @@ def pose_table(rows: list[dict], methods) -> list[dict]:
 
 def final_table(episode_rows: list[dict], strategies) -> list[dict]:
     """Per strategy, over all its episodes: the reconstruction Chamfer after the last action
-    (mean, median; episodes without a reconstruction are counted, not averaged) and the
-    tactile points gathered. Unlike the per-action means it needs no action count shared
+    (mean, median; episodes without a reconstruction are counted, not averaged), the
+    tactile points gathered and the most any episode moved its object. Unlike the per-action means it needs no action count shared
     by every object."""
     table = []
     for strategy in strategies:
@@ -185,7 +185,9 @@ def final_table(episode_rows: list[dict], strategies) -> list[dict]:
         chamfer = _stats(_float_or_none(r["final_chamfer_m"]) for r in rows)
         table.append({"strategy": strategy, "episodes": len(rows), "reconstructed": chamfer["n"],
                       "final_chamfer_mean_m": chamfer["mean"], "final_chamfer_median_m": chamfer["median"],
-                      "num_points_mean": _mean_or_none(_float_or_none(r["num_points"]) for r in rows)})
+                      "num_points_mean": _mean_or_none(_float_or_none(r["num_points"]) for r in rows),
+                      "max_object_displacement_m": max((_float_or_none(r.get("max_object_displacement_m")) or 0.0
+                                                        for r in rows), default=None)})
     return table
 
 

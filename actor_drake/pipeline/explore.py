@@ -187,7 +187,9 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
                 executed += 1
             num_points = sum(len(r.contact_points_W) for r in cloud.results[:consumed])
             record = ActionRecord(index=consumed - 1, result=result, num_points=num_points,
-                                  end_time_s=context.get_time())
+                                  end_time_s=context.get_time(),
+                                  object_displacement_m=_moved_m(world.X_WO(plant_context).GetAsMatrix4(),
+                                                                 model_O, truth_W))
             records.append(record)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
         if executed >= config.reconstruct_from_action and len(cloud.points_W) > config.n_min_points:
@@ -277,6 +279,12 @@ def _current_reconstruction(actor, simulator, points_W: np.ndarray) -> np.ndarra
     return np.asarray(recon)
 
 
+def _moved_m(X_WO_now: np.ndarray, model_O: np.ndarray, start_W: np.ndarray) -> float:
+    """The largest distance of a surface sample ``model_O`` from where it was (``start_W``)."""
+    now_W = model_O @ X_WO_now[:3, :3].T + X_WO_now[:3, 3]
+    return float(np.linalg.norm(now_W - start_W, axis=1).max())
+
+
 def prepare_out_dir(out_dir: str | Path) -> Path:
     """Check and create the output folder (before any work, so a bad path fails at once)."""
     from actor_drake.files import check_output_dir, make_dir
@@ -289,6 +297,7 @@ def _actions_document(config: ExploreConfig, category, records: list[ActionRecor
     for record in records:
         entry = record.result.to_dict()
         entry.update({"index": record.index, "cumulative_points": record.num_points,
+                      "object_displacement_m": record.object_displacement_m,
                       "reconstruction_metrics": record.metrics})
         actions.append(entry)
     return {"object": config.object, "category": category, "strategy": config.strategy,

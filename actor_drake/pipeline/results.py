@@ -65,6 +65,10 @@ class ActionRecord:
     #: Simulated time at which the episode received the action's result (its start is this
     #: less ``result.sim_duration_s``).
     end_time_s: float = 0.0
+    #: How far the object has moved since the episode began, when the result arrived: the
+    #: largest distance of a point of its surface from where it was (the paper's actions
+    #: must leave the object where it is; the truth every metric uses is its start pose).
+    object_displacement_m: float = 0.0
 
 
 @dataclass
