@@ -57,20 +57,21 @@ def _feasibility_one_by_one():
     def one_by_one(starts, directions, travels, bbox, height_m):
         box = Aabb([*bbox.min_xy_m, 0.0], [*bbox.max_xy_m, height_m])
         envelope = GripperEnvelope(*DEFAULT_GRIPPER.body_box_G(), DEFAULT_GRIPPER)
-        ok = np.ones(len(starts), dtype=bool)
+        executable = np.full(len(starts), np.nan)
         for i, (start, direction, travel) in enumerate(zip(starts, directions, travels)):
             try:
-                touch_line(TouchAction(start, direction, float(travel)), box, envelope, MotionConfig())
+                executable[i] = touch_line(TouchAction(start, direction, float(travel)), box, envelope,
+                                           MotionConfig())[2]
             except MotionRejected:
-                ok[i] = False
-        return ok
+                pass
+        return executable
 
-    original = nbt.touch_feasible
-    nbt.touch_feasible = one_by_one
+    original = nbt.executable_touch_travel_m
+    nbt.executable_touch_travel_m = one_by_one
     try:
         yield
     finally:
-        nbt.touch_feasible = original
+        nbt.executable_touch_travel_m = original
 
 
 def _cylinder(grid) -> VoxelWorld:

@@ -4,7 +4,7 @@ import pytest
 from actor_drake.actions.types import PinchAction, TouchAction
 from actor_drake.errors import ConfigError
 from actor_drake.planning.baselines import bounding_box_patches
-from actor_drake.planning.action_space import touch_ring_radius_m
+from actor_drake.planning.action_space import ActionSpaceConfig, touch_ring_radius_m
 from actor_drake.planning.nbt import (
     MEASUREMENT_MODELS,
     choose_next_best_touch,
@@ -27,7 +27,10 @@ def _explored_grid(n_actions=16, seed=5):
     """A grid after some actions in the voxel world, so that gains vary and rays stop."""
     grid = make_grid(BOX)
     truth = VoxelWorld.cylinder(grid.geometry, radius_m=0.035, height_m=0.12)
-    for action in sample_candidates(np.random.default_rng(seed), grid.bbox, n_actions, grid.config.height_m):
+    # The nominal extent: the grid is 40 cm tall, and the executor's extent (pinches end 8.5 cm
+    # below the grid top) would keep most rays off the 12 cm object.
+    nominal = ActionSpaceConfig(cut_to_executable=False)
+    for action in sample_candidates(np.random.default_rng(seed), grid.bbox, n_actions, grid.config.height_m, nominal):
         grid.integrate_result(truth.execute(action))
     return grid
 
@@ -253,11 +256,12 @@ def test_planner_config_validation_and_from_dict():
 
 
 def test_the_sampler_keeps_exactly_the_touches_the_executor_accepts():
-    """touch_feasible (all candidates at once) says of every touch what the executor's own
-    rule, touch_line on that one touch, says: feasible ones plan, the others are rejected."""
+    """executable_touch_travel_m (all candidates at once) says of every touch what the
+    executor's own rule, touch_line on that one touch, says: feasible ones plan with the
+    same travel, the others (NaN) are rejected."""
     from actor_drake.actions.action_plan import touch_line
     from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig, MotionRejected
-    from actor_drake.planning.action_space import touch_feasible
+    from actor_drake.planning.action_space import executable_touch_travel_m
     from actor_drake.planning.nbt import _draw_touch_arrays
     from actor_drake.planning.action_space import ActionSpaceConfig
     from actor_drake.tactile.layout import DEFAULT_GRIPPER
@@ -271,15 +275,17 @@ def test_the_sampler_keeps_exactly_the_touches_the_executor_accepts():
         starts, directions, travel = _draw_touch_arrays(rng, bbox, 40, height + 0.03, ActionSpaceConfig())
         starts[:, 2] = rng.uniform(-0.05, height + 0.05, 40)  # some at the table, some over the box
         travel = travel * rng.uniform(0.2, 1.5, 40)
-        feasible = touch_feasible(starts, directions, travel, bbox, height)
+        executable = executable_touch_travel_m(starts, directions, travel, bbox, height)
         box = Aabb([*bbox.min_xy_m, 0.0], [*bbox.max_xy_m, height])
-        for start, direction, length, ok in zip(starts, directions, travel, feasible):
+        for start, direction, length, planned in zip(starts, directions, travel, executable):
             try:
-                touch_line(TouchAction(start, direction, float(length)), box, envelope, MotionConfig())
+                line_travel = touch_line(TouchAction(start, direction, float(length)), box, envelope, MotionConfig())[2]
                 accepted = True
             except MotionRejected:
                 accepted = False
-            assert accepted == ok
+            assert accepted == (not np.isnan(planned))
+            if accepted:
+                assert line_travel == pytest.approx(planned, abs=1e-12)
             checked += 1
             rejected += not accepted
     assert checked == 240 and 20 < rejected < 220

@@ -104,7 +104,8 @@ def build_actor_diagram(scenario, planner_config: PlannerConfig,
     bounds = object_bounds_W(stack.world)
     if grid_margin_above_m is not None:
         planner_config = replace(planner_config,
-                                 grid_height_m=round(float(bounds.upper[2]) + grid_margin_above_m, 3))
+                                 grid_height_m=round(float(bounds.upper[2]) + grid_margin_above_m, 3),
+                                 action_space=replace(planner_config.action_space, box_height_m=float(bounds.upper[2])))
     # The planner knows the object's 2D bounding box a priori (as the paper assumes).
     planner = builder.AddSystem(NbtPlanner(planner_config, (bounds.lower[:2], bounds.upper[:2])))
     planner.set_name("nbt_planner")
@@ -150,10 +151,12 @@ def build_from_scenario(actor_scenario, meshcat=None) -> ActorDiagram:
     return build_for_explore(actor_scenario.explore, actor_scenario.world, meshcat)
 
 
-def build_for_explore(config, scenario, meshcat=None) -> ActorDiagram:
-    """The ACTOR diagram for an explore job's settings (pipeline.results.ExploreConfig)."""
-    planner = PlannerConfig(strategy=config.strategy, seed=config.seed,
-                            random_with_replacement=config.random_with_replacement)
+def build_for_explore(config, scenario, meshcat=None, planner_base: PlannerConfig | None = None) -> ActorDiagram:
+    """The ACTOR diagram for an explore job's settings (pipeline.results.ExploreConfig).
+    ``planner_base`` holds planner settings the job does not name (default: PlannerConfig's);
+    the job's strategy, seed and random draw rule override it."""
+    planner = replace(planner_base or PlannerConfig(), strategy=config.strategy, seed=config.seed,
+                      random_with_replacement=config.random_with_replacement)
     if config.grid_height_m is not None:
         planner = replace(planner, grid_height_m=config.grid_height_m)
     from actor_drake.actions.free_space import FreeSpaceConfig

@@ -112,12 +112,14 @@ def estimate_poses(tactile_W, model_O, X_WO, reconstruction_W, truth_W, method: 
 
 def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
                 progress: Callable[[ActionRecord], None] | None = None,
-                scenario=None) -> ExploreResult:
+                scenario=None, planner_base=None) -> ExploreResult:
     """Run one episode (see the module docstring); writes the outputs if ``out_dir``.
 
     ``scenario`` is the world (:class:`~actor_drake.world.scenario.Scenario`, e.g. from
     :func:`~actor_drake.pipeline.scenario.load_actor_scenario`); by default the default
-    world with ``config.object`` on the table at the origin."""
+    world with ``config.object`` on the table at the origin. ``planner_base`` (a
+    :class:`~actor_drake.planning.planner.PlannerConfig`) sets what ``config`` does not
+    name (NBT's candidates, grid, criterion); by default PlannerConfig's defaults."""
     from pydrake.systems.analysis import Simulator
 
     from actor_drake.pipeline.diagram import build_for_explore
@@ -136,7 +138,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-    actor = build_for_explore(config, scenario, meshcat)
+    actor = build_for_explore(config, scenario, meshcat, planner_base)
     world = actor.world
     bounds = actor.stack.obstacle
     if meshcat is not None:
@@ -185,7 +187,9 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
                 executed += 1
             num_points = sum(len(r.contact_points_W) for r in cloud.results[:consumed])
             record = ActionRecord(index=consumed - 1, result=result, num_points=num_points,
-                                  end_time_s=context.get_time())
+                                  end_time_s=context.get_time(),
+                                  object_displacement_m=_moved_m(world.X_WO(plant_context).GetAsMatrix4(),
+                                                                 model_O, truth_W))
             records.append(record)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
         if executed >= config.reconstruct_from_action and len(cloud.points_W) > config.n_min_points:
@@ -275,6 +279,12 @@ def _current_reconstruction(actor, simulator, points_W: np.ndarray) -> np.ndarra
     return np.asarray(recon)
 
 
+def _moved_m(X_WO_now: np.ndarray, model_O: np.ndarray, start_W: np.ndarray) -> float:
+    """The largest distance of a surface sample ``model_O`` from where it was (``start_W``)."""
+    now_W = model_O @ X_WO_now[:3, :3].T + X_WO_now[:3, 3]
+    return float(np.linalg.norm(now_W - start_W, axis=1).max())
+
+
 def prepare_out_dir(out_dir: str | Path) -> Path:
     """Check and create the output folder (before any work, so a bad path fails at once)."""
     from actor_drake.files import check_output_dir, make_dir
@@ -287,6 +297,7 @@ def _actions_document(config: ExploreConfig, category, records: list[ActionRecor
     for record in records:
         entry = record.result.to_dict()
         entry.update({"index": record.index, "cumulative_points": record.num_points,
+                      "object_displacement_m": record.object_displacement_m,
                       "reconstruction_metrics": record.metrics})
         actions.append(entry)
     return {"object": config.object, "category": category, "strategy": config.strategy,
