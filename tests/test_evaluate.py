@@ -238,6 +238,14 @@ def test_exploration_table_averages_objects_per_seed_before_the_spread():
     assert {r["actions"] for r in table} == {4, 5, 6}
 
 
+def test_actions_to_reach_a_baselines_final_chamfer():
+    from actor_drake.pipeline.evaluation_tables import actions_to_reach
+
+    averaged = [{"strategy": "nbt", "actions": n, "chamfer_mean_m": v} for n, v in ((4, 0.02), (5, 0.012), (6, 0.009))]
+    assert actions_to_reach(averaged, "nbt", {"nbt": 0.009, "random": 0.012, "uniform": 0.005}) == \
+        {"random": 5, "uniform": None}
+
+
 def test_pose_table_reports_the_reduction_against_each_baseline():
     rows = []
     for trial in range(5):
@@ -389,13 +397,16 @@ def test_default_reconstructors_run_the_network_gpis_and_the_baselines(tmp_path)
 def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows():
     from actor_drake.pipeline.evaluation_tables import final_table
 
-    rows = [{"strategy": "nbt", "final_chamfer_m": 0.010, "num_points": 40, "error": ""},
-            {"strategy": "nbt", "final_chamfer_m": None, "num_points": 18, "error": ""},
+    rows = [{"strategy": "nbt", "final_chamfer_m": 0.010, "num_points": 40, "error": "",
+             "max_object_displacement_m": 0.0004},
+            {"strategy": "nbt", "final_chamfer_m": None, "num_points": 18, "error": "",
+             "max_object_displacement_m": "0.0021"},
             {"strategy": "random", "final_chamfer_m": "0.020", "num_points": "30", "error": ""},
             {"strategy": "random", "final_chamfer_m": "0.040", "num_points": "50", "error": ""},
             {"strategy": "random", "final_chamfer_m": "", "num_points": "", "error": "ActorError: stuck"}]
     nbt, random_ = final_table(rows, ("nbt", "random"))
     assert (nbt["episodes"], nbt["reconstructed"], nbt["final_chamfer_mean_m"], nbt["num_points_mean"]) == (2, 1, 0.010, 29.0)
+    assert nbt["max_object_displacement_m"] == pytest.approx(0.0021)
     assert (random_["episodes"], random_["reconstructed"]) == (2, 2)
     assert random_["final_chamfer_mean_m"] == pytest.approx(0.030) and random_["final_chamfer_median_m"] == pytest.approx(0.030)
 

@@ -129,7 +129,8 @@ def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
     bounds = object_bounds_W(stack.world)
     if grid_margin_above_m is not None:
         planner_config = replace(planner_config,
-                                 grid_height_m=round(float(bounds.upper[2]) + grid_margin_above_m, 3))
+                                 grid_height_m=round(float(bounds.upper[2]) + grid_margin_above_m, 3),
+                                 action_space=replace(planner_config.action_space, box_height_m=float(bounds.upper[2])))
     if instance_estimator_config is None:
         instance_estimator_config = EstimatorConfig(method=estimator_config.method, estimate_scale=False,
                                                     initialization=GlobalInitConfig(),
@@ -195,11 +196,14 @@ def build_from_scenario(actor_scenario, meshcat=None) -> ActorDiagram:
     return build_for_explore(actor_scenario.explore, actor_scenario.world, meshcat)
 
 
-def build_for_explore(config: ExploreConfig, scenario, meshcat=None) -> ActorDiagram:
+def build_for_explore(config: ExploreConfig, scenario, meshcat=None, *,
+                      planner_base: PlannerConfig | None = None) -> ActorDiagram:
     """The ACTOR diagram for an explore job's settings (each section of the tree configures
-    its system)."""
+    its system). ``planner_base`` holds planner settings the job does not name (default:
+    PlannerConfig's); the job's strategy, seed and random draw rule override it."""
     p, r = config.planner, config.reconstruction
-    planner = PlannerConfig(strategy=p.strategy, seed=config.seed, random_with_replacement=p.random_with_replacement)
+    planner = replace(planner_base or PlannerConfig(), strategy=p.strategy, seed=config.seed,
+                      random_with_replacement=p.random_with_replacement)
     if p.grid_height_m is not None:
         planner = replace(planner, grid_height_m=p.grid_height_m)
     return build_actor_diagram(

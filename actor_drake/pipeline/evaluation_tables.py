@@ -176,8 +176,8 @@ def pose_table(rows: list[dict], methods) -> list[dict]:
 
 def final_table(episode_rows: list[dict], strategies) -> list[dict]:
     """Per strategy, over all its episodes: the reconstruction Chamfer after the last action
-    (mean, median; episodes without a reconstruction are counted, not averaged) and the
-    tactile points gathered. Unlike the per-action means it needs no action count shared
+    (mean, median; episodes without a reconstruction are counted, not averaged), the
+    tactile points gathered and the most any episode moved its object. Unlike the per-action means it needs no action count shared
     by every object."""
     table = []
     for strategy in strategies:
@@ -185,7 +185,9 @@ def final_table(episode_rows: list[dict], strategies) -> list[dict]:
         chamfer = _stats(_float_or_none(r["final_chamfer_m"]) for r in rows)
         table.append({"strategy": strategy, "episodes": len(rows), "reconstructed": chamfer["n"],
                       "final_chamfer_mean_m": chamfer["mean"], "final_chamfer_median_m": chamfer["median"],
-                      "num_points_mean": _mean_or_none(_float_or_none(r["num_points"]) for r in rows)})
+                      "num_points_mean": _mean_or_none(_float_or_none(r["num_points"]) for r in rows),
+                      "max_object_displacement_m": max((_float_or_none(r.get("max_object_displacement_m")) or 0.0
+                                                        for r in rows), default=None)})
     return table
 
 
@@ -195,6 +197,15 @@ def _float_or_none(value) -> float | None:
 
 
 # --- headline ---------------------------------------------------------------------------------
+
+def actions_to_reach(averaged: list[dict], strategy: str, targets: dict) -> dict:
+    """For every other strategy, the first action count at which ``strategy``'s mean Chamfer
+    (rows of object ``mean``) is at or below that strategy's value in ``targets``; None if it
+    never is."""
+    curve = sorted((r["actions"], r["chamfer_mean_m"]) for r in averaged if r["strategy"] == strategy)
+    return {other: next((count for count, value in curve if value <= target), None)
+            for other, target in targets.items() if other != strategy}
+
 
 def headline(reconstruction: list[dict], exploration: list[dict], pose: list[dict], strategies,
              methods) -> dict:
@@ -212,14 +223,16 @@ def headline(reconstruction: list[dict], exploration: list[dict], pose: list[dic
     common = [count for count in sorted({r["actions"] for r in averaged})
               if {r["strategy"] for r in averaged if r["actions"] == count} >= set(strategies)]
     explo = {"paper": PAPER["exploration"], "first_actions": None, "final_actions": None,
-             "first_chamfer_mean_m": {}, "final_chamfer_mean_m": {}, "nbt_lowest_at_final": None}
+             "first_chamfer_mean_m": {}, "final_chamfer_mean_m": {}, "nbt_lowest_at_final": None,
+             "nbt_actions_to_reach_final": {}}
     if common:
         def at(count):
             return {r["strategy"]: r["chamfer_mean_m"] for r in averaged if r["actions"] == count}
         final = at(common[-1])
         explo.update(first_actions=common[0], final_actions=common[-1], first_chamfer_mean_m=at(common[0]),
                      final_chamfer_mean_m=final,
-                     nbt_lowest_at_final=bool(final["nbt"] <= min(final.values())))
+                     nbt_lowest_at_final=bool(final["nbt"] <= min(final.values())),
+                     nbt_actions_to_reach_final=actions_to_reach(averaged, "nbt", final))
     out["exploration"] = explo
     out["pose"] = {}
     for level in POSE_LEVELS:

@@ -26,6 +26,9 @@ from actor_drake.files import write_text
 from actor_drake.pointcloud import write_ply
 
 if TYPE_CHECKING:
+    from pydrake.math import RigidTransform
+
+    from actor_drake.planning.planner import PlannerConfig
     from actor_drake.world.scenario import Scenario
 
 #: A rejected action (unreachable, colliding) costs no robot time; this many rejections
@@ -96,8 +99,9 @@ def pose_document(method: str, *, X_WO, model_points_O, truth_points_W, instance
                   X_WR=None, reconstruction_R=None) -> dict:
     """pose.json: the true pose and the instance-level (the known model, unit scale) and
     category-level (the reconstruction in its frame R, with scale) estimates with their
-    errors (:mod:`actor_drake.metrics.pose`) against ``X_WO`` (a RigidTransform). ``instance`` and ``category`` are
-    PoseEstimates, or the error (an exception) that stopped one, or None (no reconstruction).
+    errors (:mod:`actor_drake.metrics.pose`) against ``X_WO`` (a RigidTransform).
+    ``instance`` and ``category`` are PoseEstimates, or the error (an exception) that stopped
+    one, or None (no reconstruction).
 
     The category-level model carries no pose of its own, so its error is the mean distance
     from the true surface to the nearest point of the placed model: the ADI of the paper
@@ -129,15 +133,18 @@ def _estimate(port, context):
 
 def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
                 progress: Callable[[ActionRecord], None] | None = None,
-                scenario: Scenario | None = None) -> ExploreResult:
+                scenario: Scenario | None = None, planner_base: PlannerConfig | None = None) -> ExploreResult:
     """Run one episode (see the module docstring); writes the outputs if ``out_dir``.
 
     ``scenario`` is the world (:class:`~actor_drake.world.scenario.Scenario`, e.g. from
     :func:`~actor_drake.pipeline.scenario.load_actor_scenario`); by default the default
-    world with ``config.object`` on the table at the origin. With ``out_dir``, the resolved
-    scenario (the world and ``config``) is written first, as ``scenario.yaml``, which
-    ``explore --scenario`` repeats. Every result is read from the diagram's exported output
-    ports; the Simulator's monitor ends the run when the action budget is spent."""
+    world with ``config.object`` on the table at the origin. ``planner_base`` (a
+    :class:`~actor_drake.planning.planner.PlannerConfig`) sets what ``config`` does not
+    name (NBT's candidates, grid, criterion); by default PlannerConfig's defaults. With
+    ``out_dir``, the resolved scenario (the world and ``config``; not ``planner_base``) is
+    written first, as ``scenario.yaml``, which ``explore --scenario`` repeats. Every result
+    is read from the diagram's exported output ports; the Simulator's monitor ends the run
+    when the action budget is spent."""
     from actor_drake.pipeline.diagram import build_for_explore
     from actor_drake.world.simulation import make_simulator
 
@@ -155,7 +162,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-    actor = build_for_explore(config, scenario, meshcat)
+    actor = build_for_explore(config, scenario, meshcat, planner_base=planner_base)
     if out_dir is not None:  # the run's settings, before any of its results
         from actor_drake.pipeline.scenario import SCENARIO_FILE, ActorScenario, write_actor_scenario
 
@@ -178,7 +185,8 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
 
     # The truth: the object's pose in the plant at the start, and the known model's samples.
-    X_WO = world.X_WO(world.plant.GetMyContextFromRoot(context))
+    plant_context = world.plant.GetMyContextFromRoot(context)
+    X_WO = world.X_WO(plant_context)
     model_O = np.asarray(port("model_points_O").Eval(context))
     truth_W = model_O @ X_WO.rotation().matrix().T + X_WO.translation()
 
@@ -208,7 +216,9 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
                 executed += 1
             num_points = sum(len(r.contact_points_W) for r in results[:len(records) + 1])
             records.append(ActionRecord(index=len(records), result=result, num_points=num_points,
-                                        end_time_s=context.get_time()))
+                                        end_time_s=context.get_time(),
+                                        object_displacement_m=_moved_m(world.X_WO(plant_context), model_O,
+                                                                       truth_W)))
         points_W = port("tactile_points").Eval(context)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
         if executed >= config.reconstruction.from_action and len(points_W) > config.reconstruction.n_min_points:
@@ -269,6 +279,12 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
     return result
 
 
+def _moved_m(X_WO_now: RigidTransform, model_O: np.ndarray, start_W: np.ndarray) -> float:
+    """The largest distance of a surface sample ``model_O`` from where it was (``start_W``)."""
+    now_W = model_O @ X_WO_now.rotation().matrix().T + X_WO_now.translation()
+    return float(np.linalg.norm(now_W - start_W, axis=1).max())
+
+
 def prepare_out_dir(out_dir: str | Path) -> Path:
     """Check and create the output folder (before any work, so a bad path fails at once)."""
     from actor_drake.files import check_output_dir, make_dir
@@ -281,6 +297,7 @@ def _actions_document(config: ExploreConfig, category, records: list[ActionRecor
     for record in records:
         entry = record.result.to_dict()
         entry.update({"index": record.index, "cumulative_points": record.num_points,
+                      "object_displacement_m": record.object_displacement_m,
                       "reconstruction_metrics": record.metrics})
         actions.append(entry)
     return {"object": config.object, "category": category, "strategy": config.planner.strategy,

@@ -27,18 +27,40 @@ class ActionSpaceConfig(SharedOnCopy):
     (pointing down, below the pad) at least ``min_tip_height_m`` above the table and the pad
     inside the grid. Pinches start at the grid height and descend until the fingertips are
     between ``min_tip_height_m`` above the table and ``pinch_min_depth_m`` below the start.
+
+    The jitter is small because a touch's heading, not its aim, decides which surface point
+    it meets on a round object (the one whose normal opposes the heading); the aim decides
+    where on the pad that point lands. Aimed 0.3 rad off the centre (the first release), a
+    touch from the ring put the contact up to 2.3 cm off the pad's centre on the can, beyond
+    the pad's 1.35 cm half-width (onto its rim or the finger beside it) in about 4 touches
+    of 10; at 0.08 rad it stays within 6 to 10 mm (the can to the detergent jug), where
+    two taxel columns read it.
     """
 
     touch_standoff_m: float = 0.03
-    touch_jitter_rad: float = 0.3
+    touch_jitter_rad: float = 0.08
     min_tip_height_m: float = 0.01
     pinch_min_depth_m: float = 0.05
+    #: Sampled actions carry the extent the executor will give them: a touch's travel cut
+    #: where the gripper body would come within its clearance of the box, a pinch's depth
+    #: where the body would come down onto it (the executor's own rules; the box is the
+    #: footprint extruded to the grid height). False: the nominal extent (the first
+    #: release), whose rays, for a pinch over a tall object, close the fingers near the
+    #: table while the real pinch closes them 8 cm below the object's top at most.
+    cut_to_executable: bool = True
+    #: Height of the object's bounding box, when known (the explore job knows it: it puts
+    #: the grid 3 cm above it); the executor's extent is computed against the footprint
+    #: extruded to this height. None: to the grid height, which errs short: a touch whose
+    #: gripper body passes over the object's top would be cut as if the object were taller.
+    box_height_m: float | None = None
 
     def __post_init__(self):
         for name in ("touch_standoff_m", "touch_jitter_rad", "min_tip_height_m", "pinch_min_depth_m"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"action space {name} must be a non-negative number, got {value!r}")
+        if self.box_height_m is not None and not (np.isfinite(self.box_height_m) and self.box_height_m > 0):
+            raise ConfigError(f"action space box_height_m must be a positive number, got {self.box_height_m!r}")
 
 
 def touch_ring_radius_m(bbox: BoundingBox2D, space: ActionSpaceConfig) -> float:
@@ -48,10 +70,15 @@ def touch_ring_radius_m(bbox: BoundingBox2D, space: ActionSpaceConfig) -> float:
 
 def touch_height_range_m(height_m: float, space: ActionSpaceConfig,
                          gripper: GripperGeometry = DEFAULT_GRIPPER) -> tuple[float, float]:
-    """Lowest and highest pad-centre height of a touch."""
+    """Lowest and highest pad-centre height of a touch: the pad inside the grid and, when the
+    box's height is known, its centre no higher than the box's top (a pad centred above it
+    meets no more than the top edge with its lowest taxels, while the finger below it
+    meets the object's side)."""
     half_pad = OUTER_PAD.size_m[1] / 2.0
     low = max(gripper.pad_center_from_tip_m + space.min_tip_height_m, half_pad)
     high = height_m - half_pad
+    if space.box_height_m is not None:
+        high = min(high, space.box_height_m)
     if high < low:
         raise ConfigError(f"grid height {height_m} m leaves no room for a touch with its pad centre above {low} m")
     return low, high
@@ -65,21 +92,43 @@ def pinch_depth_range_m(height_m: float, space: ActionSpaceConfig) -> tuple[floa
     return space.pinch_min_depth_m, deepest
 
 
-def touch_feasible(starts_W: np.ndarray, directions_W: np.ndarray, travels_m: np.ndarray,
-                   bbox: BoundingBox2D, height_m: float,
-                   gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
-    """Which touches ``(N, 3)``, ``(N, 3)``, ``(N,)`` the executor would accept against the box
-    ``bbox`` extruded to ``height_m`` (conservative where the object is lower): the executor's
-    own rule, :func:`actor_drake.actions.action_plan.touch_line`, with the model's body box."""
-    from actor_drake.actions.action_plan import touch_lines
+def _planner_world(bbox: BoundingBox2D, height_m: float, gripper: GripperGeometry):
     from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig
 
-    box = Aabb([*bbox.min_xy_m, 0.0], [*bbox.max_xy_m, height_m])
-    envelope = GripperEnvelope(*gripper.body_box_G(), gripper)
+    return (Aabb([*bbox.min_xy_m, 0.0], [*bbox.max_xy_m, height_m]), GripperEnvelope(*gripper.body_box_G(), gripper),
+            MotionConfig())
+
+
+def executable_touch_travel_m(starts_W: np.ndarray, directions_W: np.ndarray, travels_m: np.ndarray,
+                              bbox: BoundingBox2D, height_m: float,
+                              gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
+    """How far the executor would run touches ``(N, 3)``, ``(N, 3)``, ``(N,)`` against the box
+    ``bbox`` extruded to ``height_m`` (conservative where the object is lower), NaN for those
+    it would reject: the executor's own rule, :func:`actor_drake.actions.action_plan.touch_lines`
+    (the line is cut where the gripper body would come within its clearance of the box), with
+    the model's body box, for all touches at once."""
+    from actor_drake.actions.action_plan import touch_lines
+
+    box, envelope, config = _planner_world(bbox, height_m, gripper)
     # Horizontal unit directions exactly as TouchAction makes them (row by row, so that
     # the executor later judges the very same numbers).
     directions = np.array(directions_W, dtype=np.float64).reshape(-1, 3)
     directions[:, 2] = 0.0
     directions /= np.array([np.linalg.norm(row) for row in directions])[:, None]
-    return touch_lines(np.asarray(starts_W, dtype=np.float64), directions, np.asarray(travels_m, dtype=np.float64),
-                       box, envelope, MotionConfig()).feasible
+    lines = touch_lines(np.asarray(starts_W, dtype=np.float64).reshape(-1, 3), directions,
+                        np.asarray(travels_m, dtype=np.float64).reshape(-1), box, envelope, config)
+    return np.where(lines.feasible, lines.travel_m, np.nan)
+
+
+def executable_pinch_depth_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_m: np.ndarray,
+                             bbox: BoundingBox2D, height_m: float,
+                             gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
+    """How far the executor would let pinches descend (the executor's rule,
+    :func:`actor_drake.actions.action_plan.pinch_depth_m`: the gripper body stays above the
+    box ``bbox`` extruded to ``height_m``, the fingertips above the table)."""
+    from actor_drake.actions.action_plan import pinch_depth_m
+    from actor_drake.actions.types import PinchAction
+
+    box, envelope, config = _planner_world(bbox, height_m, gripper)
+    return np.array([pinch_depth_m(PinchAction(start, yaw_rad=float(yaw), depth_m=float(depth)), box, envelope, config)
+                     for start, yaw, depth in zip(starts_W, yaws_rad, depths_m)])
