@@ -51,10 +51,10 @@ def episode(scenario):
                "pinch": episode.run(PINCH), "unreachable": episode.run(UNREACHABLE)}
     results["displacement_m"] = episode.object_displacement_m()
     # A transit that can never end (forced here): the executor aborts it after its time limit.
-    executor = episode.executor
-    executor._after_transit = lambda state, inputs: state
+    sequencer = episode.executor.sequencer
+    sequencer._after_transit = lambda state, inputs: state
     results["stalled"] = episode.run(TOUCHES[0])
-    del executor._after_transit
+    del sequencer._after_transit
     results["after_stall"] = episode.run(TOUCHES[1])
     return episode, results
 

@@ -9,6 +9,7 @@ from pydrake.systems.analysis import Simulator  # noqa: E402
 from actor_drake.actions.arm_kinematics import ArmKinematics  # noqa: E402
 from actor_drake.actions.executor import ActionExecutor, Phase  # noqa: E402
 from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig, touch_pose  # noqa: E402
+from actor_drake.actions.sequencer import ExecutorConfig  # noqa: E402
 from actor_drake.actions.types import Outcome, PinchAction, TouchAction, stamped  # noqa: E402
 from actor_drake.tactile.layout import FINGERS, PADS  # noqa: E402
 from actor_drake.tactile.sensor import TactileFrame  # noqa: E402
@@ -45,8 +46,8 @@ def kinematics():
 @pytest.fixture
 def rig(kinematics):
     # No arm follows the commands here, so the tracking and blocked-line checks are off.
-    executor = ActionExecutor(CAN, ENVELOPE, kinematics, MotionConfig(blocked_tolerance_m=np.inf), period_s=2e-3,
-                              tracking_tolerance_m=np.inf)
+    executor = ActionExecutor(CAN, ENVELOPE, kinematics, MotionConfig(blocked_tolerance_m=np.inf),
+                              settings=ExecutorConfig(tracking_tolerance_m=np.inf))
     simulator = Simulator(executor)
     context = simulator.get_mutable_context()
     executor.GetInputPort("action").FixValue(context, None)
@@ -262,7 +263,7 @@ def test_an_action_without_an_id_is_refused(rig):
 
 def test_a_closing_that_never_ends_is_aborted_then_the_fingers_open_and_retreat(rig, kinematics):
     executor, simulator, context = rig
-    executor._during_closing = lambda state, inputs: state  # a phase that cannot end
+    executor.sequencer._during_closing = lambda state, inputs: state  # a phase that cannot end
     send(executor, context, PinchAction(start_W=[0.0, 0.0, 0.2], yaw_rad=0.0, depth_m=0.1))
     advance_until(simulator, executor, context, Phase.CLOSING)
     t_closing = context.get_time()

@@ -13,8 +13,8 @@ Diagram (``Episode`` builds it on :func:`~actor_drake.world.builder.build_world`
                  └──── unsensed_force ── GripperContactMonitor (finger links, pad rims)
 
 The per-step motion (differential IK on a control plant of the arm, the interpolator,
-the in-plant PD) is all C++; the executor's 1 ms update and the sensor's 100 Hz
-update are the only Python on the step.
+the in-plant PD) is all C++; the executor's update (every ``ExecutorConfig.period_s``,
+2 ms) and the sensor's 100 Hz update are the only Python on the step.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import numpy as np
 
 from actor_drake.actions.free_space import FreeSpaceConfig, FreeSpaceShortcut, reached_termination
 from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig
+from actor_drake.actions.sequencer import ExecutorConfig
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
 from actor_drake.tactile.layout import DEFAULT_GRIPPER
@@ -46,8 +47,8 @@ class EpisodeConfig:
     """How an episode runs (SI units)."""
 
     motion: MotionConfig = field(default_factory=MotionConfig)
-    #: Period of the executor's update (its reaction time to a taxel contact).
-    executor_period_s: float = 2e-3
+    #: The executor's period (its reaction time to a taxel contact), tolerances and delays.
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     #: Period of the arm's command: the differential-IK integrator and the joint
     #: interpolator (the UR5's CB controller runs at 125 Hz).
     arm_command_period_s: float = 4e-3
@@ -159,7 +160,7 @@ def add_action_stack(builder, scenario=None, *, config: EpisodeConfig | None = N
     interpolator = builder.AddSystem(StateInterpolatorWithDiscreteDerivative(6, dt, True))
     interpolator.set_name("joint_interpolator")
     executor = builder.AddSystem(ActionExecutor(obstacle, envelope, kinematics, config.motion,
-                                                period_s=config.executor_period_s))
+                                                settings=config.executor))
     executor.set_name("action_executor")
     plant = world.plant
     builder.Connect(executor.GetOutputPort("X_WG_desired"), diff_ik.GetInputPort("X_AE_desired"))

@@ -39,162 +39,32 @@ checks of :func:`~actor_drake.actions.action_plan.plan_action` finish at once as
 after its planned end is aborted (``rejected``, with the phase named), the fingers open
 and the gripper retreats, so one stuck action never stalls an episode.
 
-The logic is in :meth:`ActionExecutor.step`, a pure function of the state and the
-inputs; the state is one immutable :class:`ExecutorState` (abstract state, updated
-by a periodic unrestricted update).
+The logic is :class:`~actor_drake.actions.sequencer.ActionSequencer`, pure (no plant:
+forward kinematics passed in) and testable on its own; this LeafSystem declares the ports,
+keeps its one immutable :class:`~actor_drake.actions.sequencer.ExecutorState` as abstract
+state, and steps it in a periodic unrestricted update every ``ExecutorConfig.period_s``.
 """
 
 from __future__ import annotations
-
-import enum
-import math
-from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from actor_drake.actions.action_plan import LEADING_PAD_KEY, ActionPlan, plan_action
 from actor_drake.actions.arm_kinematics import ArmKinematics, to_rigid_transform
-from actor_drake.actions.motion import (Aabb, CartesianPath, GripperEnvelope, GripperPose,
-                                        MotionConfig, MotionRejected, wrap_angle)
-from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
-from actor_drake.tactile.layout import FINGERS
-from actor_drake.values import SharedOnCopy
-
-if TYPE_CHECKING:
-    from actor_drake.tactile.sensor import TactileFrame
-
-#: The touch convention's leading pad.
-LEADING_PAD = LEADING_PAD_KEY
-TIP_PADS = (("left", "tip"), ("right", "tip"))
-INNER_PADS = (("left", "inner"), ("right", "inner"))
-
-
-class Phase(str, enum.Enum):
-    IDLE = "idle"
-    TRANSIT = "transit"
-    GUARDED = "guarded"
-    PRESS = "press"
-    CLOSING = "closing"
-    SETTLE = "settle"
-    OPENING = "opening"
-    RETREAT = "retreat"
-    DONE = "done"
-
-
-@dataclass(frozen=True)
-class FingerRamp:
-    """One finger's position command: from ``q0_m`` at ``t0_s`` towards ``q1_m`` at ``speed``."""
-
-    q0_m: float
-    q1_m: float
-    t0_s: float
-    speed_m_per_s: float
-
-    @property
-    def end_time_s(self) -> float:
-        return self.t0_s + abs(self.q1_m - self.q0_m) / self.speed_m_per_s
-
-    def at(self, t_s: float) -> tuple[float, float]:
-        """Commanded position and velocity at ``t_s``."""
-        if t_s >= self.end_time_s:
-            return self.q1_m, 0.0
-        sign = 1.0 if self.q1_m >= self.q0_m else -1.0
-        tau = max(0.0, t_s - self.t0_s)
-        return self.q0_m + sign * self.speed_m_per_s * tau, (sign * self.speed_m_per_s if tau > 0 else 0.0)
-
-    def towards(self, q1_m: float, t_s: float, speed_m_per_s: float) -> "FingerRamp":
-        return FingerRamp(self.at(t_s)[0], q1_m, t_s, speed_m_per_s)
-
-    def stopped(self, t_s: float) -> "FingerRamp":
-        q = self.at(t_s)[0]
-        return FingerRamp(q, q, t_s, self.speed_m_per_s)
-
-
-@dataclass(frozen=True)
-class ExecutorStatus:
-    """What the executor is doing; ``result`` is set when ``phase`` is done."""
-
-    phase: Phase
-    action: TouchAction | PinchAction | None = None
-    result: ActionResult | None = None
-
-    @property
-    def done(self) -> bool:
-        return self.phase == Phase.DONE
-
-
-@dataclass(frozen=True)
-class Recording:
-    """What an action has seen so far (taxel centres in W, keyed by pad)."""
-
-    sweep_start_W: dict = field(default_factory=dict)
-    #: Where a pad's sweep ended (the descent's tips, a finger that stopped on contact);
-    #: pads not listed end where they are when the action records.
-    sweep_end_W: dict = field(default_factory=dict)
-    #: Sensor frames at the moments a motion stopped on contact, with the pads whose
-    #: contacts they decided: ``((frame, pads), ...)``.
-    stops: tuple = ()
-
-
-@dataclass(frozen=True)
-class ExecutorState(SharedOnCopy):
-    """Immutable; a deep copy is the object itself (Drake clones state every update)."""
-
-    phase: Phase
-    motion: CartesianPath
-    fingers: tuple[FingerRamp, FingerRamp]
-    action: TouchAction | PinchAction | None = None
-    #: ``action_id`` of the action started last (None: none yet).
-    action_id: int | None = None
-    plan: ActionPlan | None = None
-    t_action_start_s: float = 0.0
-    phase_end_s: float = 0.0
-    #: When the current phase is aborted if it has not ended (its planned end plus
-    #: ``MotionConfig.phase_overrun_limit_s``).
-    phase_deadline_s: float = math.inf
-    finger_stopped: tuple[bool, bool] = (False, False)
-    recording: Recording = field(default_factory=Recording)
-    #: Why a guarded move stopped without a taxel contact (reported as the result's reason).
-    note: str = ""
-    pending: ActionResult | None = None
-    result: ActionResult | None = None
-
-    def status(self) -> ExecutorStatus:
-        return ExecutorStatus(self.phase, self.action, self.result if self.phase == Phase.DONE else None)
-
-
-@dataclass(frozen=True)
-class ExecutorInputs:
-    """One sample of the executor's inputs."""
-
-    t_s: float
-    action: TouchAction | PinchAction | None
-    frame: TactileFrame
-    q_arm: np.ndarray
-    q_fingers: np.ndarray  # (2,) left, right
-    #: Contact force on the gripper's parts without taxels (newtons; 0 if not connected).
-    unsensed_force_n: float = 0.0
+from actor_drake.actions.motion import Aabb, CartesianPath, GripperEnvelope, GripperPose, MotionConfig
+from actor_drake.actions.sequencer import (ActionSequencer, ExecutorConfig, ExecutorInputs, ExecutorState,
+                                           ExecutorStatus, FingerRamp, Phase)
 
 
 class ActionExecutor(LeafSystem):
     """Sequences tactile actions (see the module docstring for ports and phases)."""
 
     def __init__(self, obstacle: Aabb, envelope: GripperEnvelope, kinematics: ArmKinematics,
-                 config: MotionConfig = MotionConfig(), period_s: float = 1e-3,
-                 tracking_tolerance_m: float = 0.01, tracking_check_period_s: float = 0.01):
+                 config: MotionConfig = MotionConfig(), *, settings: ExecutorConfig = ExecutorConfig()):
         super().__init__()
-        self._period_s = period_s
-        self._tracking_check_period_s = tracking_check_period_s
-        self._obstacle = obstacle
-        self._envelope = envelope
-        self._kinematics = kinematics
-        self._config = config
-        self._tracking_tolerance_m = tracking_tolerance_m
-        self._geometry = envelope.geometry
+        self._sequencer = ActionSequencer(obstacle, envelope, kinematics, motion=config, settings=settings)
 
         self._action_port = self.DeclareAbstractInputPort("action", AbstractValue.Make(None))
         self._frame_port = self.DeclareAbstractInputPort("tactile_frame", AbstractValue.Make(None))
@@ -216,345 +86,18 @@ class ActionExecutor(LeafSystem):
         self.DeclareAbstractOutputPort("action_result", lambda: AbstractValue.Make(None),
                                        self._calc_result, prerequisites_of_calc=state_ticket)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(settings.period_s, 0.0, self._update)
 
     @property
     def config(self) -> MotionConfig:
-        return self._config
+        return self._sequencer.motion_config
+
+    @property
+    def sequencer(self) -> ActionSequencer:
+        return self._sequencer
 
     def get_state(self, context) -> ExecutorState:
         return context.get_abstract_state(self._state_index).get_value()
-
-    # -- pure logic -------------------------------------------------------------------
-
-    def initial_state(self, t_s: float, q_arm: np.ndarray, q_fingers: np.ndarray) -> ExecutorState:
-        """Hold where the arm and fingers are."""
-        pose = GripperPose.from_matrix(self._kinematics.X_WG(q_arm))
-        speed = self._config.finger_speed_m_per_s / 2.0
-        fingers = tuple(FingerRamp(float(q), float(q), t_s, speed) for q in q_fingers)
-        return ExecutorState(Phase.IDLE, CartesianPath.hold(pose, t_s), fingers)
-
-    def step(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        """The state after one control period."""
-        if state.phase in (Phase.IDLE, Phase.DONE):
-            action = inputs.action
-            if action is not None and action.action_id is None:
-                raise ValueError("the executor's action input needs an action_id (the decision "
-                                 "that produced it): stamp it with actions.types.stamped")
-            if action is not None and action.action_id != state.action_id:
-                return self._with_deadline(state, self._start(state, inputs))
-            if action is None and state.phase == Phase.DONE:
-                return replace(state, phase=Phase.IDLE, action=None)
-            return state
-        if inputs.t_s > state.phase_deadline_s:
-            return self._with_deadline(state, self._abort(
-                state, inputs, f"the {state.phase.value} phase did not end within "
-                f"{self._config.phase_overrun_limit_s:g} s of its planned end"))
-        if state.phase in (Phase.TRANSIT, Phase.GUARDED, Phase.PRESS, Phase.RETREAT) and self._check_due(inputs.t_s):
-            error = self._tracking_error(state, inputs)
-            if error > self._tracking_tolerance_m:
-                return self._with_deadline(state, self._abort(
-                    state, inputs, f"the arm left the commanded line by {1000 * error:.0f} mm "
-                    f"during {state.phase.value}"))
-        handler = {
-            Phase.TRANSIT: self._after_transit,
-            Phase.GUARDED: self._during_guarded,
-            Phase.PRESS: self._during_press,
-            Phase.CLOSING: self._during_closing,
-            Phase.SETTLE: self._after_settle,
-            Phase.OPENING: self._after_opening,
-            Phase.RETREAT: self._after_retreat,
-        }[state.phase]
-        return self._with_deadline(state, handler(state, inputs))
-
-    def _with_deadline(self, old: ExecutorState, new: ExecutorState) -> ExecutorState:
-        """``new`` with the deadline of its phase, set when a phase begins: the latest planned
-        end of what the phase waits for (its motion, the finger ramps, the settling time)
-        plus the overrun limit."""
-        if new is old or (new.phase == old.phase and new.action_id == old.action_id):
-            return new
-        if new.phase in (Phase.IDLE, Phase.DONE):
-            return replace(new, phase_deadline_s=math.inf)
-        planned_end = max([new.motion.end_time_s, *(ramp.end_time_s for ramp in new.fingers)]
-                          + ([new.phase_end_s] if new.phase == Phase.SETTLE else []))
-        return replace(new, phase_deadline_s=planned_end + self._config.phase_overrun_limit_s)
-
-    def _check_due(self, t_s: float) -> bool:
-        """Whether a tracking check falls in the period ending at ``t_s``."""
-        every = self._tracking_check_period_s
-        return math.floor(t_s / every + 1e-9) != math.floor((t_s - self._period_s) / every + 1e-9)
-
-    def _tracking_error(self, state: ExecutorState, inputs: ExecutorInputs) -> float:
-        p = self._kinematics.X_WG(inputs.q_arm)[:3, 3]
-        return float(np.linalg.norm(p - state.motion.pose_at(inputs.t_s).p_WG))
-
-    def _measured_pose(self, state: ExecutorState, inputs: ExecutorInputs) -> GripperPose:
-        """Where the gripper is (forward kinematics), its yaw taken on the commanded yaw's
-        branch: ``from_matrix`` gives (-pi, pi], and a line from -pi back to the commanded
-        +pi would turn the wrist a full circle, into its joint limit."""
-        measured = GripperPose.from_matrix(self._kinematics.X_WG(inputs.q_arm))
-        commanded = state.motion.pose_at(inputs.t_s).yaw_rad
-        return GripperPose(measured.p_WG, commanded + wrap_angle(measured.yaw_rad - commanded))
-
-    def _opening_at(self, state: ExecutorState, t_s: float) -> float:
-        return sum(ramp.at(t_s)[0] for ramp in state.fingers)
-
-    def _start(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        t = inputs.t_s
-        current = state.motion.pose_at(t)
-        base = replace(state, action=inputs.action, action_id=inputs.action.action_id,
-                       t_action_start_s=t, pending=None,
-                       recording=Recording(), finger_stopped=(False, False), note="")
-        try:
-            plan = plan_action(inputs.action, current, self._opening_at(state, t), self._obstacle,
-                               self._envelope, self._config, self._kinematics, inputs.q_arm)
-        except MotionRejected as rejection:
-            result = ActionResult(inputs.action, Outcome.REJECTED, reason=str(rejection))
-            return replace(base, phase=Phase.DONE, motion=CartesianPath.hold(current, t), result=result)
-        speed = self._config.finger_speed_m_per_s / 2.0
-        fingers = tuple(ramp.towards(plan.opening_m / 2.0, t, speed) for ramp in state.fingers)
-        # Delayed (a ramp holds before its t0) until the transit has climbed clear.
-        fingers = tuple(replace(ramp, t0_s=t + plan.fingers_from_s) for ramp in fingers)
-        return replace(base, phase=Phase.TRANSIT, plan=plan, motion=plan.transit.starting_at(t),
-                       fingers=fingers)
-
-    def _after_transit(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        t = inputs.t_s
-        if inputs.frame is not None and inputs.frame.in_contact and t > state.t_action_start_s + 0.05:
-            # A transit is planned clear of the box; a taxel contact means it was not.
-            return self._abort(state, inputs, "unexpected taxel contact during the transit")
-        if inputs.unsensed_force_n > self._config.unsensed_force_n:
-            return self._abort(state, inputs, f"the gripper met something outside its pads during the "
-                               f"transit ({inputs.unsensed_force_n:.1f} N)")
-        fingers_ready = all(t >= ramp.end_time_s for ramp in state.fingers)
-        if t < state.motion.end_time_s or not fingers_ready:
-            return state
-        sweep = {pad: self._taxels_W(inputs, pad) for pad in self._swept_pads(state.action)}
-        return replace(state, phase=Phase.GUARDED, motion=state.plan.guarded.starting_at(t),
-                       recording=replace(state.recording, sweep_start_W=sweep))
-
-    def _during_guarded(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        t = inputs.t_s
-        touched = inputs.frame is not None and inputs.frame.in_contact
-        blocked = not touched and (inputs.unsensed_force_n > self._config.unsensed_force_n
-                                   or self._blocked(state, inputs))
-        if not touched and not blocked and t < state.motion.end_time_s:
-            return state
-        stop = state.motion.pose_at(t)
-        if blocked:
-            # Hold where the arm is, not where the line went on to.
-            stop = self._measured_pose(state, inputs)
-            state = replace(state, note="stopped where something no taxel senses blocked the "
-                            f"gripper (a finger link or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
-        recording = state.recording
-        swept = self._swept_pads(state.action)
-        if touched:
-            recording = replace(recording, stops=recording.stops + ((inputs.frame, swept),))
-        if isinstance(state.action, PinchAction):
-            # The descent's rays end here; the closing sweeps start here.
-            ends = {pad: self._taxels_W(inputs, pad) for pad in TIP_PADS}
-            starts = dict(recording.sweep_start_W)
-            starts.update({pad: self._taxels_W(inputs, pad) for pad in INNER_PADS})
-            recording = replace(recording, sweep_start_W=starts, sweep_end_W=ends)
-            closing = self._config.closing_speed_m_per_s / 2.0
-            fingers = tuple(ramp.towards(0.0, t, closing) for ramp in state.fingers)
-            return replace(state, phase=Phase.CLOSING, motion=CartesianPath.hold(stop, t),
-                           fingers=fingers, recording=recording)
-        if touched:
-            # Go on pressing, slowly, along the same line (see _during_press).
-            config = self._config
-            press = CartesianPath.through(stop, [(stop.moved(state.plan.direction_W * config.touch_indentation_cap_m),
-                                                  config.press_speed_m_per_s)], config)
-            return replace(state, phase=Phase.PRESS, motion=press.starting_at(t), recording=recording)
-        return self._settle_at(replace(state, recording=recording), stop, t)
-
-    def _settle_at(self, state: ExecutorState, pose: GripperPose, t_s: float) -> ExecutorState:
-        return replace(state, phase=Phase.SETTLE, motion=CartesianPath.hold(pose, t_s),
-                       phase_end_s=t_s + self._config.settle_s)
-
-    def _during_press(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        """A touch after its first contact: press on until the pads push with
-        ``touch_force_n``, the indentation cap is reached, or something no taxel senses
-        pushes back; then hold where the line is (the arm where it is, if blocked)."""
-        t, config = inputs.t_s, self._config
-        if self._pads_force_n(inputs.frame) >= config.touch_force_limit_n(float(state.action.start_W[2])):
-            # Keep this reading: the contact rings a little while the arm holds (see _after_settle).
-            recording = replace(state.recording, stops=state.recording.stops + ((inputs.frame, None),))
-            return self._settle_at(replace(state, recording=recording), state.motion.pose_at(t), t)
-        if inputs.unsensed_force_n > config.unsensed_force_n or self._blocked(state, inputs):
-            note = ("the press stopped where something no taxel senses pushed back (a finger link or a "
-                    f"pad's rim; {inputs.unsensed_force_n:.1f} N)")
-            return self._settle_at(replace(state, note=note), self._measured_pose(state, inputs), t)
-        if t >= state.motion.end_time_s:
-            return self._settle_at(state, state.motion.end, t)
-        return state
-
-    def _blocked(self, state: ExecutorState, inputs: ExecutorInputs) -> bool:
-        """Whether the slow part of a guarded move lags by more than ``blocked_tolerance_m``
-        (checked every tracking period, once the slow segment has run 0.1 s, so that the
-        lag of the fast approach has decayed)."""
-        speed, running_s = state.motion.speed_at(inputs.t_s)
-        if speed <= 0.0 or speed >= self._config.max_speed_m_per_s - 1e-9 or running_s < 0.1:
-            return False
-        if not self._check_due(inputs.t_s):
-            return False
-        return self._tracking_error(state, inputs) > self._config.blocked_tolerance_m
-
-    def _during_closing(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        t = inputs.t_s
-        fingers, stopped = list(state.fingers), list(state.finger_stopped)
-        recording = state.recording
-        if inputs.unsensed_force_n > self._config.unsensed_force_n:
-            # A finger's link or a pad's rim, not a sensing face, meets the object (a pinch
-            # that grazes its side): stop both fingers before they push it away.
-            fingers = tuple(ramp.stopped(t) for ramp in fingers)
-            note = ("the closing stopped where something no taxel senses pushed back (a finger's side "
-                    f"or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
-            return replace(state, phase=Phase.SETTLE, fingers=fingers, finger_stopped=(True, True),
-                           phase_end_s=t + self._config.settle_s, note=note)
-        for i, finger in enumerate(FINGERS):
-            if stopped[i]:
-                continue
-            pad = (finger, "inner")
-            if self._pad_normal_force(inputs.frame, pad) >= self._config.pinch_force_n:
-                fingers[i], stopped[i] = fingers[i].stopped(t), True
-                # Keep this reading: the grasp may still shift while the other finger closes.
-                recording = replace(recording, stops=recording.stops + ((inputs.frame, (pad,)),),
-                                    sweep_end_W={**recording.sweep_end_W, pad: self._taxels_W(inputs, pad)})
-            elif t >= fingers[i].end_time_s:
-                stopped[i] = True  # closed on nothing
-        state = replace(state, fingers=tuple(fingers), finger_stopped=tuple(stopped), recording=recording)
-        if all(stopped):
-            return replace(state, phase=Phase.SETTLE, phase_end_s=t + self._config.settle_s)
-        return state
-
-    def _after_settle(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        t = inputs.t_s
-        if t < state.phase_end_s:
-            # The held contact rings (the arm, the soft pads): a taxel near the threshold may
-            # read contact in one frame and not the next. Keep every frame that shows a
-            # taxel in contact not seen before, so each taxel that touched gives its point.
-            if _adds_contacts(state.recording.stops, inputs.frame):
-                return replace(state, recording=replace(state.recording,
-                                                        stops=state.recording.stops + ((inputs.frame, None),)))
-            return state
-        result = self._record(state, inputs)
-        if isinstance(state.action, PinchAction):
-            open_q = self._geometry.stroke_m / 2.0
-            speed = self._config.finger_speed_m_per_s / 2.0
-            fingers = tuple(ramp.towards(open_q, t, speed) for ramp in state.fingers)
-            return replace(state, phase=Phase.OPENING, fingers=fingers, pending=result)
-        return self._begin_retreat(replace(state, pending=result), t)
-
-    def _after_opening(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        if inputs.t_s < max(ramp.end_time_s for ramp in state.fingers):
-            return state
-        return self._begin_retreat(state, inputs.t_s)
-
-    def _begin_retreat(self, state: ExecutorState, t_s: float) -> ExecutorState:
-        stop = state.motion.pose_at(t_s)
-        return replace(state, phase=Phase.RETREAT,
-                       motion=state.plan.retreat_from(stop, self._config).starting_at(t_s))
-
-    def _after_retreat(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        t = inputs.t_s
-        if t < state.motion.end_time_s:
-            return state
-        result = replace(state.pending, sim_duration_s=t - state.t_action_start_s,
-                         reason=state.pending.reason or state.note)
-        return replace(state, phase=Phase.DONE, motion=CartesianPath.hold(state.motion.end, t),
-                       result=result, pending=None)
-
-    def _abort(self, state: ExecutorState, inputs: ExecutorInputs, reason: str) -> ExecutorState:
-        """Stop where the arm is and report the action as rejected with ``reason`` (or, once
-        it has recorded, what it found, with ``reason`` noted). After
-        the guarded line has begun, the fingers open if they were closing on the object
-        and the gripper retreats along the line to the start pose (beside the object, where
-        the next transit can climb clear); in a transit or a retreat it holds."""
-        t = inputs.t_s
-        here = self._measured_pose(state, inputs)
-        if state.pending is not None:
-            # Already recorded (opening, retreat): what the action found stays valid.
-            result = replace(state.pending, reason=reason)
-        else:
-            result = ActionResult(state.action, Outcome.REJECTED, reason=reason)
-        result = replace(result, sim_duration_s=t - state.t_action_start_s)
-        fingers = tuple(ramp.stopped(t) for ramp in state.fingers)
-        if state.plan is not None and state.phase in (Phase.CLOSING, Phase.SETTLE) \
-                and isinstance(state.action, PinchAction):
-            open_q = self._geometry.stroke_m / 2.0
-            speed = self._config.finger_speed_m_per_s / 2.0
-            return replace(state, phase=Phase.OPENING, motion=CartesianPath.hold(here, t),
-                           fingers=tuple(ramp.towards(open_q, t, speed) for ramp in fingers),
-                           pending=result)
-        if state.plan is not None and state.phase in (Phase.GUARDED, Phase.PRESS, Phase.CLOSING,
-                                                      Phase.SETTLE, Phase.OPENING):
-            retreat = state.plan.retreat_from(here, self._config).starting_at(t)
-            return replace(state, phase=Phase.RETREAT, motion=retreat, fingers=fingers, pending=result)
-        return replace(state, phase=Phase.DONE, motion=CartesianPath.hold(here, t), fingers=fingers,
-                       result=result, pending=None)
-
-    # -- sensing helpers --------------------------------------------------------------
-
-    @staticmethod
-    def _swept_pads(action) -> tuple:
-        """The pads whose rays a guarded move sweeps: a touch's leading pad, a descent's tips."""
-        if isinstance(action, TouchAction):
-            return (LEADING_PAD,)
-        return TIP_PADS
-
-    def _taxels_W(self, inputs: ExecutorInputs, pad: tuple[str, str]) -> np.ndarray:
-        """Taxel centres of one pad in W, from the measured arm and finger positions."""
-        finger = FINGERS.index(pad[0])
-        X_WG = self._kinematics.X_WG(inputs.q_arm)
-        centres_G, _ = self._geometry.taxels_G(2.0 * float(inputs.q_fingers[finger]))[pad]
-        return centres_G @ X_WG[:3, :3].T + X_WG[:3, 3]
-
-    @staticmethod
-    def _pad_normal_force(frame, pad: tuple[str, str]) -> float:
-        if frame is None:
-            return 0.0
-        return float(frame.forces_P[frame.pad(*pad), 2].sum())
-
-    @staticmethod
-    def _pads_force_n(frame) -> float:
-        """Magnitude of the total force all pads apply (the leading pad's, in a clean touch)."""
-        if frame is None:
-            return 0.0
-        return float(np.linalg.norm(frame.forces_W.sum(axis=0)))
-
-    def _record(self, state: ExecutorState, inputs: ExecutorInputs) -> ActionResult:
-        """Contact points, normals and swept rays of the action.
-
-        Every taxel in contact gives one point and normal: from the settled reading, or,
-        for a taxel no longer in contact then, from the first reading at which a motion
-        stopped on contact with it in contact (a finger that stopped before the other, a
-        descent that stopped on the tips). A ray hits where its taxel touched: it ends at
-        that taxel's contact point; the ray of a taxel that never touched ends where the
-        taxel ended its sweep (its stop, or now for the pads still pressing) and is free.
-        """
-        recording, frame = state.recording, inputs.frame
-        readings = [(reading, pads) for reading, pads in [(frame, None)] + list(recording.stops)
-                    if reading is not None]
-        points, normals = _per_taxel_contacts(readings)
-        in_contact = ~np.isnan(points[:, 0]) if len(points) else np.zeros(0, dtype=bool)
-        origins, ends, hits = [], [], []
-        for pad, start in recording.sweep_start_W.items():
-            end = recording.sweep_end_W.get(pad)
-            end = (self._taxels_W(inputs, pad) if end is None else end).copy()
-            taxels = readings[0][0].pad(*pad) if readings else slice(0, 0)
-            hit = in_contact[taxels] if readings else np.zeros(len(start), dtype=bool)
-            end[hit] = points[taxels][hit]
-            origins.append(start)
-            ends.append(end)
-            hits.append(hit)
-        points, normals = points[in_contact], normals[in_contact]
-        outcome = Outcome.CONTACT if len(points) else Outcome.MISS
-        return ActionResult(
-            state.action, outcome, contact_points_W=points, contact_normals_W=normals,
-            ray_origins_W=np.concatenate(origins) if origins else np.zeros((0, 3)),
-            ray_ends_W=np.concatenate(ends) if ends else np.zeros((0, 3)),
-            ray_hit=np.concatenate(hits) if hits else np.zeros(0, dtype=bool))
 
     # -- Drake adapters ---------------------------------------------------------------
 
@@ -572,7 +115,7 @@ class ActionExecutor(LeafSystem):
     def _initialize(self, context, state):
         inputs = self._inputs(context, None)
         state.get_mutable_abstract_state(self._state_index).set_value(
-            self.initial_state(inputs.t_s, inputs.q_arm, inputs.q_fingers))
+            self._sequencer.initial_state(inputs.t_s, inputs.q_arm, inputs.q_fingers))
 
     def _update(self, context, state):
         current = self.get_state(context)
@@ -582,7 +125,7 @@ class ActionExecutor(LeafSystem):
                 or (action is not None and action.action_id is not None
                     and action.action_id == current.action_id)):
             return  # nothing to do: skip reading the other inputs
-        new = self.step(current, self._inputs(context, action))
+        new = self._sequencer.step(current, self._inputs(context, action))
         if new is not current:
             state.get_mutable_abstract_state(self._state_index).set_value(new)
 
@@ -601,36 +144,4 @@ class ActionExecutor(LeafSystem):
         output.set_value(self.get_state(context).result)
 
 
-def _adds_contacts(stops, frame) -> bool:
-    """Whether ``frame`` has a taxel in contact that no reading in ``stops`` had."""
-    if frame is None or not frame.in_contact:
-        return False
-    seen = np.zeros_like(frame.contact)
-    for reading, pads in stops:
-        if pads is None:
-            seen |= reading.contact
-        else:
-            for pad in pads:
-                seen[reading.pad(*pad)] |= reading.contact[reading.pad(*pad)]
-    return bool((frame.contact & ~seen).any())
-
-
-def _per_taxel_contacts(readings) -> tuple[np.ndarray, np.ndarray]:
-    """Each taxel's contact point and normal from the first of ``readings`` (``(frame,
-    pads)``; pads None: all) in which it is in contact, ``(N, 3)`` over all taxels, NaN
-    where it is in contact in none."""
-    if not readings:
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    first = readings[0][0]
-    points = np.full_like(first.points_W, np.nan)
-    normals = np.full_like(first.normals_W, np.nan)
-    for reading, pads in readings:
-        eligible = reading.contact.copy()
-        if pads is not None:
-            allowed = np.zeros_like(eligible)
-            for pad in pads:
-                allowed[reading.pad(*pad)] = True
-            eligible &= allowed
-        take = eligible & np.isnan(points[:, 0])
-        points[take], normals[take] = reading.points_W[take], reading.normals_W[take]
-    return points, normals
+__all__ = ["ActionExecutor", "ExecutorConfig", "ExecutorState", "ExecutorStatus", "Phase"]

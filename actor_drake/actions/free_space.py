@@ -224,7 +224,7 @@ class FreeSpaceShortcut:
         twice the commanded tool speed (the arm catching up on its lag), the yaw rate
         times the gripper's reach, and the fingers' speed; the top tool speed if the
         executor may start another motion in between (a phase ends)."""
-        from actor_drake.actions.executor import Phase
+        from actor_drake.actions.sequencer import Phase
 
         executor, config = self._stack.executor, self._stack.kinematics.config
         state = executor.get_state(executor.GetMyContextFromRoot(root))
@@ -287,7 +287,7 @@ class FreeSpaceShortcut:
     # -- the skip ---------------------------------------------------------------------
 
     def _skip(self, simulator) -> float:
-        from actor_drake.actions.executor import Phase
+        from actor_drake.actions.sequencer import Phase
 
         root = simulator.get_mutable_context()
         executor = self._stack.executor

@@ -62,7 +62,7 @@ import numpy as np
 
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError
-from actor_drake.metrics import POSE_LEVELS, instance_pose_errors, placement_error, pose_errors, rotation_angle_deg
+from actor_drake.metrics import instance_pose_errors, placement_error, pose_errors, rotation_angle_deg
 from actor_drake.names import POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
 from actor_drake.names import RECONSTRUCTION_METHODS as PIPELINE_RECONSTRUCTIONS
 from actor_drake.objects import TEST_OBJECTS

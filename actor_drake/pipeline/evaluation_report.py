@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from actor_drake.pipeline.evaluate import METRIC_NAMES, POSE_LEVELS, RECONSTRUCTION_METHODS, Evaluation
+from actor_drake.metrics import POSE_LEVELS
+from actor_drake.pipeline.evaluate import METRIC_NAMES, RECONSTRUCTION_METHODS, Evaluation
 from actor_drake.pipeline.evaluation_tables import (
     PAPER,
     exploration_table,

@@ -12,7 +12,8 @@ from collections import defaultdict
 
 import numpy as np
 
-from actor_drake.pipeline.evaluate import METRIC_NAMES, POSE_LEVELS, RECONSTRUCTION_METHODS
+from actor_drake.metrics import POSE_LEVELS
+from actor_drake.pipeline.evaluate import METRIC_NAMES, RECONSTRUCTION_METHODS
 
 #: What the paper reports (``actor.tex``: reconstruction, active exploration and pose results).
 PAPER = {

@@ -1,0 +1,108 @@
+"""The executor's phase logic on its own: no plant, no Simulator, no differential IK. A
+stand-in arm whose joint vector is the gripper's pose ([x, y, z, yaw, 0, 0]) follows the
+commanded line exactly; the test steps the sequencer one control period at a time."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from actor_drake.actions.motion import Aabb, GripperEnvelope, GripperPose, MotionConfig, touch_pose
+from actor_drake.actions.sequencer import ActionSequencer, ExecutorConfig, ExecutorInputs, Phase
+from actor_drake.actions.types import Outcome, TouchAction, stamped
+from actor_drake.errors import ConfigError
+from actor_drake.tactile.layout import FINGERS, PADS
+from actor_drake.tactile.taxels import TaxelGrid
+
+CAN = Aabb([-0.033, -0.033, 0.0], [0.033, 0.033, 0.115])
+ENVELOPE = GripperEnvelope([-0.091, -0.032, 0.0], [0.091, 0.032, 0.125])
+KEYS = tuple((finger, pad.name) for finger in FINGERS for pad in PADS)
+GRID = TaxelGrid(tuple(pad for _ in FINGERS for pad in PADS))
+
+
+@dataclass
+class Tracked:
+    ok: bool = True
+    reason: str = ""
+
+
+class PoseArm:
+    """Forward kinematics of a stand-in arm: its joints are the gripper's pose."""
+
+    def X_WG(self, q):
+        return GripperPose(np.asarray(q[:3], dtype=float), float(q[3])).matrix()
+
+    def track(self, q0, path):
+        return Tracked()
+
+
+def frame(touched=None):
+    pytest.importorskip("pydrake")
+    from actor_drake.tactile.sensor import TactileFrame
+
+    n = GRID.num_taxels
+    reading = TactileFrame(0.0, KEYS, tuple(GRID.pad_slice(i) for i in range(len(KEYS))), np.zeros((n, 3)),
+                           np.zeros((n, 3)), np.ones(n), np.zeros(n, bool), np.zeros((n, 3)), np.zeros((n, 3)))
+    for taxel, (point, normal, force) in (touched or {}).items():
+        i = reading.pad("left", "outer").start + taxel
+        reading.contact[i], reading.points_W[i], reading.normals_W[i] = True, point, normal
+        reading.forces_P[i] = [0.0, 0.0, force]
+        reading.forces_W[i] = -np.asarray(normal) * force
+    return reading
+
+
+def run_until(sequencer, state, t, reading, action, phases, limit_s=20.0):
+    """Step until the state's phase is one of ``phases``; the arm on the commanded line and
+    the fingers at their commands."""
+    period = sequencer.settings.period_s
+    end = t + limit_s
+    while state.phase not in phases:
+        assert t < end, f"never reached {phases} (in {state.phase})"
+        t = round(t + period, 9)
+        pose = state.motion.pose_at(t)
+        q_fingers = np.array([ramp.at(t)[0] for ramp in state.fingers])
+        inputs = ExecutorInputs(t, action, reading, np.array([*pose.p_WG, pose.yaw_rad, 0.0, 0.0]), q_fingers)
+        state = sequencer.step(state, inputs)
+    return state, t
+
+
+def test_a_touch_runs_its_phases_and_records_the_taxels_that_touched():
+    motion = MotionConfig()
+    sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm(), motion=motion)
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    action = stamped(TouchAction(start_W=[-0.1, 0.0, 0.1], direction_W=[1, 0, 0], max_travel_m=0.15), 1)
+    state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.TRANSIT,))
+    state, t = run_until(sequencer, state, t, frame(), action, (Phase.GUARDED,))
+    np.testing.assert_allclose(state.motion.pose_at(t).p_WG, touch_pose(action, motion).p_WG, atol=1e-9)
+    normal, limit = np.array([-1.0, 0.0, 0.0]), motion.touch_force_limit_n(0.1)
+    light = frame({4: (np.array([-0.033, 0.0, 0.1]), normal, 0.2 * limit)})
+    state, t = run_until(sequencer, state, t + 0.2, light, action, (Phase.PRESS,))
+    pressed = frame({4: (np.array([-0.0332, 0.0, 0.1]), normal, 0.6 * limit),
+                     3: (np.array([-0.0325, -0.009, 0.1]), normal, 0.4 * limit)})
+    state, t = run_until(sequencer, state, t, pressed, action, (Phase.SETTLE,))
+    state, t = run_until(sequencer, state, t, pressed, action, (Phase.DONE,))
+    result = state.result
+    assert result.outcome == Outcome.CONTACT and result.action.action_id == 1
+    np.testing.assert_allclose(result.contact_points_W, [[-0.0325, -0.009, 0.1], [-0.0332, 0.0, 0.1]])
+    assert result.ray_hit.sum() == 2 and result.sim_duration_s > 0
+
+
+def test_a_transit_contact_after_the_grace_time_aborts_the_action():
+    settings = ExecutorConfig(transit_contact_grace_s=0.02)
+    sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm(), settings=settings)
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    action = stamped(TouchAction(start_W=[-0.1, 0.0, 0.1], direction_W=[1, 0, 0], max_travel_m=0.15), 1)
+    touching = frame({0: (np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.5)})
+    state, t = run_until(sequencer, state, 0.0, touching, action, (Phase.TRANSIT,))
+    state, t = run_until(sequencer, state, t, touching, action, (Phase.DONE,), limit_s=0.1)
+    assert t == pytest.approx(settings.transit_contact_grace_s + 2 * settings.period_s, abs=1e-9)
+    assert state.result.outcome == Outcome.REJECTED and "unexpected taxel contact" in state.result.reason
+
+
+def test_executor_settings_are_checked():
+    with pytest.raises(ConfigError, match="period_s"):
+        ExecutorConfig(period_s=0.0)
+    with pytest.raises(ConfigError, match="tracking_tolerance_m"):
+        ExecutorConfig(tracking_tolerance_m=-1.0)
