@@ -142,3 +142,13 @@ def test_the_same_actions_give_the_same_points(episode, scenario):
     again = Episode(scenario).run(TOUCHES[0])
     np.testing.assert_allclose(again.contact_points_W, results["touches"][0].contact_points_W, atol=1e-9)
     np.testing.assert_allclose(again.ray_ends_W, results["touches"][0].ray_ends_W, atol=1e-9)
+
+
+def test_the_action_stack_is_one_sub_diagram_with_exported_ports(episode, scenario):
+    episode, _ = episode
+    stack = episode.diagram
+    assert stack.get_name() == "action_stack" and stack is episode.stack.diagram
+    assert [stack.get_input_port(i).get_name() for i in range(stack.num_input_ports())] == ["action"]
+    assert [stack.get_output_port(i).get_name() for i in range(stack.num_output_ports())] == [
+        "action_result", "status", "tactile_frame", "body_poses"]
+    assert scenario.robot == "rig" and not scenario.ur5.initial_q_rad  # the caller's scenario is untouched

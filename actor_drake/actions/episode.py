@@ -1,6 +1,11 @@
 """Run tactile actions on the UR5 in one Simulator: the world, the motion chain, the executor.
 
-Diagram (``Episode`` builds it on :func:`~actor_drake.world.builder.build_world`)::
+The action stack is one sub-Diagram (:func:`make_action_stack`, on
+:func:`~actor_drake.world.builder.build_world`), as Drake's hardware station is: input
+``action``; outputs ``action_result``, ``status`` (the executor's), ``tactile_frame`` (the
+sensor's) and ``body_poses`` (the plant's). :class:`Episode` simulates it alone, one
+action at a time; the ACTOR diagram (:mod:`actor_drake.pipeline.diagram`) puts it beside
+the planner. Both run it through one loop, :meth:`ActionStack.run`::
 
     action ──> ActionExecutor ── X_WG_desired ──> DifferentialInverseKinematicsIntegrator
                  ▲  ▲  ▲   │                              │ joint_positions
@@ -20,9 +25,10 @@ the in-plant PD) is all C++; the executor's update (every ``ExecutorConfig.perio
 from __future__ import annotations
 
 import copy
+import enum
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -35,6 +41,7 @@ from actor_drake.tactile.layout import DEFAULT_GRIPPER
 
 if TYPE_CHECKING:  # imported where the stack is built, to keep this module light
     from pydrake.multibody.inverse_kinematics import DifferentialInverseKinematicsIntegrator
+    from pydrake.systems.framework import Diagram
     from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
 
     from actor_drake.actions.arm_kinematics import ArmKinematics
@@ -52,9 +59,10 @@ class EpisodeConfig:
     #: Period of the arm's command: the differential-IK integrator and the joint
     #: interpolator (the UR5's CB controller runs at 125 Hz).
     arm_command_period_s: float = 4e-3
-    #: Simulated time after which an action that has not finished is abandoned.
+    #: Simulated time without a finished action after which the run loop gives up (an
+    #: Episode's action is abandoned, an explore run stopped).
     action_timeout_s: float = 30.0
-    #: Granularity of the Simulator's advances while waiting for an action to finish.
+    #: Granularity of the run loop's advances (between its checks).
     poll_s: float = 0.02
     #: Free motion driven kinematically (see actions.free_space); ``enabled=False`` runs
     #: every step on the full physics.
@@ -90,12 +98,22 @@ def gripper_body_envelope(world) -> GripperEnvelope:
     return GripperEnvelope(corners.min(axis=0), corners.max(axis=0), DEFAULT_GRIPPER)
 
 
+class RunEnd(enum.Enum):
+    """Why :meth:`ActionStack.run` returned."""
+
+    DONE = "done"                  # its ``done()`` held
+    TERMINATED = "terminated"      # the Simulator's monitor ended the run
+    TIMED_OUT = "timed out"        # ``action_timeout_s`` of robot time passed without progress
+
+
 @dataclass
 class ActionStack:
-    """The world of a scenario on the UR5 with its motion chain and the executor, added to
-    a DiagramBuilder by :func:`add_action_stack` (what :class:`Episode` and the ACTOR
-    diagram share)."""
+    """The world of a scenario on the UR5 with its motion chain and the executor, as one
+    sub-Diagram (``diagram``, made by :func:`make_action_stack`; what :class:`Episode`
+    and the ACTOR diagram share), and its parts."""
 
+    diagram: Diagram
+    config: EpisodeConfig
     world: World
     executor: ActionExecutor
     diff_ik: DifferentialInverseKinematicsIntegrator
@@ -124,14 +142,33 @@ class ActionStack:
             return reached_termination(simulator.AdvanceTo(simulator.get_context().get_time() + duration_s))
         return self.free_space.advance(simulator, duration_s)
 
+    def run(self, simulator, *, done: Callable[[], bool] = lambda: False,
+            progressed: Callable[[], bool] = lambda: False) -> RunEnd:
+        """The run loop: advance ``simulator`` by ``config.poll_s`` at a time (:meth:`advance`)
+        until ``done()`` holds (checked before each advance), the Simulator's monitor ends the
+        run, or ``config.action_timeout_s`` of robot time pass without progress.
+        ``progressed()``, called after each advance, handles what is new and says whether
+        something finished (which restarts the timeout)."""
+        context = simulator.get_context()
+        deadline = context.get_time() + self.config.action_timeout_s
+        while True:
+            if done():
+                return RunEnd.DONE
+            if context.get_time() >= deadline:
+                return RunEnd.TIMED_OUT
+            terminated = self.advance(simulator, self.config.poll_s)
+            if progressed():
+                deadline = context.get_time() + self.config.action_timeout_s
+            if terminated:
+                return RunEnd.TERMINATED
 
-def add_action_stack(builder, scenario=None, *, config: EpisodeConfig | None = None,
-                     meshcat=None) -> ActionStack:
-    """Add the world (UR5 at home, gripper open for a touch), the differential-IK chain
-    and the ActionExecutor to ``builder`` and wire them (see the module docstring). The
-    executor's ``action`` input and ``status``/``action_result`` outputs are left for the
-    caller to connect or export."""
+
+def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, meshcat=None) -> ActionStack:
+    """The action stack of ``scenario`` (a copy of it is changed: the UR5 at home, the
+    gripper open for a touch) as one Diagram: the world, the differential-IK chain, the
+    ActionExecutor and its contact monitor, wired, with the ports of the module docstring."""
     from pydrake.multibody.inverse_kinematics import DifferentialInverseKinematicsIntegrator
+    from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
 
     from actor_drake.actions.arm_kinematics import ArmKinematics, diff_ik_parameters
@@ -142,6 +179,7 @@ def add_action_stack(builder, scenario=None, *, config: EpisodeConfig | None = N
     from actor_drake.world.ur5 import UR5_HOME_Q
 
     config = config or EpisodeConfig()
+    builder = DiagramBuilder()
     scenario = copy.deepcopy(scenario) if scenario is not None else Scenario()  # the caller's stays as it is
     scenario.robot = "ur5"
     scenario.ur5.initial_q_rad = [float(q) for q in UR5_HOME_Q]
@@ -176,7 +214,15 @@ def add_action_stack(builder, scenario=None, *, config: EpisodeConfig | None = N
     monitor.set_name("gripper_contact_monitor")
     builder.Connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
     builder.Connect(monitor.GetOutputPort("unsensed_force"), executor.GetInputPort("unsensed_force"))
-    stack = ActionStack(world, executor, diff_ik, interpolator, obstacle, envelope, kinematics)
+    builder.ExportInput(executor.GetInputPort("action"), "action")
+    for name, port in (("action_result", executor.GetOutputPort("action_result")),
+                       ("status", executor.GetOutputPort("status")),
+                       ("tactile_frame", world.sensor.GetOutputPort("tactile_frame")),
+                       ("body_poses", plant.get_body_poses_output_port())):
+        builder.ExportOutput(port, name)
+    diagram = builder.Build()
+    diagram.set_name("action_stack")
+    stack = ActionStack(diagram, config, world, executor, diff_ik, interpolator, obstacle, envelope, kinematics)
     if config.free_space.enabled:
         stack.free_space = FreeSpaceShortcut(stack, dt, config.free_space)
     return stack
@@ -186,21 +232,16 @@ class Episode:
     """The world of a scenario on the UR5, with the executor; runs actions one by one."""
 
     def __init__(self, scenario=None, config: EpisodeConfig | None = None, meshcat=None):
-        from pydrake.systems.framework import DiagramBuilder
-
         from actor_drake.world.simulation import make_simulator
 
         self.config = config or EpisodeConfig()
-        builder = DiagramBuilder()
-        self.stack = add_action_stack(builder, scenario, config=self.config, meshcat=meshcat)
+        self.stack = make_action_stack(scenario, config=self.config, meshcat=meshcat)
         self.world = self.stack.world
         self.obstacle = self.stack.obstacle
         self.envelope = self.stack.envelope
         self.kinematics = self.stack.kinematics
         self.executor = self.stack.executor
-        builder.ExportInput(self.executor.GetInputPort("action"), "action")
-        builder.ExportOutput(self.executor.GetOutputPort("status"), "status")
-        self.diagram = builder.Build()
+        self.diagram = self.stack.diagram
 
         self.simulator = make_simulator(self.diagram, self.world.scenario)
         context = self.simulator.get_mutable_context()
@@ -248,20 +289,23 @@ class Episode:
         self._num_actions += 1
         action = stamped(action, self._num_actions)
         self._action_port.FixValue(context, action)
-        deadline = self.time_s + self.config.action_timeout_s
         points_before = self.object_points_W()
         peak = 0.0
-        while True:
+
+        def finished() -> bool:
             status = self._status_port.Eval(context)
-            if status.done and status.action is not None and status.action.action_id == action.action_id:
-                result = status.result
-                break
-            if self.time_s >= deadline:
-                result = ActionResult(action, Outcome.REJECTED,
-                                      reason=f"not finished after {self.config.action_timeout_s:.0f} s "
-                                      f"(phase {status.phase.value})")
-                break
-            self.stack.advance(self.simulator, self.config.poll_s)
+            return status.done and status.action is not None and status.action.action_id == action.action_id
+
+        def note_peak() -> bool:  # the object's motion is no progress
+            nonlocal peak
             peak = max(peak, float(np.linalg.norm(self.object_points_W() - points_before, axis=1).max()))
+            return False
+
+        if self.stack.run(self.simulator, done=finished, progressed=note_peak) == RunEnd.DONE:
+            result = self._status_port.Eval(context).result
+        else:
+            result = ActionResult(action, Outcome.REJECTED,
+                                  reason=f"not finished after {self.config.action_timeout_s:.0f} s "
+                                  f"(phase {self._status_port.Eval(context).phase.value})")
         self.last_action_peak_displacement_m = peak
         return replace(result, wall_duration_s=time.perf_counter() - wall_start)

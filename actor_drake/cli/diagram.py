@@ -11,8 +11,8 @@ def register(subparsers) -> None:
     parser.add_argument("--scenario", required=True, metavar="S.yaml",
                         help="an ACTOR scenario (diagrams/actor_*.yaml) or a world scenario")
     parser.add_argument("--out", required=True, metavar="F.svg", help="output file")
-    parser.add_argument("--depth", type=int, default=1,
-                        help="levels of sub-diagrams to expand (default 1)")
+    parser.add_argument("--depth", type=int, default=2,
+                        help="levels of sub-diagrams to expand (default 2: the action stack's systems)")
     parser.add_argument("--dot", action="store_true", help="write Graphviz DOT source instead of SVG")
     parser.set_defaults(func=run)
 

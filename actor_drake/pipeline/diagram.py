@@ -15,9 +15,10 @@
                                          ▲ occupancy (free space), from the NbtPlanner
                object_model ──> TiqfEstimator ──> instance_pose_estimate (the known object)
 
-Every connection is a named port; the wiring of the robot itself (plant, sensor, motion,
-executor) is :func:`actor_drake.actions.episode.add_action_stack`, shared with the
-action-only :class:`~actor_drake.actions.episode.Episode`. A run reads its results from
+Every connection is a named port; the robot itself (plant, sensor, motion, executor) is
+one sub-Diagram, the action stack of :func:`actor_drake.actions.episode.make_action_stack`
+(input ``action``, output ``action_result``), shared with the action-only
+:class:`~actor_drake.actions.episode.Episode`. A run reads its results from
 the exported output ports (:data:`OUTPUT_PORTS`) only; the reconstruction and both pose
 estimates are cached outputs, computed when read after the tactile cloud changed.
 """
@@ -31,7 +32,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantValueSource
 
-from actor_drake.actions.episode import ActionStack, EpisodeConfig, add_action_stack, object_bounds_W
+from actor_drake.actions.episode import ActionStack, EpisodeConfig, make_action_stack, object_bounds_W
 from actor_drake.actions.free_space import FreeSpaceConfig
 from actor_drake.estimation.initialization import GlobalInitConfig
 from actor_drake.estimation.system import EstimatorConfig, TiqfEstimator
@@ -125,7 +126,8 @@ def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
     category estimator's method with the global search) places the known object: ``N_IN``
     samples of its surface in O drawn with ``model_seed`` (exported as ``model_points_O``)."""
     builder = DiagramBuilder()
-    stack = add_action_stack(builder, scenario, config=episode_config or EpisodeConfig(), meshcat=meshcat)
+    stack = make_action_stack(scenario, config=episode_config or EpisodeConfig(), meshcat=meshcat)
+    builder.AddSystem(stack.diagram)
     bounds = object_bounds_W(stack.world)
     if grid_margin_above_m is not None:
         planner_config = replace(planner_config,
@@ -152,10 +154,10 @@ def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
     instance_estimator = builder.AddSystem(TiqfEstimator(instance_estimator_config))
     instance_estimator.set_name("instance_pose_estimator")
 
-    executor = stack.executor
-    builder.Connect(planner.GetOutputPort("next_action"), executor.GetInputPort("action"))
-    builder.Connect(executor.GetOutputPort("action_result"), planner.GetInputPort("action_result"))
-    builder.Connect(executor.GetOutputPort("action_result"), cloud.GetInputPort("action_result"))
+    actions = stack.diagram
+    builder.Connect(planner.GetOutputPort("next_action"), actions.GetInputPort("action"))
+    builder.Connect(actions.GetOutputPort("action_result"), planner.GetInputPort("action_result"))
+    builder.Connect(actions.GetOutputPort("action_result"), cloud.GetInputPort("action_result"))
     builder.Connect(cloud.GetOutputPort("tactile_points"), reconstruction.GetInputPort("tactile_points"))
     builder.Connect(reconstruction.GetOutputPort("reconstruction"), frame.GetInputPort("points_W"))
     for pose_estimator, model_port in ((estimator, frame.GetOutputPort("points_R")),

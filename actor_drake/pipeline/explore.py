@@ -34,10 +34,6 @@ if TYPE_CHECKING:
 #: A rejected action (unreachable, colliding) costs no robot time; this many rejections
 #: per budgeted action end the episode instead of looping.
 MAX_ATTEMPTS_PER_ACTION = 3
-#: Simulated time without a finished action after which the episode is stopped.
-STALL_TIMEOUT_S = 60.0
-#: Granularity of the Simulator's advances between checks.
-POLL_S = 0.02
 
 
 def scenario_for(config: ExploreConfig):
@@ -145,6 +141,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
     written first, as ``scenario.yaml``, which ``explore --scenario`` repeats. Every result
     is read from the diagram's exported output ports; the Simulator's monitor ends the run
     when the action budget is spent."""
+    from actor_drake.actions.episode import RunEnd
     from actor_drake.pipeline.diagram import build_for_explore
     from actor_drake.world.simulation import make_simulator
 
@@ -192,23 +189,18 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
 
     records: list[ActionRecord] = []
     executed = 0
-    last_progress_time = 0.0
     last_result_wall = time.perf_counter()
     stage = {"simulation": 0.0, "reconstruction_metrics": 0.0}
-    finished = False
-    while not finished:
-        t0 = time.perf_counter()
-        finished = actor.stack.advance(simulator, POLL_S)
-        stage["simulation"] += time.perf_counter() - t0
+    handling_s = 0.0  # the run loop's wall time spent on new results, not simulating
+
+    def take_results() -> bool:
+        """Record the results the cloud has taken in since the last call (metrics, files,
+        progress); whether there were any."""
+        nonlocal executed, last_result_wall, handling_s
         results = port("action_results").Eval(context)
         if len(results) == len(records):
-            if not finished and context.get_time() - last_progress_time > STALL_TIMEOUT_S:
-                kept = f"; kept the {executed} finished actions in {out_dir}" if out_dir is not None else ""
-                raise ActorError(f"no action finished in {STALL_TIMEOUT_S:.0f} s of simulated time "
-                                 f"(after {executed} actions); the executor is stuck{kept}")
-            continue
-        last_progress_time = context.get_time()
-        wall_now = time.perf_counter()
+            return False
+        start = wall_now = time.perf_counter()
         for result in results[len(records):]:
             result = replace(result, wall_duration_s=wall_now - last_result_wall)
             last_result_wall = wall_now
@@ -231,6 +223,16 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
             write_progress(out_dir, config, category, records, points_W, port("tactile_normals").Eval(context))
         if progress is not None:
             progress(records[-1])
+        handling_s += time.perf_counter() - start
+        return True
+
+    t0 = time.perf_counter()
+    end = actor.stack.run(simulator, progressed=take_results)
+    stage["simulation"] = time.perf_counter() - t0 - handling_s
+    if end == RunEnd.TIMED_OUT:
+        kept = f"; kept the {executed} finished actions in {out_dir}" if out_dir is not None else ""
+        raise ActorError(f"no action finished in {actor.stack.config.action_timeout_s:.0f} s of simulated time "
+                         f"(after {executed} actions); the executor is stuck{kept}")
 
     tactile_W = np.asarray(port("tactile_points").Eval(context))
     normals_W = np.asarray(port("tactile_normals").Eval(context))
