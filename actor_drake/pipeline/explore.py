@@ -182,8 +182,15 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
 
     # The truth: the object's pose in the plant at the start, and the known model's samples.
-    plant_context = world.plant.GetMyContextFromRoot(context)
-    X_WO = world.X_WO(plant_context)
+    body_poses = port("body_poses")
+
+    def object_pose():
+        """X_WO now, from the plant's body poses (a welded object stays where the scenario put it)."""
+        if world.object_body_index is None:
+            return world.X_WO(None)
+        return body_poses.Eval(context)[int(world.object_body_index)]
+
+    X_WO = object_pose()
     model_O = np.asarray(port("model_points_O").Eval(context))
     truth_W = model_O @ X_WO.rotation().matrix().T + X_WO.translation()
 
@@ -209,8 +216,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
             num_points = sum(len(r.contact_points_W) for r in results[:len(records) + 1])
             records.append(ActionRecord(index=len(records), result=result, num_points=num_points,
                                         end_time_s=context.get_time(),
-                                        object_displacement_m=_moved_m(world.X_WO(plant_context), model_O,
-                                                                       truth_W)))
+                                        object_displacement_m=_moved_m(object_pose(), model_O, truth_W)))
         points_W = port("tactile_points").Eval(context)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
         if executed >= config.reconstruction.from_action and len(points_W) > config.reconstruction.n_min_points:
