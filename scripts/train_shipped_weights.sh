@@ -33,7 +33,7 @@ RUN=${RUN:-runs/actor_net}
 RUN3=${RUN3:-runs/actor_net_families}
 OUT=${OUT:-models/reconstruction/actor_net.pt}
 BIN=${PYTHON_BIN:-.venv/bin}
-STEPS3=${STEPS3:-1950}  # the shipped file stopped at 1950; its schedule runs to 12000
+STEPS3=${STEPS3:-9500}  # the shipped file stopped at 9500; its schedule runs to 12000
 export OMP_NUM_THREADS=1
 SCHEDULE=(--lr 1e-3 --lr-drop-at 8000 --bn-decay-steps 8000 --seed 0 --threads 1 --no-progress)
 PARAMETRIC=(--generator parametric --instances-per-category 200)
@@ -44,9 +44,11 @@ fine-tuned with the floor normalisation and tactile-like inputs above 4-45 mm: e
 object's lowest 3-4 cm. Phase 3 is a fresh run started from phase 2's weights on the generator families with \
 the even-coverage term, weighted 1 up to step 500, 0.5 up to step 1350 and 0.25 after it, with the learning \
 rate halved to 1e-4 at step 1350 (the EMD was far below GPIS's while the validation Chamfer stayed above \
-phase 2's, so the weight was lowered twice). Phase 3 was stopped at step 1950 (its schedule runs to 12000) to \
-leave time for the benchmark in its session: STEPS3=12000 bash scripts/train_shipped_weights.sh resumes it. \
-The shipped file is that step."
+phase 2's, so the weight was lowered twice). Phase 3 ran to step 9500 of its 12000-step schedule, over three \
+sessions, each resuming its checkpoint; its periodic validation Chamfer (every 500 steps) was 9.57 mm at \
+step 2000 and 8.88 mm at step 9500 on the instance split, the lowest of the run, and 11.31 and 10.29 mm on the \
+held-out families. STEPS3=12000 bash \
+scripts/train_shipped_weights.sh continues it. The shipped file is step 9500."
 AB="Choice of the coverage term (a 400-step fine-tune of phase 2's weights per loss, learning rate 1e-4, 400 \
 instances per category, 96 validation inputs per split; EMD by the block-exact approximation; measured by the \
 logic of python -m benchmarks.tune_coverage_loss on an earlier version of the freeform generator, before the \
