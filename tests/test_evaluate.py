@@ -360,6 +360,10 @@ def test_quick_mode_and_defaults():
     full = EvaluationConfig()
     assert len(full.objects) == 9 and full.seeds == 10 and full.actions == 20
     assert len(full.episode_configs()) == 270 and all(not e.html for e in full.episode_configs())
+    # Seed by seed, object by object, NBT first: a sweep stopped early compares whole sets.
+    first = [(e.seed, e.object, e.strategy) for e in full.episode_configs()[:4]]
+    assert [f[:2] for f in first[:3]] == [(0, full.objects[0])] * 3 and first[0][2] == "nbt"
+    assert {f[2] for f in first[:3]} == set(full.strategies) and first[3][:2] == (0, full.objects[1])
     assert EvaluationConfig.quick_mode(workers=8).num_workers() <= 6
 
 

@@ -150,12 +150,14 @@ class EvaluationConfig:
         return cls(**{**QUICK_OVERRIDES, "quick": True, **overrides})
 
     def episode_configs(self) -> list[ExploreConfig]:
-        """Every episode, NBT first (they carry the extra analysis, so start them early)."""
+        """Every episode, seed by seed and object by object (a sweep stopped early holds
+        whole comparisons of the strategies), NBT first in each (it carries the extra
+        analysis, so it starts early)."""
         order = sorted(self.strategies, key=lambda s: s != "nbt")
         return [ExploreConfig(object=name, category=TEST_OBJECTS[name], strategy=strategy, actions=self.actions,
                               seed=seed, reconstruct_from_action=self.reconstruct_from_action, html=False,
                               weights=self.weights)
-                for strategy in order for name in self.objects for seed in range(self.seeds)]
+                for seed in range(self.seeds) for name in self.objects for strategy in order]
 
     def num_workers(self) -> int:
         available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
