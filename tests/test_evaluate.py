@@ -280,8 +280,9 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     evaluation = run_evaluation(_small_config(), progress=lines.append, episode_task=fake_episode_task)
     assert len(evaluation.outcomes) == 8 and not evaluation.failures
     assert len(lines) == 9 and lines[-1].startswith("[8/8]")
-    assert [o.episode["strategy"] for o in evaluation.outcomes[:4]] == ["nbt"] * 4
-    assert all(not o.reconstruction for o in evaluation.outcomes[4:])  # only NBT clouds are analysed
+    assert [o.episode["strategy"] for o in evaluation.outcomes[:4]] == ["nbt", "uniform"] * 2
+    # only NBT clouds are analysed
+    assert all(bool(o.reconstruction) == (o.episode["strategy"] == "nbt") for o in evaluation.outcomes)
     paths, summary = write_report(evaluation, tmp_path)
     expected = {"reconstruction.csv", "exploration.csv", "pose.csv", "final.csv", "episodes.csv", "reconstruction_raw.csv",
                 "exploration_raw.csv", "pose_raw.csv", "reconstruction.png", "exploration.png", "pose.png",
