@@ -279,8 +279,9 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     evaluation = run_evaluation(_small_config(), progress=lines.append, episode_task=fake_episode_task)
     assert len(evaluation.outcomes) == 8 and not evaluation.failures
     assert len(lines) == 9 and lines[-1].startswith("[8/8]")
-    assert [o.episode["strategy"] for o in evaluation.outcomes[:4]] == ["nbt"] * 4
-    assert all(not o.reconstruction for o in evaluation.outcomes[4:])  # only NBT clouds are analysed
+    assert [o.episode["strategy"] for o in evaluation.outcomes[:4]] == ["nbt", "uniform"] * 2
+    # only NBT clouds are analysed
+    assert all(bool(o.reconstruction) == (o.episode["strategy"] == "nbt") for o in evaluation.outcomes)
     paths, summary = write_report(evaluation, tmp_path)
     expected = {"reconstruction.csv", "exploration.csv", "pose.csv", "final.csv", "episodes.csv", "reconstruction_raw.csv",
                 "exploration_raw.csv", "pose_raw.csv", "reconstruction.png", "exploration.png", "pose.png",
@@ -359,6 +360,10 @@ def test_quick_mode_and_defaults():
     full = EvaluationConfig()
     assert len(full.objects) == 9 and full.seeds == 10 and full.actions == 20
     assert len(full.episode_configs()) == 270 and all(not e.html for e in full.episode_configs())
+    # Seed by seed, object by object, NBT first: a sweep stopped early compares whole sets.
+    first = [(e.seed, e.object, e.planner.strategy) for e in full.episode_configs()[:4]]
+    assert [f[:2] for f in first[:3]] == [(0, full.objects[0])] * 3 and first[0][2] == "nbt"
+    assert {f[2] for f in first[:3]} == set(full.strategies) and first[3][:2] == (0, full.objects[1])
     assert EvaluationConfig.quick_mode(workers=8).num_workers() <= 6
 
 
