@@ -61,12 +61,12 @@ def run_one(task: dict) -> dict:
     from actor_drake.actions.types import Outcome
     from actor_drake.pipeline.evaluate import exploration_rows
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
+    from actor_drake.pipeline.config import explore_config
 
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[name] = "1"
-    config = ExploreConfig(object=task["object"], category=TEST_OBJECTS[task["object"]], strategy=task["strategy"],
-                           actions=task["actions"], seed=task["seed"], html=False)
+    config = explore_config(object=task["object"], category=TEST_OBJECTS[task["object"]], strategy=task["strategy"],
+                            actions=task["actions"], seed=task["seed"], html=False)
     start = time.perf_counter()
     row = {**task, "error": ""}
     try:

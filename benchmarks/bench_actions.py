@@ -42,7 +42,8 @@ from actor_drake import objects
 from actor_drake.actions.episode import Episode, EpisodeConfig
 from actor_drake.actions.motion import MotionConfig
 from actor_drake.actions.types import Outcome, TouchAction
-from actor_drake.planning.planner import STRATEGIES, PlannerConfig, make_planner
+from actor_drake.names import STRATEGIES
+from actor_drake.planning.planner import PlannerConfig, make_planner
 from actor_drake.tactile.layout import PADS
 from actor_drake.world import gripper_model
 from actor_drake.world.scenario import Scenario

@@ -1,7 +1,7 @@
 """The main job's cost: wall time of an NBT explore episode and of each stage, on the default
 path (free space driven kinematically and the object held while the robot is away,
 :mod:`actor_drake.actions.free_space`) and, as the baseline measured in the same run, on the
-full physics (every step simulated: ``ExploreConfig.full_physics``). Target: a 20-action
+full physics (every step simulated: ``ExploreConfig.executor.full_physics``). Target: a 20-action
 episode in 30 s or less, against 5 to 7 minutes per object on the paper's real robot. Both
 paths must make the same decisions and find the same points (within 1 mm): the table says
 whether they did.
@@ -10,10 +10,11 @@ whether they did.
     .venv/bin/python -m benchmarks.bench_pipeline --objects can cup_1 --actions 10 [--no-baseline]
 
 Stages: startup (loading the network, building the diagram), planning (the NbtPlanner's
-grid update and next-best-touch decision), inference (the ReconstructionSystem's network
-runs inside the Simulator), simulation (the rest of the Simulator's advance: physics,
-sensor, executor, IK, the free-space checks), metrics (per-action Chamfer and Hausdorff,
-which a user run also records), and the final reconstruction, surface and pose. CPU is the
+grid update and next-best-touch decision), simulation (the rest of the Simulator's advance:
+physics, sensor, executor, IK, the free-space checks), inference (the ReconstructionSystem's
+network, run when the episode reads the reconstruction after an action), metrics (the rest of
+the per-action Chamfer and Hausdorff, which a user run also records), and the final
+reconstruction, surface and pose. CPU is the
 process's own CPU time over the episode: on a shared machine it moves less than the wall
 time does.
 """
@@ -52,7 +53,7 @@ def _timed(cls, name: str, totals: dict, key: str):
 
 def run_episode(name: str, actions: int, seed: int, weights: str | None = None, full_physics: bool = False) -> dict:
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
+    from actor_drake.pipeline.config import explore_config
     from actor_drake.planning.system import NbtPlanner
     from actor_drake.reconstruction.system import ReconstructionSystem
 
@@ -61,17 +62,18 @@ def run_episode(name: str, actions: int, seed: int, weights: str | None = None, 
     with _timed(NbtPlanner, "_consume_result", totals, "planning"), \
             _timed(NbtPlanner, "_plan_first_action", totals, "planning"), \
             _timed(ReconstructionSystem, "_reconstruct", totals, "inference"):
-        result = run_explore(ExploreConfig(object=name, strategy="nbt", actions=actions, seed=seed,
-                                           html=False, weights=weights, full_physics=full_physics))
+        result = run_explore(explore_config(object=name, strategy="nbt", actions=actions, seed=seed,
+                                            html=False, weights=weights, full_physics=full_physics))
     cpu = time.process_time() - cpu
     stages = dict(result.stage_wall_s)
-    simulation = stages.get("simulation", 0.0) - totals["planning"] - totals["inference"]
+    simulation = stages.get("simulation", 0.0) - totals["planning"]
     final = stages.get("final_reconstruction", 0.0) + stages.get("pose_estimation", 0.0)
-    metrics = stages.get("reconstruction_metrics", 0.0)
+    # The reconstruction is computed when read: after an action (metrics) or at the end.
+    metrics = max(0.0, stages.get("reconstruction_metrics", 0.0) - totals["inference"])
     return {"object": name, "path": "full physics" if full_physics else "default", "result": result,
             "planning": totals["planning"], "inference": totals["inference"], "simulation": simulation,
             "metrics": metrics, "final": final, "total": result.wall_time_s, "cpu": cpu,
-            "startup": result.wall_time_s - stages.get("simulation", 0.0) - metrics - final}
+            "startup": result.wall_time_s - stages.get("simulation", 0.0) - metrics - totals["inference"] - final}
 
 
 def same_result(a, b) -> tuple[bool, float]:

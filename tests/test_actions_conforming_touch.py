@@ -53,9 +53,9 @@ def test_a_touch_records_several_taxels_and_leaves_the_object_still(tmp_path, na
 
 def test_the_first_three_actions_of_an_nbt_episode_on_the_can_give_twenty_points():
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.results import ExploreConfig
+    from actor_drake.pipeline.config import explore_config
 
-    result = run_explore(ExploreConfig(object="can", strategy="nbt", actions=3, seed=0, html=False))
+    result = run_explore(explore_config(object="can", strategy="nbt", actions=3, seed=0, html=False))
     executed = [r for r in result.records if r.result.outcome != Outcome.REJECTED]
     assert len(executed) == 3 and all(isinstance(r.result.action, TouchAction) for r in executed)
     assert len(result.tactile_points_W) >= 20

@@ -51,10 +51,10 @@ def episode(scenario):
                "pinch": episode.run(PINCH), "unreachable": episode.run(UNREACHABLE)}
     results["displacement_m"] = episode.object_displacement_m()
     # A transit that can never end (forced here): the executor aborts it after its time limit.
-    executor = episode.executor
-    executor._after_transit = lambda state, inputs: state
+    sequencer = episode.executor.sequencer
+    sequencer._after_transit = lambda state, inputs: state
     results["stalled"] = episode.run(TOUCHES[0])
-    del executor._after_transit
+    del sequencer._after_transit
     results["after_stall"] = episode.run(TOUCHES[1])
     return episode, results
 
@@ -142,3 +142,13 @@ def test_the_same_actions_give_the_same_points(episode, scenario):
     again = Episode(scenario).run(TOUCHES[0])
     np.testing.assert_allclose(again.contact_points_W, results["touches"][0].contact_points_W, atol=1e-9)
     np.testing.assert_allclose(again.ray_ends_W, results["touches"][0].ray_ends_W, atol=1e-9)
+
+
+def test_the_action_stack_is_one_sub_diagram_with_exported_ports(episode, scenario):
+    episode, _ = episode
+    stack = episode.diagram
+    assert stack.get_name() == "action_stack" and stack is episode.stack.diagram
+    assert [stack.get_input_port(i).get_name() for i in range(stack.num_input_ports())] == ["action"]
+    assert [stack.get_output_port(i).get_name() for i in range(stack.num_output_ports())] == [
+        "action_result", "status", "tactile_frame", "body_poses"]
+    assert scenario.robot == "rig" and not scenario.ur5.initial_q_rad  # the caller's scenario is untouched

@@ -13,23 +13,22 @@ from scipy.spatial.transform import Rotation
 from actor_drake.actions.types import ActionResult, Outcome, TouchAction
 from actor_drake.cli import main as cli_main
 from actor_drake.errors import ConfigError, PointCloudError
-from actor_drake.metrics import adi
+from actor_drake.metrics import adi, placement_error, rotation_angle_deg
 from actor_drake.objects import make_test_object
 from actor_drake.pipeline.evaluate import (
     EvaluationConfig,
     analyse_episode,
     exploration_rows,
     perturbed_pose,
-    placement_error,
     pose_rows,
     reconstruction_cloud,
     reconstruction_rows,
-    rotation_angle_deg,
     run_evaluation,
 )
 from actor_drake.pipeline.evaluation_report import write_report
 from actor_drake.pipeline.evaluation_tables import exploration_table, headline, pose_table, reconstruction_table
-from actor_drake.pipeline.results import ActionRecord, ExploreConfig, ExploreResult
+from actor_drake.pipeline.config import ExploreConfig, explore_config
+from actor_drake.pipeline.results import ActionRecord, ExploreResult
 from actor_drake.pointcloud import sample_surface
 
 _SURFACES = {}
@@ -54,10 +53,10 @@ def synthetic_result(name="can", strategy="nbt", seed=0, n_points=130, actions=6
     and a Chamfer curve that falls with the actions (rejected proposals interleaved)."""
     rng = np.random.default_rng(seed)
     model_O, normals_O = _surface(name)
-    X_WO = np.eye(4)
-    X_WO[:3, :3] = Rotation.from_euler("z", yaw_rad).as_matrix()
-    X_WO[:3, 3] = [0.05, -0.02, 0.0]
-    R, t = X_WO[:3, :3], X_WO[:3, 3]
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    R, t = Rotation.from_euler("z", yaw_rad).as_matrix(), np.array([0.05, -0.02, 0.0])
+    X_WO = RigidTransform(RotationMatrix(R), t)
     truth_W = model_O @ R.T + t
     reachable = np.flatnonzero(model_O[:, 2] > 0.005)
     pick = rng.choice(reachable, n_points, replace=False)
@@ -69,8 +68,8 @@ def synthetic_result(name="can", strategy="nbt", seed=0, n_points=130, actions=6
         cd = 0.02 / executed * (1 + 0.1 * seed) if executed >= 4 else None
         records.append(_record(index, outcome, min(n_points, 20 * executed), cd))
     return ExploreResult(
-        config=ExploreConfig(object=name, category="can" if name == "can" else "cup", strategy=strategy,
-                             actions=actions, seed=seed, html=False),
+        config=explore_config(object=name, category="can" if name == "can" else "cup", strategy=strategy,
+                              actions=actions, seed=seed, html=False),
         category="can" if name == "can" else "cup", X_WO=X_WO, truth_points_W=truth_W, model_points_O=model_O,
         tactile_points_W=tactile_W, tactile_normals_W=normals_O[pick] @ R.T, records=records,
         reconstruction_W=truth_W + rng.normal(0.0, reconstruction_noise_m, truth_W.shape),
@@ -97,7 +96,7 @@ def fake_reconstructors(truth_W):
 
 def fake_episode_task(episode: ExploreConfig, config: EvaluationConfig):
     """A worker task without simulation (module level, so that it pickles for spawn)."""
-    result = synthetic_result(episode.object, episode.strategy, episode.seed, actions=episode.actions)
+    result = synthetic_result(episode.object, episode.planner.strategy, episode.seed, actions=episode.actions)
     return analyse_episode(result, config, fake_reconstructors(result.truth_points_W))
 
 
@@ -141,12 +140,12 @@ def test_perturbed_pose_stays_within_its_bounds_about_the_centroid():
     centre_O = np.array([0.0, 0.0, 0.1])
     angles = []
     for _ in range(200):
-        R0, t0 = perturbed_pose(R, t, centre_O, rng, np.deg2rad(30.0), 0.02)
+        R0, t0 = perturbed_pose(R, t, centre_O, rng, max_angle_rad=np.deg2rad(30.0), max_offset_m=0.02)
         angles.append(rotation_angle_deg(R, R0))
         assert np.linalg.norm((R0 @ centre_O + t0) - (R @ centre_O + t)) <= 0.02 + 1e-12
         np.testing.assert_allclose(R0.T @ R0, np.eye(3), atol=1e-12)
     assert max(angles) <= 30.0 + 1e-9 and max(angles) > 25.0
-    R0, t0 = perturbed_pose(R, t, centre_O, rng, 0.0, 0.0)
+    R0, t0 = perturbed_pose(R, t, centre_O, rng, max_angle_rad=0.0, max_offset_m=0.0)
     np.testing.assert_allclose(R0, R, atol=1e-12)
     np.testing.assert_allclose(t0, t, atol=1e-12)
 
@@ -322,7 +321,7 @@ def test_a_failed_episode_is_reported_not_fatal(monkeypatch):
     def stuck(config, out_dir=None, progress=None):
         if config.object == "cup_1":
             raise RuntimeError("the executor is stuck\nsecond line")
-        return synthetic_result(config.object, config.strategy, config.seed, actions=config.actions)
+        return synthetic_result(config.object, config.planner.strategy, config.seed, actions=config.actions)
 
     monkeypatch.setattr(explore, "run_explore", stuck)
     monkeypatch.setattr("actor_drake.pipeline.evaluate.default_reconstructors",
@@ -362,7 +361,7 @@ def test_quick_mode_and_defaults():
     assert len(full.objects) == 9 and full.seeds == 10 and full.actions == 20
     assert len(full.episode_configs()) == 270 and all(not e.html for e in full.episode_configs())
     # Seed by seed, object by object, NBT first: a sweep stopped early compares whole sets.
-    first = [(e.seed, e.object, e.strategy) for e in full.episode_configs()[:4]]
+    first = [(e.seed, e.object, e.planner.strategy) for e in full.episode_configs()[:4]]
     assert [f[:2] for f in first[:3]] == [(0, full.objects[0])] * 3 and first[0][2] == "nbt"
     assert {f[2] for f in first[:3]} == set(full.strategies) and first[3][:2] == (0, full.objects[1])
     assert EvaluationConfig.quick_mode(workers=8).num_workers() <= 6
@@ -424,13 +423,13 @@ _CALLS = []
 
 def counting_task(episode: ExploreConfig, config: EvaluationConfig):
     """The fake task, recording which episodes ran (in this process: one worker)."""
-    _CALLS.append((episode.strategy, episode.object, episode.seed))
+    _CALLS.append((episode.planner.strategy, episode.object, episode.seed))
     return fake_episode_task(episode, config)
 
 
 def flaky_task(episode: ExploreConfig, config: EvaluationConfig):
     """The fake task, raising for the uniform episodes (a crash outside run_episode's guard)."""
-    if episode.strategy == "uniform":
+    if episode.planner.strategy == "uniform":
         raise RuntimeError(f"{episode.object} broke\nsecond line")
     return fake_episode_task(episode, config)
 

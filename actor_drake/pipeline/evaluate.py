@@ -62,13 +62,15 @@ import numpy as np
 
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError
+from actor_drake.metrics import instance_pose_errors, placement_error, pose_errors, rotation_angle_deg
+from actor_drake.names import POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
+from actor_drake.names import RECONSTRUCTION_METHODS as PIPELINE_RECONSTRUCTIONS
 from actor_drake.objects import TEST_OBJECTS
-from actor_drake.pipeline.results import ExploreConfig, ExploreResult
+from actor_drake.pipeline.config import ExploreConfig, explore_config
+from actor_drake.pipeline.results import ExploreResult
 
-STRATEGIES = ("nbt", "uniform", "random")
-RECONSTRUCTION_METHODS = ("actor", "gpis", "hull", "input")
-POSE_METHODS = ("tiqf", "icp", "sparse-icp")
-POSE_LEVELS = ("instance", "category")
+#: Experiment 1 compares the pipeline's reconstructions and the baselines.
+RECONSTRUCTION_METHODS = (*PIPELINE_RECONSTRUCTIONS, *RECONSTRUCTION_BASELINES)
 METRIC_NAMES = ("chamfer", "hausdorff", "emd")
 
 #: Quick mode (CI): two objects, one seed, ten actions, two pose trials at 20 and 40
@@ -154,9 +156,9 @@ class EvaluationConfig:
         whole comparisons of the strategies), NBT first in each (it carries the extra
         analysis, so it starts early)."""
         order = sorted(self.strategies, key=lambda s: s != "nbt")
-        return [ExploreConfig(object=name, category=TEST_OBJECTS[name], strategy=strategy, actions=self.actions,
-                              seed=seed, reconstruct_from_action=self.reconstruct_from_action, html=False,
-                              weights=self.weights)
+        return [explore_config(object=name, category=TEST_OBJECTS[name], strategy=strategy, actions=self.actions,
+                               seed=seed, reconstruct_from_action=self.reconstruct_from_action, html=False,
+                               weights=self.weights)
                 for seed in range(self.seeds) for name in self.objects for strategy in order]
 
     def num_workers(self) -> int:
@@ -173,7 +175,7 @@ def analysis_rng(config: EvaluationConfig, episode: ExploreConfig, purpose: str)
 
 # --- experiment 1: reconstruction -------------------------------------------------------------
 
-def reconstruction_cloud(points, normals, rng: np.random.Generator, min_points: int = 100,
+def reconstruction_cloud(points, normals, rng: np.random.Generator, *, min_points: int = 100,
                          max_points: int = 120) -> tuple[np.ndarray, np.ndarray, bool]:
     """The cloud cut to a random size in [min_points, max_points] when larger, with its
     normals, and whether it is short (fewer than ``min_points``, then used whole)."""
@@ -220,12 +222,12 @@ def _usable_normals(normals: np.ndarray) -> np.ndarray | None:
 
 
 def reconstruction_rows(result: ExploreResult, reconstructors: dict[str, Reconstructor],
-                        rng: np.random.Generator, min_points: int = 100, max_points: int = 120) -> list[dict]:
+                        rng: np.random.Generator, *, min_points: int = 100, max_points: int = 120) -> list[dict]:
     """Experiment 1 on one episode: one row per method with CD, HD and EMD (metres)."""
     from actor_drake.metrics import reconstruction_metrics
 
     points, normals, short = reconstruction_cloud(result.tactile_points_W, result.tactile_normals_W, rng,
-                                                  min_points, max_points)
+                                                  min_points=min_points, max_points=max_points)
     base = {"object": result.config.object, "category": result.category, "seed": result.config.seed,
             "num_points": len(points), "short": short}
     rows = []
@@ -257,7 +259,7 @@ def exploration_rows(result: ExploreResult) -> list[dict]:
         if record.metrics:
             by_count[executed] = {"num_points": record.num_points,
                                   **{f"{m}_m": record.metrics.get(m) for m in METRIC_NAMES}}
-    return [{"object": result.config.object, "category": result.category, "strategy": result.config.strategy,
+    return [{"object": result.config.object, "category": result.category, "strategy": result.config.planner.strategy,
              "seed": result.config.seed, "actions": count, **values}
             for count, values in sorted(by_count.items())]
 
@@ -273,7 +275,7 @@ def random_rotation(rng: np.random.Generator, max_angle_rad: float) -> np.ndarra
     return Rotation.from_rotvec(axis * rng.uniform(0.0, max_angle_rad)).as_matrix()
 
 
-def perturbed_pose(rotation, translation, centre_O, rng: np.random.Generator, max_angle_rad: float,
+def perturbed_pose(rotation, translation, centre_O, rng: np.random.Generator, *, max_angle_rad: float,
                    max_offset_m: float) -> tuple[np.ndarray, np.ndarray]:
     """An initial pose ``(R, t)``: the true one turned about the model point ``centre_O``
     (in its true place) by :func:`random_rotation` and shifted by up to ``max_offset_m``."""
@@ -287,29 +289,14 @@ def perturbed_pose(rotation, translation, centre_O, rng: np.random.Generator, ma
     return R0, t0
 
 
-def rotation_angle_deg(R_a, R_b) -> float:
-    cos = (np.trace(np.asarray(R_a).T @ np.asarray(R_b)) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
-
-
-def placement_error(truth_points_W, placed_model_W) -> float:
-    """Mean distance from the true surface to the nearest point of the placed model (the
-    category-level pose error; equal to ADI when the model is the true surface)."""
-    from actor_drake.metrics import nearest_distances
-
-    return float(nearest_distances(truth_points_W, placed_model_W).mean())
-
-
-def pose_rows(result: ExploreResult, rng: np.random.Generator, point_counts=(20, 40, 60, 80, 100, 120),
+def pose_rows(result: ExploreResult, rng: np.random.Generator, *, point_counts=(20, 40, 60, 80, 100, 120),
               trials: int = 5, methods=POSE_METHODS, max_angle_rad: float = float(np.deg2rad(30.0)),
               max_offset_m: float = 0.02) -> list[dict]:
     """Experiment 3 on one episode: one row per point count, trial, level and method.
     Point counts above the cloud's size are skipped (the episode row records the size)."""
     from actor_drake.estimation import estimate_pose
-    from actor_drake.metrics import adi
 
-    X_WO = np.asarray(result.X_WO, dtype=float)
-    R_true, t_true = X_WO[:3, :3], X_WO[:3, 3]
+    R_true, t_true = result.X_WO.rotation().matrix(), result.X_WO.translation()
     model_O = np.asarray(result.model_points_O, dtype=float)
     models = {"instance": (model_O, False)}
     floor = {"instance": 0.0}
@@ -326,7 +313,8 @@ def pose_rows(result: ExploreResult, rng: np.random.Generator, point_counts=(20,
             continue
         for trial in range(trials):
             scene = scene_all[rng.choice(len(scene_all), n, replace=False)]
-            R0, t0 = perturbed_pose(R_true, t_true, centre_O, rng, max_angle_rad, max_offset_m)
+            R0, t0 = perturbed_pose(R_true, t_true, centre_O, rng, max_angle_rad=max_angle_rad,
+                                    max_offset_m=max_offset_m)
             initial = {"initial_rotation_error_deg": rotation_angle_deg(R_true, R0),
                        "initial_translation_error_m": float(np.linalg.norm(t0 - t_true))}
             for level, (model, with_scale) in models.items():
@@ -343,11 +331,12 @@ def pose_rows(result: ExploreResult, rng: np.random.Generator, point_counts=(20,
                         row["error"] = f"{type(error).__name__}: {error}"
                     else:
                         if with_scale:
-                            row["adi_m"] = placement_error(result.truth_points_W, estimate.transform(model))
+                            errors = {"adi": placement_error(result.truth_points_W, estimate.transform(model)),
+                                      **pose_errors(R_true, t_true, estimate)}
                         else:
-                            row["adi_m"] = adi(model, R_true, t_true, estimate.rotation, estimate.translation)
-                        row.update(rotation_error_deg=rotation_angle_deg(R_true, estimate.rotation),
-                                   translation_error_m=float(np.linalg.norm(estimate.translation - t_true)),
+                            errors = instance_pose_errors(model, R_true, t_true, estimate)
+                        row.update(adi_m=errors["adi"], rotation_error_deg=errors["rotation_error_deg"],
+                                   translation_error_m=errors["translation_error_m"],
                                    scale_x=float(estimate.scale[0]), scale_y=float(estimate.scale[1]),
                                    scale_z=float(estimate.scale[2]), iterations=int(estimate.iterations))
                     row["seconds"] = time.perf_counter() - start
@@ -372,7 +361,7 @@ class EpisodeOutcome:
 
 
 def _episode_row(episode: ExploreConfig, **values) -> dict:
-    row = {"object": episode.object, "category": episode.category, "strategy": episode.strategy,
+    row = {"object": episode.object, "category": episode.category, "strategy": episode.planner.strategy,
            "seed": episode.seed, "actions": None, "num_points": None, "final_chamfer_m": None,
            "final_hausdorff_m": None, "final_emd_m": None, "max_object_displacement_m": None,
            "sim_time_s": None, "episode_wall_s": None, "analysis_wall_s": None, "error": ""}
@@ -387,11 +376,13 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
     episode = result.config
     exploration = exploration_rows(result)
     reconstruction, pose = [], []
-    if episode.strategy == "nbt":
+    if episode.planner.strategy == "nbt":
         reconstruction = reconstruction_rows(result, reconstructors, analysis_rng(config, episode, "reconstruction"),
-                                             config.cloud_min_points, config.cloud_max_points)
-        pose = pose_rows(result, analysis_rng(config, episode, "pose"), config.pose_point_counts, config.pose_trials,
-                         config.pose_methods, config.max_initial_rotation_rad, config.max_initial_translation_m)
+                                             min_points=config.cloud_min_points, max_points=config.cloud_max_points)
+        pose = pose_rows(result, analysis_rng(config, episode, "pose"), point_counts=config.pose_point_counts,
+                         trials=config.pose_trials, methods=config.pose_methods,
+                         max_angle_rad=config.max_initial_rotation_rad,
+                         max_offset_m=config.max_initial_translation_m)
     executed = sum(r.result.outcome != Outcome.REJECTED for r in result.records)
     final = exploration[-1] if exploration else {}
     row = _episode_row(episode, actions=executed, num_points=len(result.tactile_points_W),

@@ -10,26 +10,30 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError, EstimationError, PointCloudError
-from actor_drake.metrics import adi, chamfer, hausdorff, nearest_distances, reconstruction_metrics
-from actor_drake.pipeline.results import ActionRecord, ExploreConfig, ExploreResult
+from actor_drake.metrics import (chamfer, hausdorff, instance_pose_errors, placement_error, pose_metrics,
+                                 reconstruction_metrics)
+from actor_drake.pipeline.config import ExploreConfig, validate_explore
+from actor_drake.pipeline.results import ActionRecord, ExploreResult
 from actor_drake.files import write_text
-from actor_drake.pointcloud import N_IN, sample_surface, write_ply
+from actor_drake.pointcloud import write_ply
+
+if TYPE_CHECKING:
+    from pydrake.math import RigidTransform
+
+    from actor_drake.planning.planner import PlannerConfig
+    from actor_drake.world.scenario import Scenario
 
 #: A rejected action (unreachable, colliding) costs no robot time; this many rejections
 #: per budgeted action end the episode instead of looping.
 MAX_ATTEMPTS_PER_ACTION = 3
-#: Simulated time without a finished action after which the episode is stopped.
-STALL_TIMEOUT_S = 60.0
-#: Granularity of the Simulator's advances between checks.
-POLL_S = 0.02
 
 
 def scenario_for(config: ExploreConfig):
@@ -55,90 +59,111 @@ def scenario_for(config: ExploreConfig):
     return scenario
 
 
-def _validate(config: ExploreConfig) -> None:
-    from actor_drake.planning.planner import STRATEGIES
+@dataclass(frozen=True)
+class ActionBudget:
+    """When an episode has spent its budget: ``actions`` executed actions, or, since a
+    rejected action (unreachable, colliding) costs no robot time, ``max_attempts_per_action``
+    times as many attempts."""
 
-    if config.strategy not in STRATEGIES:
-        raise ConfigError(f"unknown strategy {config.strategy!r}; choose one of {', '.join(STRATEGIES)}")
-    if not (isinstance(config.actions, (int, np.integer)) and config.actions >= 1):
-        raise ConfigError(f"the action budget must be a positive integer, got {config.actions!r}")
-    if config.reconstruction not in ("actor", "gpis"):
-        raise ConfigError(f"unknown reconstruction method {config.reconstruction!r}; choose actor or gpis")
-    if config.grid_height_m is not None and not (np.isfinite(config.grid_height_m) and config.grid_height_m > 0):
-        raise ConfigError(f"grid height must be a positive number of metres, got {config.grid_height_m!r}")
+    actions: int
+    max_attempts_per_action: int = MAX_ATTEMPTS_PER_ACTION
 
-
-def _rotation_error_deg(R_a, R_b) -> float:
-    cos = (np.trace(np.asarray(R_a).T @ np.asarray(R_b)) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    def spent(self, results) -> bool:
+        executed = sum(result.outcome != Outcome.REJECTED for result in results)
+        return executed >= self.actions or len(results) >= self.max_attempts_per_action * self.actions
 
 
-def estimate_poses(tactile_W, model_O, X_WO, reconstruction_W, truth_W, method: str,
-                   category_estimate=None, X_WR=None, free_space=None, support_z_m=None) -> dict:
-    """Instance-level (the true model, unit scale) and category-level (the reconstruction,
-    with scale) pose estimates with their errors against the truth. The instance level
-    starts from the global initialisation (no initial guess), scored against
-    ``free_space`` (an :class:`~actor_drake.estimation.FreeSpace`) and resting its starts
-    on the table at ``support_z_m`` when given.
+def budget_monitor(diagram, budget: ActionBudget) -> Callable:
+    """A Simulator monitor for the ACTOR diagram that ends the run once ``budget`` is spent
+    and the planner has taken in the last result (so that the occupancy grid, which the pose
+    estimates score against, holds every action)."""
+    from pydrake.systems.framework import EventStatus
 
-    The category-level model carries no pose of its own (it is the reconstruction in its
-    frame R), so its error is measured as the mean distance from the true surface to the
-    nearest point of the placed model: the ADI of the paper when the model is the true
-    surface itself."""
-    from actor_drake.estimation import GlobalInitConfig
-    from actor_drake.estimation.methods import estimate_pose
+    results_port = diagram.GetOutputPort("action_results")
+    decisions_port = diagram.GetOutputPort("num_decisions")
 
-    R_true, t_true = X_WO[:3, :3], X_WO[:3, 3]
-    pose = {"method": method,
-            "true": {"rotation": R_true.tolist(), "translation": t_true.tolist(), "scale": [1.0, 1.0, 1.0]}}
-    try:
-        instance = estimate_pose(tactile_W, model_O, method, estimate_scale=False, initialization=GlobalInitConfig(),
-                                 free_space=free_space, support_z_m=support_z_m)
-        pose["instance"] = {**instance.to_dict(),
-                            "adi": adi(model_O, R_true, t_true, instance.rotation, instance.translation),
-                            "rotation_error_deg": _rotation_error_deg(R_true, instance.rotation),
-                            "translation_error_m": float(np.linalg.norm(instance.translation - t_true))}
-    except (EstimationError, PointCloudError) as error:
-        pose["instance"] = {"error": str(error)}
-    if category_estimate is not None and reconstruction_W is not None:
-        model_R = reconstruction_W - X_WR[:3, 3]
-        placed = category_estimate.transform(model_R)
-        pose["category"] = {**category_estimate.to_dict(), "model_frame_X_WR": np.asarray(X_WR).tolist(),
-                            "adi": float(nearest_distances(truth_W, placed).mean())}
+    def monitor(root_context):
+        results = results_port.Eval(root_context)
+        if budget.spent(results) and decisions_port.Eval(root_context)[0] > len(results):
+            return EventStatus.ReachedTermination(diagram, "the action budget is spent")
+        return EventStatus.DidNothing()
+
+    return monitor
+
+
+def pose_document(method: str, *, X_WO, model_points_O, truth_points_W, instance=None, category=None,
+                  X_WR=None, reconstruction_R=None) -> dict:
+    """pose.json: the true pose and the instance-level (the known model, unit scale) and
+    category-level (the reconstruction in its frame R, with scale) estimates with their
+    errors (:mod:`actor_drake.metrics.pose`) against ``X_WO`` (a RigidTransform).
+    ``instance`` and ``category`` are PoseEstimates, or the error (an exception) that stopped
+    one, or None (no reconstruction).
+
+    The category-level model carries no pose of its own, so its error is the mean distance
+    from the true surface to the nearest point of the placed model: the ADI of the paper
+    when the model is the true surface itself."""
+    R_WO, p_WO = X_WO.rotation().matrix(), X_WO.translation()
+    pose = {"method": method, "true": {"rotation": R_WO.tolist(), "translation": p_WO.tolist(),
+                                       "scale": [1.0, 1.0, 1.0]}}
+    if isinstance(instance, Exception):
+        pose["instance"] = {"error": str(instance)}
     else:
+        pose["instance"] = {**instance.to_dict(), **instance_pose_errors(model_points_O, R_WO, p_WO, instance)}
+    if isinstance(category, Exception):
+        pose["category"] = {"error": str(category)}
+    elif category is None:
         pose["category"] = {"error": "no reconstruction (too few tactile points)"}
+    else:
+        pose["category"] = {**category.to_dict(), "model_frame_X_WR": np.asarray(X_WR).tolist(),
+                            "adi": placement_error(truth_points_W, category.transform(reconstruction_R))}
     return pose
 
 
-def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
+def _estimate(port, context):
+    """A pose estimate output's value, or the error that stopped it (a degenerate cloud)."""
+    try:
+        return port.Eval(context)
+    except (EstimationError, PointCloudError) as error:
+        return error
+
+
+def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
                 progress: Callable[[ActionRecord], None] | None = None,
-                scenario=None, planner_base=None) -> ExploreResult:
+                scenario: Scenario | None = None, planner_base: PlannerConfig | None = None) -> ExploreResult:
     """Run one episode (see the module docstring); writes the outputs if ``out_dir``.
 
     ``scenario`` is the world (:class:`~actor_drake.world.scenario.Scenario`, e.g. from
     :func:`~actor_drake.pipeline.scenario.load_actor_scenario`); by default the default
     world with ``config.object`` on the table at the origin. ``planner_base`` (a
     :class:`~actor_drake.planning.planner.PlannerConfig`) sets what ``config`` does not
-    name (NBT's candidates, grid, criterion); by default PlannerConfig's defaults."""
-    from pydrake.systems.analysis import Simulator
-
+    name (NBT's candidates, grid, criterion); by default PlannerConfig's defaults. With
+    ``out_dir``, the resolved scenario (the world and ``config``; not ``planner_base``) is
+    written first, as ``scenario.yaml``, which ``explore --scenario`` repeats. Every result
+    is read from the diagram's exported output ports; the Simulator's monitor ends the run
+    when the action budget is spent."""
+    from actor_drake.actions.episode import RunEnd
     from actor_drake.pipeline.diagram import build_for_explore
+    from actor_drake.world.simulation import make_simulator
 
-    _validate(config)
+    validate_explore(config)
     wall_start = time.perf_counter()
     if out_dir is not None:
         out_dir = prepare_out_dir(out_dir)
     scenario = scenario if scenario is not None else scenario_for(config)
-    if config.reconstruction == "actor":
+    if config.reconstruction.method == "actor":
         from actor_drake.reconstruction.inference import load_model
 
-        load_model(config.weights)  # fail now, not after the simulation, on missing weights
+        load_model(config.reconstruction.weights)  # fail now, not after the simulation, on missing weights
     meshcat = None
     if config.html and out_dir is not None:
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-    actor = build_for_explore(config, scenario, meshcat, planner_base)
+    actor = build_for_explore(config, scenario, meshcat, planner_base=planner_base)
+    if out_dir is not None:  # the run's settings, before any of its results
+        from actor_drake.pipeline.scenario import SCENARIO_FILE, ActorScenario, write_actor_scenario
+
+        write_actor_scenario(out_dir / SCENARIO_FILE, ActorScenario(scenario, config))
     world = actor.world
     bounds = actor.stack.obstacle
     if meshcat is not None:
@@ -146,67 +171,79 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
 
         frame_camera(meshcat, bounds.lower, bounds.upper)
     category = config.category or world.scene_object.category
+    port = actor.diagram.GetOutputPort
 
-    simulator = Simulator(actor.diagram)
+    simulator = make_simulator(actor.diagram, world.scenario)
+    simulator.set_monitor(budget_monitor(actor.diagram, ActionBudget(config.actions)))
     context = simulator.get_mutable_context()
     actor.stack.initialize(context)
     simulator.Initialize()
     if meshcat is not None:
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
 
-    plant_context = world.plant.GetMyContextFromRoot(context)
-    X_WO = world.X_WO(plant_context).GetAsMatrix4()
-    model_O = sample_surface(world.scene_object.mesh, N_IN, seed=config.seed)
-    truth_W = model_O @ X_WO[:3, :3].T + X_WO[:3, 3]
+    # The truth: the object's pose in the plant at the start, and the known model's samples.
+    body_poses = port("body_poses")
 
-    cloud_context = actor.cloud.GetMyContextFromRoot(context)
+    def object_pose():
+        """X_WO now, from the plant's body poses (a welded object stays where the scenario put it)."""
+        if world.object_body_index is None:
+            return world.X_WO(None)
+        return body_poses.Eval(context)[int(world.object_body_index)]
+
+    X_WO = object_pose()
+    model_O = np.asarray(port("model_points_O").Eval(context))
+    truth_W = model_O @ X_WO.rotation().matrix().T + X_WO.translation()
+
     records: list[ActionRecord] = []
     executed = 0
-    consumed = 0
-    last_progress_time = 0.0
     last_result_wall = time.perf_counter()
     stage = {"simulation": 0.0, "reconstruction_metrics": 0.0}
-    while executed < config.actions and consumed < MAX_ATTEMPTS_PER_ACTION * config.actions:
-        t0 = time.perf_counter()
-        actor.stack.advance(simulator, POLL_S)
-        stage["simulation"] += time.perf_counter() - t0
-        cloud = actor.cloud.cloud(cloud_context)
-        if len(cloud.results) == consumed:
-            if context.get_time() - last_progress_time > STALL_TIMEOUT_S:
-                kept = f"; kept the {executed} finished actions in {out_dir}" if out_dir is not None else ""
-                raise ActorError(f"no action finished in {STALL_TIMEOUT_S:.0f} s of simulated time "
-                                 f"(after {executed} actions); the executor is stuck{kept}")
-            continue
-        last_progress_time = context.get_time()
-        wall_now = time.perf_counter()
-        for result in cloud.results[consumed:]:
-            consumed += 1
+    handling_s = 0.0  # the run loop's wall time spent on new results, not simulating
+
+    def take_results() -> bool:
+        """Record the results the cloud has taken in since the last call (metrics, files,
+        progress); whether there were any."""
+        nonlocal executed, last_result_wall, handling_s
+        results = port("action_results").Eval(context)
+        if len(results) == len(records):
+            return False
+        start = wall_now = time.perf_counter()
+        for result in results[len(records):]:
             result = replace(result, wall_duration_s=wall_now - last_result_wall)
             last_result_wall = wall_now
             if result.outcome != Outcome.REJECTED:
                 executed += 1
-            num_points = sum(len(r.contact_points_W) for r in cloud.results[:consumed])
-            record = ActionRecord(index=consumed - 1, result=result, num_points=num_points,
-                                  end_time_s=context.get_time(),
-                                  object_displacement_m=_moved_m(world.X_WO(plant_context).GetAsMatrix4(),
-                                                                 model_O, truth_W))
-            records.append(record)
+            num_points = sum(len(r.contact_points_W) for r in results[:len(records) + 1])
+            records.append(ActionRecord(index=len(records), result=result, num_points=num_points,
+                                        end_time_s=context.get_time(),
+                                        object_displacement_m=_moved_m(object_pose(), model_O, truth_W)))
+        points_W = port("tactile_points").Eval(context)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
-        if executed >= config.reconstruct_from_action and len(cloud.points_W) > config.n_min_points:
+        if executed >= config.reconstruction.from_action and len(points_W) > config.reconstruction.n_min_points:
             t0 = time.perf_counter()
-            recon = _current_reconstruction(actor, simulator, cloud.points_W)
+            recon = port("reconstruction").Eval(context)
             if len(recon):
                 records[-1].metrics = {"chamfer": chamfer(recon, truth_W), "hausdorff": hausdorff(recon, truth_W)}
             stage["reconstruction_metrics"] += time.perf_counter() - t0
         if out_dir is not None:
-            write_progress(out_dir, config, category, records, cloud.points_W, cloud.normals_W)
+            write_progress(out_dir, config, category, records, points_W, port("tactile_normals").Eval(context))
         if progress is not None:
             progress(records[-1])
+        handling_s += time.perf_counter() - start
+        return True
 
-    cloud = actor.cloud.cloud(cloud_context)
-    tactile_W, normals_W = cloud.points_W, cloud.normals_W
-    reconstruction_W = _current_reconstruction(actor, simulator, tactile_W) if len(tactile_W) > config.n_min_points else None
-    if reconstruction_W is not None and len(reconstruction_W) == 0:
+    t0 = time.perf_counter()
+    end = actor.stack.run(simulator, progressed=take_results)
+    stage["simulation"] = time.perf_counter() - t0 - handling_s
+    if end == RunEnd.TIMED_OUT:
+        kept = f"; kept the {executed} finished actions in {out_dir}" if out_dir is not None else ""
+        raise ActorError(f"no action finished in {actor.stack.config.action_timeout_s:.0f} s of simulated time "
+                         f"(after {executed} actions); the executor is stuck{kept}")
+
+    tactile_W = np.asarray(port("tactile_points").Eval(context))
+    normals_W = np.asarray(port("tactile_normals").Eval(context))
+    reconstruction_W = np.asarray(port("reconstruction").Eval(context))
+    if len(reconstruction_W) == 0:
         reconstruction_W = None
 
     result = ExploreResult(config=config, category=category, X_WO=X_WO, truth_points_W=truth_W,
@@ -214,24 +251,15 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
                            records=records, reconstruction_W=reconstruction_W,
                            sim_time_s=context.get_time(), object_bounds_W=(bounds.lower, bounds.upper))
     t0 = time.perf_counter()
-    category_estimate, X_WR = None, None
-    if reconstruction_W is not None:
-        try:
-            estimator_context = actor.estimator.GetMyContextFromRoot(context)
-            category_estimate = actor.estimator.GetOutputPort("pose_estimate").Eval(estimator_context)
-            X_WR = actor.reconstruction_frame.GetOutputPort("X_WR").Eval(
-                actor.reconstruction_frame.GetMyContextFromRoot(context))
-        except (EstimationError, PointCloudError):
-            category_estimate = None
-    from actor_drake.estimation import FreeSpace
-    from actor_drake.pipeline.diagram import TABLE_TOP_Z_M
-
-    grid = actor.planner.GetOutputPort("occupancy").Eval(actor.planner.GetMyContextFromRoot(context))
-    result.pose = estimate_poses(tactile_W, model_O, X_WO, reconstruction_W, truth_W, config.pose_method,
-                                 category_estimate, X_WR, free_space=FreeSpace.from_occupancy(grid),
-                                 support_z_m=TABLE_TOP_Z_M) \
-        if len(tactile_W) >= 3 else {
-        "method": config.pose_method, "error": f"only {len(tactile_W)} tactile points"}
+    if len(tactile_W) >= 3:
+        category_estimate = _estimate(port("pose_estimate"), context) if reconstruction_W is not None else None
+        result.pose = pose_document(config.estimator.method, X_WO=X_WO, model_points_O=model_O,
+                                    truth_points_W=truth_W, instance=_estimate(port("instance_pose_estimate"), context),
+                                    category=category_estimate,
+                                    X_WR=port("reconstruction_frame").Eval(context),
+                                    reconstruction_R=port("reconstruction_R").Eval(context))
+    else:
+        result.pose = {"method": config.estimator.method, "error": f"only {len(tactile_W)} tactile points"}
     result.stage_wall_s["pose_estimation"] = time.perf_counter() - t0
 
     metrics: dict = {}
@@ -245,16 +273,10 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
         except ActorError as error:
             metrics["surface_error"] = str(error)
         result.stage_wall_s["final_reconstruction"] = time.perf_counter() - t0
-    for level in ("instance", "category"):
-        if "adi" in result.pose.get(level, {}):
-            metrics[f"adi_{level}"] = result.pose[level]["adi"]
-    if "adi_category" in metrics:
-        metrics["adi"] = metrics["adi_category"]
-    elif "adi_instance" in metrics:
-        metrics["adi"] = metrics["adi_instance"]
+    metrics.update(pose_metrics(result.pose))
     result.stage_wall_s.update(stage)
     result.wall_time_s = time.perf_counter() - wall_start
-    metrics.update({"num_actions": executed, "num_attempts": consumed, "num_tactile_points": int(len(tactile_W)),
+    metrics.update({"num_actions": executed, "num_attempts": len(records), "num_tactile_points": int(len(tactile_W)),
                     "wall_time_s": result.wall_time_s, "sim_time_s": result.sim_time_s,
                     "real_time_factor": result.sim_time_s / max(stage["simulation"], 1e-9),
                     "stage_wall_s": dict(result.stage_wall_s)})
@@ -265,23 +287,9 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None,
     return result
 
 
-def _current_reconstruction(actor, simulator, points_W: np.ndarray) -> np.ndarray:
-    """The ReconstructionSystem's output for the cloud ``points_W``. The system updates on
-    the step after the cloud changes, so if its output was made from an older cloud the
-    Simulator is advanced two plant steps; empty if the cloud is still too small."""
-    context = simulator.get_mutable_context()
-    system = actor.reconstruction
-    recon = system.GetOutputPort("reconstruction").Eval(system.GetMyContextFromRoot(context))
-    source = system.GetOutputPort("source_points").Eval(system.GetMyContextFromRoot(context))
-    if len(recon) == 0 or not np.array_equal(source, points_W):
-        simulator.AdvanceTo(context.get_time() + 2 * actor.world.plant.time_step())
-        recon = system.GetOutputPort("reconstruction").Eval(system.GetMyContextFromRoot(context))
-    return np.asarray(recon)
-
-
-def _moved_m(X_WO_now: np.ndarray, model_O: np.ndarray, start_W: np.ndarray) -> float:
+def _moved_m(X_WO_now: RigidTransform, model_O: np.ndarray, start_W: np.ndarray) -> float:
     """The largest distance of a surface sample ``model_O`` from where it was (``start_W``)."""
-    now_W = model_O @ X_WO_now[:3, :3].T + X_WO_now[:3, 3]
+    now_W = model_O @ X_WO_now.rotation().matrix().T + X_WO_now.translation()
     return float(np.linalg.norm(now_W - start_W, axis=1).max())
 
 
@@ -300,7 +308,7 @@ def _actions_document(config: ExploreConfig, category, records: list[ActionRecor
                       "object_displacement_m": record.object_displacement_m,
                       "reconstruction_metrics": record.metrics})
         actions.append(entry)
-    return {"object": config.object, "category": category, "strategy": config.strategy,
+    return {"object": config.object, "category": category, "strategy": config.planner.strategy,
             "seed": config.seed, "actions": actions}
 
 
@@ -327,7 +335,7 @@ def write_outputs(result: ExploreResult, out_dir: str | Path, meshcat=None) -> d
         write_ply(paths["surface"], result.surface.vertices, faces=result.surface.faces)
     write_text(paths["pose"], json.dumps(result.pose, indent=1))
     write_text(paths["metrics"], json.dumps({"object": result.config.object, "category": result.category,
-                                                     "strategy": result.config.strategy, **result.metrics}, indent=1))
+                                                     "strategy": result.config.planner.strategy, **result.metrics}, indent=1))
     if meshcat is not None:
         from actor_drake.pipeline.replay import draw_action_labels, draw_reconstruction
         from actor_drake.world.visualization import record_html
@@ -357,7 +365,7 @@ def format_record(record: ActionRecord, budget: int) -> str:
 def format_summary(result: ExploreResult, out_dir: str | Path | None = None) -> str:
     """The few lines printed at the end of an explore run."""
     m = result.metrics
-    lines = [f"{result.config.object} ({result.category}), {result.config.strategy}: "
+    lines = [f"{result.config.object} ({result.category}), {result.config.planner.strategy}: "
              f"{m['num_actions']} actions, {m['num_tactile_points']} tactile points, "
              f"simulated {m['sim_time_s']:.1f} s in {m['wall_time_s']:.1f} s wall"]
     if "chamfer" in m:
@@ -367,7 +375,7 @@ def format_summary(result: ExploreResult, out_dir: str | Path | None = None) -> 
         lines.append("reconstruction: none (too few tactile points)")
     for level in ("instance", "category"):
         if f"adi_{level}" in m:
-            lines.append(f"pose ({level}-level, {result.config.pose_method}): ADI {m[f'adi_{level}'] * 1e3:.2f} mm")
+            lines.append(f"pose ({level}-level, {result.config.estimator.method}): ADI {m[f'adi_{level}'] * 1e3:.2f} mm")
     if out_dir is not None:
         lines.append(f"wrote {Path(out_dir)}/")
     return "\n".join(lines)

@@ -14,10 +14,11 @@ import numpy as np
 from actor_drake.errors import ConfigError
 from actor_drake.planning.occupancy import BoundingBox2D
 from actor_drake.tactile.layout import DEFAULT_GRIPPER, OUTER_PAD, GripperGeometry
+from actor_drake.values import SharedOnCopy
 
 
 @dataclass(frozen=True)
-class ActionSpaceConfig:
+class ActionSpaceConfig(SharedOnCopy):
     """Limits of the action space.
 
     Touches start with the pad ``touch_standoff_m`` outside the box (on a ring that distance
@@ -60,9 +61,6 @@ class ActionSpaceConfig:
                 raise ConfigError(f"action space {name} must be a non-negative number, got {value!r}")
         if self.box_height_m is not None and not (np.isfinite(self.box_height_m) and self.box_height_m > 0):
             raise ConfigError(f"action space box_height_m must be a positive number, got {self.box_height_m!r}")
-
-    def __deepcopy__(self, memo):  # immutable, so copies of a planner state may share it
-        return self
 
 
 def touch_ring_radius_m(bbox: BoundingBox2D, space: ActionSpaceConfig) -> float:

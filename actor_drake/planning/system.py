@@ -33,10 +33,11 @@ from actor_drake.actions.types import ActionResult, PinchAction, TouchAction, st
 from actor_drake.errors import ConfigError
 from actor_drake.planning.occupancy import BoundingBox2D
 from actor_drake.planning.planner import Planner, PlannerConfig, make_planner
+from actor_drake.values import SharedOnCopy
 
 
 @dataclass
-class PlannerState:
+class PlannerState(SharedOnCopy):
     """The NbtPlanner's abstract state. Never changed in place: an update changes a
     :meth:`copy`, so the copies Drake makes of the state at every check (deep copies by
     default) can be the object itself."""
@@ -48,9 +49,6 @@ class PlannerState:
     #: ``action_id`` of the result consumed last.
     last_result_id: int | None = None
 
-    def __deepcopy__(self, memo):
-        return self
-
     def copy(self) -> "PlannerState":
         """An independent copy (the planner with its grid, and the generator, copied)."""
         return PlannerState(copy.deepcopy(self.planner), copy.deepcopy(self.rng), self.next_action,
@@ -60,7 +58,7 @@ class PlannerState:
 class NbtPlanner(LeafSystem):
     """Chooses tactile actions with the configured strategy (nbt, uniform or random)."""
 
-    def __init__(self, config: PlannerConfig, bbox, update_period_s: float = 0.05):
+    def __init__(self, config: PlannerConfig, bbox, *, update_period_s: float = 0.05):
         super().__init__()
         if not (np.isfinite(update_period_s) and update_period_s > 0):
             raise ConfigError(f"planner update period must be positive, got {update_period_s!r}")

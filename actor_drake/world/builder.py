@@ -35,14 +35,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import (AddCompliantHydroelasticPropertiesForHalfSpace, AddContactMaterial,
-                              AddRigidHydroelasticProperties, Box, CollisionFilterDeclaration,
-                              GeometrySet, HalfSpace, Mesh, ProximityProperties)
+                              AddRigidHydroelasticProperties, Box, CollisionFilterDeclaration, GeometryId,
+                              GeometrySet, HalfSpace, Mesh, Meshcat, ProximityProperties, SceneGraph)
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import (AddMultibodyPlant, CoulombFriction, MultibodyPlant,
-                                     MultibodyPlantConfig)
-from pydrake.multibody.tree import (FixedOffsetFrame, PdControllerGains, PrismaticJoint,
-                                    RevoluteJoint, RotationalInertia, SpatialInertia, UnitInertia)
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlant
+from pydrake.multibody.tree import (BodyIndex, FixedOffsetFrame, ModelInstanceIndex, PdControllerGains,
+                                    PrismaticJoint, RevoluteJoint, RotationalInertia, SpatialInertia, UnitInertia)
+from pydrake.systems.framework import LeafSystem
 
 from actor_drake.tactile.layout import DEFAULT_GRIPPER, FINGERS, PADS
 from actor_drake.tactile.sensor import PadSpec, TactileSensor, TactileSensorConfig
@@ -62,26 +62,22 @@ class World:
 
     scenario: Scenario
     plant: MultibodyPlant
-    scene_graph: object
+    scene_graph: SceneGraph
     #: The rig's or the UR5's model instance.
-    robot: object
-    gripper: object
+    robot: ModelInstanceIndex
+    gripper: ModelInstanceIndex
     #: Body of the gripper frame G, and the finger bodies by finger name.
-    gripper_body_index: object
-    finger_body_indices: dict[str, object]
+    gripper_body_index: BodyIndex
+    finger_body_indices: dict[str, BodyIndex]
     #: Free object body, or None when the object is welded to the world.
-    object_body_index: object | None
-    object_geometry_id: object
-    table_geometry_id: object
+    object_body_index: BodyIndex | None
+    object_geometry_id: GeometryId
+    table_geometry_id: GeometryId
     scene_object: SceneObject
     pads: list[PadSpec]
     sensor: TactileSensor | None = None
-    meshcat: object | None = None
-    visualizers: list = field(default_factory=list)
-
-    @property
-    def pad_geometry_ids(self) -> dict[tuple[str, str], object]:
-        return {pad.key: pad.geometry_id for pad in self.pads}
+    meshcat: Meshcat | None = None
+    visualizers: list[LeafSystem] = field(default_factory=list)
 
     def robot_desired_state_port(self):
         return self.plant.get_desired_state_input_port(self.robot)
@@ -101,8 +97,9 @@ class World:
     def object_box_W(self) -> tuple[np.ndarray, np.ndarray]:
         """Corners ``(lower, upper)`` of the object's axis-aligned bounding box in W at its
         default pose."""
-        X_WO = self.X_WO(self.plant.CreateDefaultContext()).GetAsMatrix4()
-        vertices = np.asarray(self.scene_object.mesh.vertices, dtype=float) @ X_WO[:3, :3].T + X_WO[:3, 3]
+        X_WO = self.X_WO(self.plant.CreateDefaultContext())
+        vertices = (np.asarray(self.scene_object.mesh.vertices, dtype=float) @ X_WO.rotation().matrix().T
+                    + X_WO.translation())
         return vertices.min(axis=0), vertices.max(axis=0)
 
     def X_WO(self, plant_context) -> RigidTransform:
@@ -115,17 +112,6 @@ class World:
 def _object_pose(scenario: Scenario) -> RigidTransform:
     o = scenario.object
     return RigidTransform(RollPitchYaw(np.radians(o.rpy_deg)), np.asarray(o.position_m, float))
-
-
-def plant_config(scenario: Scenario) -> MultibodyPlantConfig:
-    p = scenario.plant
-    return MultibodyPlantConfig(
-        time_step=p.time_step_s,
-        discrete_contact_approximation=p.discrete_contact_approximation,
-        contact_model=p.contact_model,
-        contact_surface_representation=p.contact_surface_representation,
-        penetration_allowance=p.penetration_allowance_m,
-    )
 
 
 #: The table's top is a half-space in two versions. The object meets a stiff compliant
@@ -262,7 +248,7 @@ def build_world(scenario: Scenario, builder, meshcat=None) -> World:
     """Add the scenario's world to ``builder`` (see the module docstring)."""
     validate(scenario)
     scene_object = make_scene_object(scenario.object)
-    plant, scene_graph = AddMultibodyPlant(plant_config(scenario), builder)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = Parser(plant)
     gripper = _add_gripper(plant, parser, scenario)
     gripper_base = plant.GetBodyByName("gripper_base", gripper)
