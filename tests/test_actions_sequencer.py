@@ -106,3 +106,31 @@ def test_executor_settings_are_checked():
         ExecutorConfig(period_s=0.0)
     with pytest.raises(ConfigError, match="tracking_tolerance_m"):
         ExecutorConfig(tracking_tolerance_m=-1.0)
+
+
+def _tip_frame(force_n):
+    """A reading with the left fingertip strip's first taxel pressed with ``force_n``."""
+    reading = frame()
+    i = reading.pad("left", "tip").start
+    reading.contact[i], reading.points_W[i], reading.normals_W[i] = True, [0.0, 0.0, 0.05], [0.0, 0.0, 1.0]
+    reading.forces_P[i] = [0.0, 0.0, force_n]
+    reading.forces_W[i] = [0.0, 0.0, -force_n]
+    return reading
+
+
+@pytest.mark.parametrize("tip_force_n, stops", [(0.5, False), (2.0, True)])
+def test_a_pinch_whose_fingertip_pushes_while_closing_stops_both_fingers(tip_force_n, stops):
+    """A descent that ends on a fingertip leaves the tip on the object; if the closing then
+    drags it along (more than unsensed_force_n on a pad that is not a closing face), both
+    fingers stop at once and the taxels' reading is kept; a light touch lets it close on."""
+    from actor_drake.actions.types import PinchAction
+
+    sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm())
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    action = stamped(PinchAction(start_W=[0.0, 0.0, 0.2], yaw_rad=0.0, depth_m=0.1), 1)
+    state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.GUARDED,))
+    state, t = run_until(sequencer, state, t, _tip_frame(0.3), action, (Phase.CLOSING,))
+    state, t = run_until(sequencer, state, t, _tip_frame(tip_force_n), action, (Phase.SETTLE,), limit_s=0.01 if stops else 2.0)
+    assert state.finger_stopped == (True, True)
+    assert ("a fingertip or an outer pad pushed" in state.note) == stops

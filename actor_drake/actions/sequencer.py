@@ -387,6 +387,15 @@ class ActionSequencer:
                     f"or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
             return replace(state, phase=Phase.SETTLE, fingers=fingers, finger_stopped=(True, True),
                            phase_end_s=t + self._config.settle_s, note=note)
+        pushing_n = self._other_pads_force_n(inputs.frame, closing=("inner",))
+        if pushing_n > self._config.unsensed_force_n:
+            # A fingertip or an outer pad, not a closing face, pushes on the object (the
+            # descent stopped on a fingertip, which then drags along what it touched): stop
+            # both fingers and keep what the taxels read, before the object is pushed away.
+            fingers = tuple(ramp.stopped(t) for ramp in fingers)
+            note = f"the closing stopped where a fingertip or an outer pad pushed ({pushing_n:.1f} N)"
+            return replace(state, phase=Phase.SETTLE, fingers=fingers, finger_stopped=(True, True),
+                           phase_end_s=t + self._config.settle_s, note=note)
         for i, finger in enumerate(FINGERS):
             if stopped[i]:
                 continue
@@ -490,6 +499,15 @@ class ActionSequencer:
         if frame is None:
             return 0.0
         return float(frame.forces_P[frame.pad(*pad), 2].sum())
+
+    @staticmethod
+    def _other_pads_force_n(frame, *, closing: tuple[str, ...]) -> float:
+        """The largest force magnitude on one pad that is not among the ``closing`` pads."""
+        if frame is None:
+            return 0.0
+        forces = [np.linalg.norm(frame.forces_P[frame.pad(*key)].sum(axis=0))
+                  for key in frame.pad_keys if key[1] not in closing]
+        return float(max(forces, default=0.0))
 
     @staticmethod
     def _pads_force_n(frame) -> float:
