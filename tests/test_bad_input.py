@@ -31,21 +31,6 @@ def files_in(folder: Path) -> set[str]:
     return {str(p.relative_to(folder)) for p in folder.rglob("*")}
 
 
-@pytest.fixture(scope="module")
-def tiny_weights(tmp_path_factory):
-    from actor_drake.reconstruction.network import ActorNet, NetworkConfig
-    from actor_drake.reconstruction.train import save_weights
-
-    torch.manual_seed(0)
-    net = ActorNet(NetworkConfig.tiny())
-    with torch.no_grad():
-        for _ in range(5):
-            net(torch.rand(8, 50, 3))
-    path = tmp_path_factory.mktemp("weights") / "tiny.pt"
-    save_weights(net.eval(), path)
-    return path
-
-
 @pytest.fixture
 def cloud(tmp_path):
     """An 80-point cloud of a 20 cm cylinder standing on z = 0, as a PLY file."""

@@ -16,19 +16,6 @@ from actor_drake.reconstruction.train import save_weights
 
 
 @pytest.fixture(scope="module")
-def tiny_weights(tmp_path_factory):
-    """An untrained tiny network with settled BN statistics (enough for frame and API tests)."""
-    torch.manual_seed(0)
-    net = ActorNet(NetworkConfig.tiny())
-    with torch.no_grad():
-        for _ in range(5):
-            net(torch.rand(8, 50, 3))
-    path = tmp_path_factory.mktemp("weights") / "tiny.pt"
-    save_weights(net.eval(), path, categories=("bottle", "can", "cup", "wineglass", "spray", "detergent"))
-    return path
-
-
-@pytest.fixture(scope="module")
 def cylinder_cloud():
     mesh = trimesh.creation.cylinder(radius=0.035, height=0.12, sections=48)
     mesh.apply_translation([0.4, -0.1, 0.06])
