@@ -382,20 +382,15 @@ class ActionSequencer:
         if inputs.unsensed_force_n > self._config.unsensed_force_n:
             # A finger's link or a pad's rim, not a sensing face, meets the object (a pinch
             # that grazes its side): stop both fingers before they push it away.
-            fingers = tuple(ramp.stopped(t) for ramp in fingers)
-            note = ("the closing stopped where something no taxel senses pushed back (a finger's side "
-                    f"or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
-            return replace(state, phase=Phase.SETTLE, fingers=fingers, finger_stopped=(True, True),
-                           phase_end_s=t + self._config.settle_s, note=note)
+            return self._stop_closing(state, t, "the closing stopped where something no taxel senses pushed "
+                                      f"back (a finger's side or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
         pushing_n = self._other_pads_force_n(inputs.frame, closing=("inner",))
         if pushing_n > self._config.unsensed_force_n:
             # A fingertip or an outer pad, not a closing face, pushes on the object (the
             # descent stopped on a fingertip, which then drags along what it touched): stop
             # both fingers and keep what the taxels read, before the object is pushed away.
-            fingers = tuple(ramp.stopped(t) for ramp in fingers)
-            note = f"the closing stopped where a fingertip or an outer pad pushed ({pushing_n:.1f} N)"
-            return replace(state, phase=Phase.SETTLE, fingers=fingers, finger_stopped=(True, True),
-                           phase_end_s=t + self._config.settle_s, note=note)
+            return self._stop_closing(state, t, f"the closing stopped where a fingertip or an outer pad pushed "
+                                      f"({pushing_n:.1f} N)")
         for i, finger in enumerate(FINGERS):
             if stopped[i]:
                 continue
@@ -411,6 +406,11 @@ class ActionSequencer:
         if all(stopped):
             return replace(state, phase=Phase.SETTLE, phase_end_s=t + self._config.settle_s)
         return state
+
+    def _stop_closing(self, state: ExecutorState, t_s: float, note: str) -> ExecutorState:
+        """Both fingers stop where they are and the pinch settles (keeping what the taxels read)."""
+        return replace(state, phase=Phase.SETTLE, fingers=tuple(ramp.stopped(t_s) for ramp in state.fingers),
+                       finger_stopped=(True, True), phase_end_s=t_s + self._config.settle_s, note=note)
 
     def _after_settle(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
         t = inputs.t_s
