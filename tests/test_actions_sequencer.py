@@ -108,21 +108,27 @@ def test_executor_settings_are_checked():
         ExecutorConfig(tracking_tolerance_m=-1.0)
 
 
-def _tip_frame(force_n):
-    """A reading with the left fingertip strip's first taxel pressed with ``force_n``."""
+def _pinch_frame(*, tip_W=(0.0, 0.0, 0.0), inner_n=None, height_m=0.1):
+    """A reading during a pinch: the left fingertip strip's first taxel pushing the object
+    with ``tip_W`` (newtons, in W), and per finger (``inner_n``: {finger: force}) the first
+    taxel of its inner pad pressed with that normal force, the two pushing against each other."""
     reading = frame()
-    i = reading.pad("left", "tip").start
-    reading.contact[i], reading.points_W[i], reading.normals_W[i] = True, [0.0, 0.0, 0.05], [0.0, 0.0, 1.0]
-    reading.forces_P[i] = [0.0, 0.0, force_n]
-    reading.forces_W[i] = [0.0, 0.0, -force_n]
+    if np.any(tip_W):
+        i = reading.pad("left", "tip").start
+        reading.contact[i], reading.points_W[i], reading.normals_W[i] = True, [0.0, 0.0, height_m], [0.0, 0.0, 1.0]
+        reading.forces_P[i] = [0.0, 0.0, float(np.linalg.norm(tip_W))]
+        reading.forces_W[i] = tip_W
+    for finger, force_n in (inner_n or {}).items():
+        i = reading.pad(finger, "inner").start
+        side = 1.0 if finger == "left" else -1.0
+        reading.contact[i], reading.points_W[i], reading.normals_W[i] = True, [-side * 0.03, 0.0, height_m], [side, 0.0, 0.0]
+        reading.forces_P[i] = [0.0, 0.0, force_n]
+        reading.forces_W[i] = [side * force_n, 0.0, 0.0]
     return reading
 
 
-@pytest.mark.parametrize("tip_force_n, stops", [(0.5, False), (2.0, True)])
-def test_a_pinch_whose_fingertip_pushes_while_closing_stops_both_fingers(tip_force_n, stops):
-    """A descent that ends on a fingertip leaves the tip on the object; if the closing then
-    drags it along (more than unsensed_force_n on a pad that is not a closing face), both
-    fingers stop at once and the taxels' reading is kept; a light touch lets it close on."""
+def _closing_pinch():
+    """A sequencer and its state at the start of a pinch's closing."""
     from actor_drake.actions.types import PinchAction
 
     sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm())
@@ -130,7 +136,52 @@ def test_a_pinch_whose_fingertip_pushes_while_closing_stops_both_fingers(tip_for
     state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
     action = stamped(PinchAction(start_W=[0.0, 0.0, 0.2], yaw_rad=0.0, depth_m=0.1), 1)
     state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.GUARDED,))
-    state, t = run_until(sequencer, state, t, _tip_frame(0.3), action, (Phase.CLOSING,))
-    state, t = run_until(sequencer, state, t, _tip_frame(tip_force_n), action, (Phase.SETTLE,), limit_s=0.01 if stops else 2.0)
+    state, t = run_until(sequencer, state, t, _pinch_frame(tip_W=(0.0, 0.0, -0.3)), action, (Phase.CLOSING,))
+    return sequencer, state, t, action
+
+
+@pytest.mark.parametrize("tip_W, stops", [((0.3, 0.0, 0.0), False), ((0.0, 0.0, -2.0), False),
+                                          ((0.5, 0.0, 0.0), True)],
+                         ids=["light push", "pressing down", "push over the limit"])
+def test_a_pinch_whose_pads_push_the_object_sideways_stops_both_fingers(tip_W, stops):
+    """A descent that ends on a fingertip leaves the tip on the object; if the closing then
+    drags it sideways harder than the touch's limit at that height (0.4 N at 10 cm), both
+    fingers stop at once and the taxels' reading is kept; a lighter push, or the tip
+    pressing down, lets it close on."""
+    sequencer, state, t, action = _closing_pinch()
+    reading = _pinch_frame(tip_W=tip_W)
+    state, t = run_until(sequencer, state, t, reading, action, (Phase.SETTLE,), limit_s=0.01 if stops else 2.0)
     assert state.finger_stopped == (True, True)
-    assert ("a fingertip or an outer pad pushed" in state.note) == stops
+    assert ("pushed the object sideways" in state.note) == stops
+
+
+def test_a_pinch_holds_the_first_finger_on_contact_and_squeezes_with_both():
+    """The finger that meets the object first holds there (it would push a light object
+    across the gap alone) until the other meets it; then both squeeze, slowly, until each
+    pad carries pinch_force_n, and an even squeeze is no sideways push."""
+    sequencer, state, t, action = _closing_pinch()
+    force = sequencer.motion_config.pinch_force_n
+    state = sequencer.step(state, ExecutorInputs(t + 0.002, action, _pinch_frame(inner_n={"left": 0.05}),
+                                                 np.array([0.0, 0.0, 0.2, 0.0, 0.0, 0.0]), np.full(2, 0.05)))
+    t += 0.002
+    left, right = state.fingers
+    assert state.finger_touching == (True, False) and not state.squeezing
+    assert left.at(t + 0.1)[0] == left.at(t)[0]          # the left finger holds...
+    assert right.at(t + 0.1)[0] < right.at(t)[0]         # ...while the right one closes on
+    both = _pinch_frame(inner_n={"left": 0.05, "right": 0.05})
+    state = sequencer.step(state, ExecutorInputs(t + 0.002, action, both, np.array([0.0, 0.0, 0.2, 0.0, 0.0, 0.0]),
+                                                 np.full(2, 0.05)))
+    t += 0.002
+    assert state.squeezing and state.phase == Phase.CLOSING
+    speed = sequencer.motion_config.press_speed_m_per_s
+    for ramp in state.fingers:
+        assert ramp.speed_m_per_s == speed and ramp.q1_m < ramp.q0_m
+    squeezed = _pinch_frame(inner_n={"left": force, "right": force})
+    state, t = run_until(sequencer, state, t, squeezed, action, (Phase.SETTLE,), limit_s=0.01)
+    assert state.note == ""
+
+
+def test_a_pinch_that_meets_the_object_with_one_finger_only_does_not_squeeze():
+    sequencer, state, t, action = _closing_pinch()
+    state, t = run_until(sequencer, state, t, _pinch_frame(inner_n={"left": 0.05}), action, (Phase.SETTLE,))
+    assert state.finger_touching == (True, False) and not state.squeezing

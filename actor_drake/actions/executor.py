@@ -30,9 +30,10 @@ taxel contact, read at the executor's period from the sensor's latest frame) -> 
 touch ``press`` (on along the line at ``press_speed_m_per_s`` until the pads push with
 ``touch_force_n`` or the pad has gone ``touch_indentation_cap_m`` past the first
 contact, so the compliant pad conforms to the surface), for a pinch ``closing`` (each
-finger closes until its inner pad carries ``pinch_force_n``, so an off-centre object is
-not pushed; both stop at once when a finger's side, a fingertip or an outer pad pushes
-with more than ``unsensed_force_n``) -> ``settle`` (hold still, then record every taxel in contact, each with its
+finger closes until its inner pad's first taxel contact and holds there, so an
+off-centre object is not pushed by one finger alone; then both squeeze until each pad
+carries ``pinch_force_n``; both stop at once when a finger's side, a fingertip or an
+outer pad pushes with more than ``unsensed_force_n``) -> ``settle`` (hold still, then record every taxel in contact, each with its
 own point and normal, and the swept taxel rays) -> for a pinch ``opening`` ->
 ``retreat`` (back to the start pose) -> ``done``. Actions that fail the
 checks of :func:`~actor_drake.actions.action_plan.plan_action` finish at once as

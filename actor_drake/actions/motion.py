@@ -66,8 +66,15 @@ class MotionConfig:
     #: inner pads; and the speed of all other finger motion (2F-140: up to 0.25).
     closing_speed_m_per_s: float = 0.15
     finger_speed_m_per_s: float = 0.25
-    #: A pinch holds once a finger's inner pad carries this normal force (newtons).
+    #: A pinch closes each finger until its inner pad's first taxel contact and holds it
+    #: there; once both pads rest on the object, both fingers squeeze at
+    #: ``press_speed_m_per_s`` until each pad carries ``pinch_force_n`` (newtons) or has
+    #: moved ``pinch_squeeze_cap_m`` past its contact. A finger that pushed on alone until
+    #: the force was reached would slide a light cup (cup_1 slides at 1.04 N) or tip a
+    #: tall glass across the gap before the other finger arrived; squeezed from both
+    #: sides, the pushes balance.
     pinch_force_n: float = 1.0
+    pinch_squeeze_cap_m: float = 0.0025
     #: After a touch's first taxel contact the gripper goes on pressing along the line, at
     #: ``press_speed_m_per_s``, so that the soft pad conforms to the surface and several
     #: taxels read it, until its pads push the object with ``touch_force_limit_n`` (the

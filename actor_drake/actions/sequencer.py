@@ -156,6 +156,10 @@ class ExecutorState(SharedOnCopy):
     #: ``MotionConfig.phase_overrun_limit_s``).
     phase_deadline_s: float = math.inf
     finger_stopped: tuple[bool, bool] = (False, False)
+    #: Which fingers' inner pads have met the object in this pinch (each holds there until
+    #: both have, then both squeeze together; see ``ActionSequencer._during_closing``).
+    finger_touching: tuple[bool, bool] = (False, False)
+    squeezing: bool = False
     recording: Recording = field(default_factory=Recording)
     #: Why a guarded move stopped without a taxel contact (reported as the result's reason).
     note: str = ""
@@ -277,7 +281,8 @@ class ActionSequencer:
         current = state.motion.pose_at(t)
         base = replace(state, action=inputs.action, action_id=inputs.action.action_id,
                        t_action_start_s=t, pending=None,
-                       recording=Recording(), finger_stopped=(False, False), note="")
+                       recording=Recording(), finger_stopped=(False, False),
+                       finger_touching=(False, False), squeezing=False, note="")
         try:
             plan = plan_action(inputs.action, current, self._opening_at(state, t), self._obstacle,
                                self._envelope, self._config, self._kinematics, inputs.q_arm)
@@ -384,28 +389,48 @@ class ActionSequencer:
             # that grazes its side): stop both fingers before they push it away.
             return self._stop_closing(state, t, "the closing stopped where something no taxel senses pushed "
                                       f"back (a finger's side or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
-        pushing_n = self._other_pads_force_n(inputs.frame, closing=("inner",))
-        if pushing_n > self._config.unsensed_force_n:
-            # A fingertip or an outer pad, not a closing face, pushes on the object (the
-            # descent stopped on a fingertip, which then drags along what it touched): stop
-            # both fingers and keep what the taxels read, before the object is pushed away.
+        pushing_n, limit_n = self._net_push(inputs.frame, excluding=("inner",))
+        if pushing_n > limit_n:
+            # Fingertips or outer pads, not the closing faces, push the object sideways (a
+            # tip that the descent left on it, dragged by the closing): stop both fingers
+            # and keep what the taxels read before the object slides or tips (the touch's
+            # force rule, at the height of the contact). Tips pressing from both sides in
+            # a squeeze push both ways and do not count; an inner pad holds on its contact.
             return self._stop_closing(state, t, f"the closing stopped where a fingertip or an outer pad pushed "
-                                      f"({pushing_n:.1f} N)")
+                                      f"the object sideways ({pushing_n:.2f} N)")
+        touching, squeezing = list(state.finger_touching), state.squeezing
         for i, finger in enumerate(FINGERS):
             if stopped[i]:
                 continue
             pad = (finger, "inner")
-            if self._pad_normal_force(inputs.frame, pad) >= self._config.pinch_force_n:
-                fingers[i], stopped[i] = fingers[i].stopped(t), True
-                # Keep this reading: the grasp may still shift while the other finger closes.
+            if self._pad_reached(inputs.frame, pad, squeezing=squeezing):
+                fingers[i], stopped[i], touching[i] = fingers[i].stopped(t), True, True
+                # Keep this reading: the grasp may still shift while the other finger moves.
                 recording = replace(recording, stops=recording.stops + ((inputs.frame, (pad,)),),
                                     sweep_end_W={**recording.sweep_end_W, pad: self._taxels_W(inputs, pad)})
             elif t >= fingers[i].end_time_s:
-                stopped[i] = True  # closed on nothing
-        state = replace(state, fingers=tuple(fingers), finger_stopped=tuple(stopped), recording=recording)
-        if all(stopped):
-            return replace(state, phase=Phase.SETTLE, phase_end_s=t + self._config.settle_s)
-        return state
+                stopped[i] = True  # closed on nothing, or squeezed as far as the cap
+        state = replace(state, fingers=tuple(fingers), finger_stopped=tuple(stopped),
+                        finger_touching=tuple(touching), recording=recording)
+        if not all(stopped):
+            return state
+        if not squeezing and all(touching):
+            # Both pads rest on the object: squeeze it between them, slowly and together,
+            # so that their pushes balance (see MotionConfig.pinch_force_n).
+            config = self._config
+            fingers = tuple(ramp.towards(max(0.0, ramp.at(t)[0] - config.pinch_squeeze_cap_m), t,
+                                         config.press_speed_m_per_s) for ramp in fingers)
+            return replace(state, fingers=fingers, finger_stopped=(False, False), squeezing=True)
+        return replace(state, phase=Phase.SETTLE, phase_end_s=t + self._config.settle_s)
+
+    def _pad_reached(self, frame, pad: tuple[str, str], *, squeezing: bool) -> bool:
+        """Whether a closing finger stops: on the first taxel contact of its inner pad while
+        it closes, on ``pinch_force_n`` while both squeeze."""
+        if frame is None:
+            return False
+        if squeezing:
+            return self._pad_normal_force(frame, pad) >= self._config.pinch_force_n
+        return bool(frame.contact[frame.pad(*pad)].any())
 
     def _stop_closing(self, state: ExecutorState, t_s: float, note: str) -> ExecutorState:
         """Both fingers stop where they are and the pinch settles (keeping what the taxels read)."""
@@ -431,9 +456,15 @@ class ActionSequencer:
         return self._begin_retreat(replace(state, pending=result), t)
 
     def _after_opening(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        if inputs.t_s < max(ramp.end_time_s for ramp in state.fingers):
+        t = inputs.t_s
+        if inputs.unsensed_force_n > self._config.unsensed_force_n:
+            # A finger's back catches the object as it opens (a finger that went down
+            # inside a cup, or past a rim): stop opening before it drags the object, and leave.
+            stopped = replace(state, fingers=tuple(ramp.stopped(t) for ramp in state.fingers))
+            return self._begin_retreat(stopped, t)
+        if t < max(ramp.end_time_s for ramp in state.fingers):
             return state
-        return self._begin_retreat(state, inputs.t_s)
+        return self._begin_retreat(state, t)
 
     def _begin_retreat(self, state: ExecutorState, t_s: float) -> ExecutorState:
         stop = state.motion.pose_at(t_s)
@@ -500,14 +531,20 @@ class ActionSequencer:
             return 0.0
         return float(frame.forces_P[frame.pad(*pad), 2].sum())
 
-    @staticmethod
-    def _other_pads_force_n(frame, *, closing: tuple[str, ...]) -> float:
-        """The largest force magnitude on one pad that is not among the ``closing`` pads."""
+    def _net_push(self, frame, *, excluding: tuple[str, ...]) -> tuple[float, float]:
+        """The horizontal part of the total force that the pads not named in ``excluding``
+        apply to the object, and ``MotionConfig.touch_force_limit_n`` at the height of
+        their highest taxel contact (0, inf where none of them touches)."""
         if frame is None:
-            return 0.0
-        forces = [np.linalg.norm(frame.forces_P[frame.pad(*key)].sum(axis=0))
-                  for key in frame.pad_keys if key[1] not in closing]
-        return float(max(forces, default=0.0))
+            return 0.0, math.inf
+        pads = np.zeros(len(frame.contact), dtype=bool)
+        for key in frame.pad_keys:
+            pads[frame.pad(*key)] = key[1] not in excluding
+        touching = pads & frame.contact
+        if not touching.any():
+            return 0.0, math.inf
+        push_n = float(np.linalg.norm(frame.forces_W[pads, :2].sum(axis=0)))
+        return push_n, self._config.touch_force_limit_n(float(frame.points_W[touching, 2].max()))
 
     @staticmethod
     def _pads_force_n(frame) -> float:

@@ -199,11 +199,14 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
     last_result_wall = time.perf_counter()
     stage = {"simulation": 0.0, "reconstruction_metrics": 0.0}
     handling_s = 0.0  # the run loop's wall time spent on new results, not simulating
+    peak_moved_m = 0.0  # the object's largest displacement since the last result
 
     def take_results() -> bool:
         """Record the results the cloud has taken in since the last call (metrics, files,
         progress); whether there were any."""
-        nonlocal executed, last_result_wall, handling_s
+        nonlocal executed, last_result_wall, handling_s, peak_moved_m
+        # Sampled at every poll: a pinch can tip an object that falls back once released.
+        peak_moved_m = max(peak_moved_m, _moved_m(object_pose(), model_O, truth_W))
         results = port("action_results").Eval(context)
         if len(results) == len(records):
             return False
@@ -216,7 +219,8 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
             num_points = sum(len(r.contact_points_W) for r in results[:len(records) + 1])
             records.append(ActionRecord(index=len(records), result=result, num_points=num_points,
                                         end_time_s=context.get_time(),
-                                        object_displacement_m=_moved_m(object_pose(), model_O, truth_W)))
+                                        object_displacement_m=peak_moved_m))
+            peak_moved_m = _moved_m(object_pose(), model_O, truth_W)
         points_W = port("tactile_points").Eval(context)
         # Reconstruction metrics after this action (the paper infers from the 4th on).
         if executed >= config.reconstruction.from_action and len(points_W) > config.reconstruction.n_min_points:

@@ -33,9 +33,11 @@ class ActionRecord:
     #: Simulated time at which the episode received the action's result (its start is this
     #: less ``result.sim_duration_s``).
     end_time_s: float = 0.0
-    #: How far the object has moved since the episode began, when the result arrived: the
-    #: largest distance of a point of its surface from where it was (the paper's actions
-    #: must leave the object where it is; the truth every metric uses is its start pose).
+    #: How far the object was moved from where the episode began, at the most, during this
+    #: action (sampled every ``EpisodeConfig.poll_s``): the largest distance of a point of
+    #: its surface from where it was (the paper's actions must leave the object where it
+    #: is; the truth every metric uses is its start pose; a pinch can tip an object that
+    #: falls back once it is released).
     object_displacement_m: float = 0.0
 
 
