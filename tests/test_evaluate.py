@@ -238,12 +238,26 @@ def test_exploration_table_averages_objects_per_seed_before_the_spread():
     assert {r["actions"] for r in table} == {4, 5, 6}
 
 
-def test_actions_to_reach_a_baselines_final_chamfer():
-    from actor_drake.pipeline.evaluation_tables import actions_to_reach
+def test_nbt_is_compared_with_each_baseline_on_the_objects_both_reconstruct():
+    """A baseline that never reconstructs an object (uniform on the wine glass) is compared
+    with NBT on the other objects; NBT's curve is averaged over the same objects."""
+    from actor_drake.pipeline.evaluation_tables import nbt_against_baselines
 
-    averaged = [{"strategy": "nbt", "actions": n, "chamfer_mean_m": v} for n, v in ((4, 0.02), (5, 0.012), (6, 0.009))]
-    assert actions_to_reach(averaged, "nbt", {"nbt": 0.009, "random": 0.012, "uniform": 0.005}) == \
-        {"random": 5, "uniform": None}
+    def rows(strategy, name, curve):
+        return [{"object": name, "strategy": strategy, "actions": n, "chamfer_mean_m": v} for n, v in curve]
+
+    table = (rows("nbt", "can", ((4, 0.020), (5, 0.010), (6, 0.008))) + rows("nbt", "wineglass", ((5, 0.030), (6, 0.012)))
+             + rows("random", "can", ((6, 0.012),)) + rows("random", "wineglass", ((6, 0.014),))
+             + rows("uniform", "can", ((6, 0.005),))
+             + [{"object": "mean", "strategy": "nbt", "actions": 6, "chamfer_mean_m": 0.0}])
+    versus = nbt_against_baselines(table, ("nbt", "uniform", "random"))
+    assert versus["random"]["objects"] == ["can", "wineglass"]
+    assert versus["random"]["nbt_m"] == pytest.approx(0.010) and versus["random"]["other_m"] == pytest.approx(0.013)
+    assert versus["random"]["actions_to_reach"] == 6  # at 5 the mean over both objects is 0.020
+    assert versus["uniform"]["objects"] == ["can"]
+    assert versus["uniform"]["nbt_m"] == pytest.approx(0.008) and versus["uniform"]["actions_to_reach"] is None
+    head = headline(reconstruction_table([], ["can"]), table, [], ("nbt", "uniform", "random"), ("tiqf",))
+    assert head["exploration"]["nbt_lowest_at_final"] is False
 
 
 def test_pose_table_reports_the_reduction_against_each_baseline():

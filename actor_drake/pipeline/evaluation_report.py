@@ -237,14 +237,18 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
         lines.append(f"| {METHOD_LABELS[row['strategy']]} | {row['episodes']} | {row['reconstructed']} | "
                      f"{_mm_text(row['final_chamfer_mean_m'])} | {_mm_text(row['final_chamfer_median_m'])} | {points} "
                      f"| {_mm_text(row['max_object_displacement_m'])} |")
-    if explo["nbt_lowest_at_final"] is not None:
-        reach = "; ".join(f"{METHOD_LABELS[other]}'s after {count if count is not None else 'no count up to the last'}"
-                          + (" actions" if count is not None else "")
-                          for other, count in explo["nbt_actions_to_reach_final"].items())
-        lines += ["", f"NBT {'has' if explo['nbt_lowest_at_final'] else 'does not have'} the lowest mean Chamfer "
-                      f"after {explo['final_actions']} actions. It reaches each baseline's mean Chamfer after "
-                      f"{explo['final_actions']} actions as follows: {reach}. Per-object curves: `exploration.csv`, "
-                      "`exploration.png`."]
+    if explo["nbt_versus"]:
+        lines += ["", "NBT against each baseline after the last action, over the objects on which both have a "
+                      "reconstruction then (mean over objects of the per-object mean Chamfer over seeds):", "",
+                  "| baseline | actions | objects | NBT CD | baseline CD | NBT reaches the baseline's CD after |",
+                  "|---|---|---|---|---|---|"]
+        for other, v in explo["nbt_versus"].items():
+            reach = "-" if v["actions_to_reach"] is None else f"{v['actions_to_reach']} actions"
+            lines.append(f"| {METHOD_LABELS[other]} | {v['count']} | {len(v['objects'])} | {_mm_text(v['nbt_m'])} "
+                         f"| {_mm_text(v['other_m'])} | {reach} |")
+        if explo["nbt_lowest_at_final"] is not None:
+            lines += ["", f"NBT {'has' if explo['nbt_lowest_at_final'] else 'does not have'} the lowest mean Chamfer "
+                          "against every baseline. Per-object curves: `exploration.csv`, `exploration.png`."]
     lines.append("")
 
     lines += ["## 3. Pose: TIQF vs ICP vs Sparse ICP", "",
@@ -299,9 +303,10 @@ def short_table(head: dict, wall_time_s: float) -> str:
     explo = head["exploration"]
     for strategy, value in explo["final_chamfer_mean_m"].items():
         lines.append(f"CD after {explo['final_actions']} actions {METHOD_LABELS[strategy]:8s} {_mm_text(value):>6s} mm")
-    for other, count in explo.get("nbt_actions_to_reach_final", {}).items():
-        lines.append(f"NBT reaches {METHOD_LABELS[other]}'s CD after {explo['final_actions']} in "
-                     f"{count if count is not None else '-'} actions")
+    for other, v in explo.get("nbt_versus", {}).items():
+        lines.append(f"NBT {_mm_text(v['nbt_m']):>6s} vs {METHOD_LABELS[other]} {_mm_text(v['other_m']):>6s} mm after "
+                     f"{v['count']} ({len(v['objects'])} objects); reaches it in "
+                     f"{v['actions_to_reach'] if v['actions_to_reach'] is not None else '-'} actions")
     for row in head.get("final", ()):
         lines.append(f"final CD {METHOD_LABELS[row['strategy']]:8s} {_mm_text(row['final_chamfer_mean_m']):>6s} mm "
                      f"({row['reconstructed']}/{row['episodes']} episodes reconstructed)")

@@ -199,13 +199,36 @@ def _float_or_none(value) -> float | None:
 
 # --- headline ---------------------------------------------------------------------------------
 
-def actions_to_reach(averaged: list[dict], strategy: str, targets: dict) -> dict:
-    """For every other strategy, the first action count at which ``strategy``'s mean Chamfer
-    (rows of object ``mean``) is at or below that strategy's value in ``targets``; None if it
-    never is."""
-    curve = sorted((r["actions"], r["chamfer_mean_m"]) for r in averaged if r["strategy"] == strategy)
-    return {other: next((count for count, value in curve if value <= target), None)
-            for other, target in targets.items() if other != strategy}
+def nbt_against_baselines(exploration: list[dict], strategies) -> dict:
+    """NBT against each other strategy after the last action count, over the objects on
+    which both have a reconstruction then (a strategy that never gathers n_min points on
+    an object cannot be averaged there): per baseline the ``objects``, the ``count``, the
+    mean over those objects of each one's per-object mean Chamfer (``nbt_m``, ``other_m``),
+    and ``actions_to_reach``: the first action count at which NBT's mean over the same
+    objects is at or below ``other_m`` (None if it never is)."""
+    per_object: dict[tuple, dict[int, float]] = defaultdict(dict)
+    for row in exploration:
+        if row["object"] != "mean":
+            per_object[(row["object"], row["strategy"])][row["actions"]] = row["chamfer_mean_m"]
+    counts = sorted({count for values in per_object.values() for count in values})
+    if "nbt" not in strategies or not counts:
+        return {}
+    final = counts[-1]
+    names = sorted({name for name, _ in per_object})
+    out = {}
+    for other in strategies:
+        if other == "nbt":
+            continue
+        objects = [n for n in names if final in per_object[(n, "nbt")] and final in per_object[(n, other)]]
+        if not objects:
+            out[other] = {"objects": [], "count": final, "nbt_m": None, "other_m": None, "actions_to_reach": None}
+            continue
+        target = float(np.mean([per_object[(n, other)][final] for n in objects]))
+        curve = [(count, float(np.mean([per_object[(n, "nbt")][count] for n in objects])))
+                 for count in counts if all(count in per_object[(n, "nbt")] for n in objects)]
+        out[other] = {"objects": objects, "count": final, "nbt_m": curve[-1][1], "other_m": target,
+                      "actions_to_reach": next((count for count, value in curve if value <= target), None)}
+    return out
 
 
 def headline(reconstruction: list[dict], exploration: list[dict], pose: list[dict], strategies,
@@ -223,17 +246,16 @@ def headline(reconstruction: list[dict], exploration: list[dict], pose: list[dic
     averaged = [row for row in exploration if row["object"] == "mean"]
     common = [count for count in sorted({r["actions"] for r in averaged})
               if {r["strategy"] for r in averaged if r["actions"] == count} >= set(strategies)]
+    versus = nbt_against_baselines(exploration, strategies)
     explo = {"paper": PAPER["exploration"], "first_actions": None, "final_actions": None,
-             "first_chamfer_mean_m": {}, "final_chamfer_mean_m": {}, "nbt_lowest_at_final": None,
-             "nbt_actions_to_reach_final": {}}
+             "first_chamfer_mean_m": {}, "final_chamfer_mean_m": {}, "nbt_versus": versus,
+             "nbt_lowest_at_final": (all(v["nbt_m"] <= v["other_m"] for v in versus.values())
+                                     if versus and all(v["objects"] for v in versus.values()) else None)}
     if common:
         def at(count):
             return {r["strategy"]: r["chamfer_mean_m"] for r in averaged if r["actions"] == count}
-        final = at(common[-1])
         explo.update(first_actions=common[0], final_actions=common[-1], first_chamfer_mean_m=at(common[0]),
-                     final_chamfer_mean_m=final,
-                     nbt_lowest_at_final=bool(final["nbt"] <= min(final.values())),
-                     nbt_actions_to_reach_final=actions_to_reach(averaged, "nbt", final))
+                     final_chamfer_mean_m=at(common[-1]))
     out["exploration"] = explo
     out["pose"] = {}
     for level in POSE_LEVELS:
