@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from actor_drake.objects import TEST_OBJECTS
-from actor_drake.pipeline.evaluation_tables import actions_to_reach
+from actor_drake.pipeline.evaluation_tables import nbt_against_baselines
 
 REPORT_ACTIONS = (4, 10, 15, 20)
 
@@ -152,7 +152,7 @@ def curves(rows: list[dict], variant: str, strategies) -> dict:
     for row in table:
         if row["object"] == "mean":
             out[row["strategy"]][row["actions"]] = (row["chamfer_mean_m"], row["n"])
-    return {"curves": out, "objects": objects, "seeds": seeds, "episodes": len(keep)}
+    return {"curves": out, "objects": objects, "seeds": seeds, "episodes": len(keep), "table": table}
 
 
 def summarize(args) -> None:
@@ -182,13 +182,11 @@ def summarize(args) -> None:
             print(f"  {strategy:8s} {cells}  {np.mean([o['points'] for o in executed]):10.1f} "
                   f"{np.mean(touch) if touch else float('nan'):9.1f} {np.mean(pinch) if pinch else float('nan'):9.1f} "
                   f"{len(outs) - len(executed):9d}")
-        finals = {s: c["curves"][s][20][0] for s in c["curves"] if 20 in c["curves"][s]}
-        if "nbt" in finals:
-            averaged = [{"strategy": "nbt", "actions": n, "chamfer_mean_m": v}
-                        for n, (v, _) in c["curves"]["nbt"].items()]
-            for other, reach in actions_to_reach(averaged, "nbt", finals).items():
-                print(f"  NBT reaches {other}'s 20-action mean Chamfer ({1000 * finals[other]:.2f} mm) after "
-                      f"{reach if reach is not None else 'more than 20'} actions")
+        for other, v in nbt_against_baselines(c["table"], strategies).items():
+            if v["objects"]:
+                print(f"  NBT {1000 * v['nbt_m']:.2f} mm against {other}'s {1000 * v['other_m']:.2f} mm after "
+                      f"{v['count']} actions ({len(v['objects'])} objects); reaches it after "
+                      f"{v['actions_to_reach'] if v['actions_to_reach'] is not None else 'no count up to the last'}")
 
 
 def main(argv=None) -> None:
