@@ -296,6 +296,8 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     assert [o.episode["strategy"] for o in evaluation.outcomes[:4]] == ["nbt", "uniform"] * 2
     # only NBT clouds are analysed
     assert all(bool(o.reconstruction) == (o.episode["strategy"] == "nbt") for o in evaluation.outcomes)
+    for outcome in evaluation.outcomes:  # as if each episode had simulated for 15 min
+        outcome.episode["episode_wall_s"] = 900.0
     paths, summary = write_report(evaluation, tmp_path)
     expected = {"reconstruction.csv", "exploration.csv", "pose.csv", "final.csv", "episodes.csv", "reconstruction_raw.csv",
                 "exploration_raw.csv", "pose_raw.csv", "reconstruction.png", "exploration.png", "pose.png",
@@ -314,6 +316,7 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     assert loaded["settings"]["episodes"] == 8
     text = (tmp_path / "summary.md").read_text()
     assert "paper 45.0 %" in text and "## 3. Pose" in text
+    assert "sums to 2.00 worker-hours" in text  # 8 episodes x 15 min, reused ones included
 
 
 def test_run_evaluation_in_spawned_workers_matches_one_process():

@@ -167,6 +167,13 @@ def _settings(evaluation: Evaluation) -> dict:
     return settings
 
 
+def _episode_hours(evaluation: Evaluation) -> float:
+    """The episodes' own simulation and analysis wall time, summed, in hours (what the run
+    would take on one worker; a rerun that reuses the episodes takes seconds)."""
+    return sum((row.get("episode_wall_s") or 0.0) + (row.get("analysis_wall_s") or 0.0)
+               for row in evaluation.episode_rows) / 3600.0
+
+
 def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
     """The human summary: settings, then each experiment next to the paper's claim."""
     config = evaluation.config
@@ -175,7 +182,9 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
     lines += [f"- mode: {'quick (CI)' if config.quick else 'full'}; objects: {', '.join(config.objects)}",
               f"- seeds: {config.seeds}; strategies: {', '.join(config.strategies)}; actions per episode: "
               f"{config.actions}; episodes: {settings['episodes']} on {evaluation.workers} worker(s)",
-              f"- wall time: {evaluation.wall_time_s / 60:.1f} min; analysis seed {config.seed}; weights: "
+              f"- wall time: {evaluation.wall_time_s / 60:.1f} min for this run; the episodes' own wall time "
+              f"(simulation and analyses, episodes reused from an earlier run included) sums to "
+              f"{_episode_hours(evaluation):.2f} worker-hours; analysis seed {config.seed}; weights: "
               f"{config.weights or 'shipped'}",
               f"- pose: {config.pose_trials} trials per episode and point count, initial error up to "
               f"{settings['max_initial_rotation_deg']:.0f} deg and {100 * config.max_initial_translation_m:.0f} cm",
