@@ -32,8 +32,10 @@ touch ``press`` (on along the line at ``press_speed_m_per_s`` until the pads pus
 contact, so the compliant pad conforms to the surface), for a pinch ``closing`` (each
 finger closes until its inner pad's first taxel contact and holds there, so an
 off-centre object is not pushed by one finger alone; then both squeeze until each pad
-carries ``pinch_force_n``; both stop at once when a finger's side, a fingertip or an
-outer pad pushes with more than ``unsensed_force_n``) -> ``settle`` (hold still, then record every taxel in contact, each with its
+carries ``pinch_force_n``; both stop at once when a finger's side pushes with more than
+``unsensed_force_n``, or the fingertips and outer pads push the object sideways harder
+than ``touch_force_limit_n`` at their height; the opening stops when a finger's back
+catches the object) -> ``settle`` (hold still, then record every taxel in contact, each with its
 own point and normal, and the swept taxel rays) -> for a pinch ``opening`` ->
 ``retreat`` (back to the start pose) -> ``done``. Actions that fail the
 checks of :func:`~actor_drake.actions.action_plan.plan_action` finish at once as
