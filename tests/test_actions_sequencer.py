@@ -185,3 +185,31 @@ def test_a_pinch_that_meets_the_object_with_one_finger_only_does_not_squeeze():
     sequencer, state, t, action = _closing_pinch()
     state, t = run_until(sequencer, state, t, _pinch_frame(inner_n={"left": 0.05}), action, (Phase.SETTLE,))
     assert state.finger_touching == (True, False) and not state.squeezing
+
+
+def test_a_pinch_whose_finger_side_meets_the_object_ends_blocked_and_empty():
+    """Something no taxel senses (a finger's side on a shoulder) stops the closing: the
+    result says so, so the planner does not choose the same pinch again."""
+    from actor_drake.actions.types import PinchAction
+
+    sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm())
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    action = stamped(PinchAction(start_W=[0.0, 0.0, 0.2], yaw_rad=0.0, depth_m=0.1), 1)
+    state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.CLOSING,))  # nothing under the tips
+    q_arm = np.array([*state.motion.pose_at(t).p_WG, 0.0, 0.0, 0.0])
+    state = sequencer.step(state, ExecutorInputs(t + 0.002, action, frame(), q_arm, np.full(2, 0.06),
+                                                 unsensed_force_n=5.0))
+    assert state.phase == Phase.SETTLE and state.blocked and "no taxel senses" in state.note
+    state, t = run_until(sequencer, state, t + 0.002, frame(), action, (Phase.DONE,))
+    assert state.result.outcome == Outcome.MISS and state.result.blocked
+    assert state.result.to_dict()["blocked"] is True
+
+
+def test_a_touch_that_meets_its_object_is_not_blocked():
+    sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm())
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    action = stamped(TouchAction(start_W=[-0.1, 0.0, 0.1], direction_W=[1, 0, 0], max_travel_m=0.15), 1)
+    state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.DONE,))
+    assert state.result.outcome == Outcome.MISS and not state.result.blocked

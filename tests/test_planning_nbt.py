@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from actor_drake.actions.types import PinchAction, TouchAction
+from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
 from actor_drake.planning.baselines import bounding_box_patches
 from actor_drake.planning.action_space import ActionSpaceConfig, touch_ring_radius_m
@@ -10,6 +10,7 @@ from actor_drake.planning.nbt import (
     choose_next_best_touch,
     expected_information_gain,
     expected_information_gain_brute_force,
+    near_blocked,
     sample_candidates,
     sample_pinches,
     sample_touches,
@@ -289,3 +290,36 @@ def test_the_sampler_keeps_exactly_the_touches_the_executor_accepts():
             checked += 1
             rejected += not accepted
     assert checked == 240 and 20 < rejected < 220
+
+
+def test_near_blocked_finds_repeats_of_a_blocked_touch_or_pinch_and_nothing_else():
+    from actor_drake.planning.nbt import CandidateSet
+
+    candidates = CandidateSet(
+        touch_start_W=[[0.1, 0.0, 0.1], [0.1, 0.01, 0.1], [0.1, 0.0, 0.1], [0.2, 0.0, 0.1]],
+        touch_direction_W=[[-1.0, 0, 0], [-1.0, 0, 0], [0, -1.0, 0], [-1.0, 0, 0]],
+        touch_travel_m=[0.1] * 4,
+        pinch_start_W=[[0.0, 0.0, 0.4], [0.0, 0.015, 0.4], [0.0, 0.0, 0.4], [0.05, 0.0, 0.4]],
+        pinch_yaw_rad=[0.0, 1.0, 0.0, 0.0], pinch_depth_m=[0.2, 0.2, 0.15, 0.2])
+    blocked = [TouchAction(np.array([0.1, 0.0, 0.1]), np.array([-1.0, 0, 0]), 0.1),
+               PinchAction(np.array([0.0, 0.0, 0.4]), yaw_rad=0.0, depth_m=0.2)]
+    # Same start and direction, 1 cm off; not another direction or 10 cm off. A pinch whose
+    # fingertips end 1.5 cm off, at any yaw; not 5 cm higher or 5 cm aside.
+    assert near_blocked(candidates, blocked, 0.02).tolist() == [True, True, False, False, True, True, False, False]
+    assert not near_blocked(candidates, blocked, 0.0).any()  # the paper's rule: nothing left out
+    assert not near_blocked(candidates, [], 0.02).any()
+
+
+def test_nbt_does_not_choose_again_what_a_blocked_empty_pinch_tried():
+    grid = _explored_grid()
+    best = choose_next_best_touch(np.random.default_rng(3), grid, 40).action
+    again = choose_next_best_touch(np.random.default_rng(3), grid, 40, blocked=[best], blocked_radius_m=0.02).action
+    assert again.to_dict() != best.to_dict()
+    # The planner keeps the blocked actions that found nothing, not those that found points.
+    planner = make_planner(PlannerConfig(strategy="nbt"), BOX)
+    planner.update(ActionResult(best, Outcome.MISS, blocked=True))
+    planner.update(ActionResult(best, Outcome.MISS))
+    planner.update(ActionResult(best, Outcome.CONTACT, contact_points_W=np.zeros((1, 3)), blocked=True))
+    assert len(planner.blocked_actions) == 1
+    with pytest.raises(ConfigError, match="avoid_blocked_radius_m"):
+        PlannerConfig(avoid_blocked_radius_m=-1.0)

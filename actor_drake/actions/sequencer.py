@@ -163,6 +163,8 @@ class ExecutorState(SharedOnCopy):
     recording: Recording = field(default_factory=Recording)
     #: Why a guarded move stopped without a taxel contact (reported as the result's reason).
     note: str = ""
+    #: Whether a motion of this action stopped on something no taxel senses.
+    blocked: bool = False
     pending: ActionResult | None = None
     result: ActionResult | None = None
 
@@ -282,7 +284,7 @@ class ActionSequencer:
         base = replace(state, action=inputs.action, action_id=inputs.action.action_id,
                        t_action_start_s=t, pending=None,
                        recording=Recording(), finger_stopped=(False, False),
-                       finger_touching=(False, False), squeezing=False, note="")
+                       finger_touching=(False, False), squeezing=False, note="", blocked=False)
         try:
             plan = plan_action(inputs.action, current, self._opening_at(state, t), self._obstacle,
                                self._envelope, self._config, self._kinematics, inputs.q_arm)
@@ -323,7 +325,7 @@ class ActionSequencer:
         if blocked:
             # Hold where the arm is, not where the line went on to.
             stop = self._measured_pose(state, inputs)
-            state = replace(state, note="stopped where something no taxel senses blocked the "
+            state = replace(state, blocked=True, note="stopped where something no taxel senses blocked the "
                             f"gripper (a finger link or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
         recording = state.recording
         swept = self._swept_pads(state.action)
@@ -363,7 +365,7 @@ class ActionSequencer:
         if inputs.unsensed_force_n > config.unsensed_force_n or self._blocked(state, inputs):
             note = ("the press stopped where something no taxel senses pushed back (a finger link or a "
                     f"pad's rim; {inputs.unsensed_force_n:.1f} N)")
-            return self._settle_at(replace(state, note=note), self._measured_pose(state, inputs), t)
+            return self._settle_at(replace(state, note=note, blocked=True), self._measured_pose(state, inputs), t)
         if t >= state.motion.end_time_s:
             return self._settle_at(state, state.motion.end, t)
         return state
@@ -387,8 +389,9 @@ class ActionSequencer:
         if inputs.unsensed_force_n > self._config.unsensed_force_n:
             # A finger's link or a pad's rim, not a sensing face, meets the object (a pinch
             # that grazes its side): stop both fingers before they push it away.
-            return self._stop_closing(state, t, "the closing stopped where something no taxel senses pushed "
-                                      f"back (a finger's side or a pad's rim; {inputs.unsensed_force_n:.1f} N)")
+            return self._stop_closing(replace(state, blocked=True), t, "the closing stopped where something no "
+                                      f"taxel senses pushed back (a finger's side or a pad's rim; "
+                                      f"{inputs.unsensed_force_n:.1f} N)")
         pushing_n, limit_n = self._net_push(inputs.frame, excluding=("inner",))
         if pushing_n > limit_n:
             # Fingertips or outer pads, not the closing faces, push the object sideways (a
@@ -584,7 +587,7 @@ class ActionSequencer:
             state.action, outcome, contact_points_W=points, contact_normals_W=normals,
             ray_origins_W=np.concatenate(origins) if origins else np.zeros((0, 3)),
             ray_ends_W=np.concatenate(ends) if ends else np.zeros((0, 3)),
-            ray_hit=np.concatenate(hits) if hits else np.zeros(0, dtype=bool))
+            ray_hit=np.concatenate(hits) if hits else np.zeros(0, dtype=bool), blocked=state.blocked)
 
 
 def _adds_contacts(stops, frame) -> bool:

@@ -105,7 +105,9 @@ class ActionResult:
 
     ``ray_origins_W``/``ray_ends_W`` are the taxel rays it swept (one per taxel of the
     pads involved); a ray with ``ray_hit`` True ended on the surface (its end cell is
-    occupied), otherwise the whole segment was observed free.
+    occupied), otherwise the whole segment was observed free. ``blocked``: a motion stopped
+    on something no taxel senses (a finger's side, a pad's rim), so the rays end short of
+    what stopped them.
     """
 
     action: TouchAction | PinchAction
@@ -118,6 +120,7 @@ class ActionResult:
     sim_duration_s: float = 0.0
     wall_duration_s: float = 0.0
     reason: str = ""
+    blocked: bool = False
 
     def to_dict(self) -> dict:
         return {
@@ -128,4 +131,5 @@ class ActionResult:
             "sim_duration_s": float(self.sim_duration_s),
             "wall_duration_s": float(self.wall_duration_s),
             "reason": self.reason,
+            "blocked": bool(self.blocked),
         }

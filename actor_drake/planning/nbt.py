@@ -299,11 +299,48 @@ class NbtDecision(SharedOnCopy):
         return self.candidates.action(self.best)
 
 
+#: Touches within this angle of a blocked touch's direction count as repeating it.
+BLOCKED_TOUCH_ANGLE_RAD = np.pi / 6
+
+
+def near_blocked(candidates: CandidateSet, blocked: Sequence[TouchAction | PinchAction], radius_m: float) -> np.ndarray:
+    """Which candidates repeat a blocked action: a touch whose start lies within
+    ``radius_m`` of a blocked touch's and whose direction is within
+    ``BLOCKED_TOUCH_ANGLE_RAD`` of it; a pinch whose fingertips' lowest point lies within
+    ``radius_m`` of a blocked pinch's (any yaw: what stopped the fingers' sides, a
+    shoulder or a rim, is there at every yaw of a round object). ``(len(candidates),)`` bool."""
+    near = np.zeros(len(candidates), dtype=bool)
+    if radius_m <= 0.0 or not blocked:
+        return near
+    touches = [a for a in blocked if isinstance(a, TouchAction)]
+    pinches = [a for a in blocked if isinstance(a, PinchAction)]
+    if touches and candidates.num_touches:
+        starts = np.array([a.start_W for a in touches])
+        directions = np.array([a.direction_W for a in touches])
+        close = np.linalg.norm(candidates.touch_start_W[:, None, :] - starts[None], axis=2) <= radius_m
+        aligned = candidates.touch_direction_W @ directions.T >= np.cos(BLOCKED_TOUCH_ANGLE_RAD)
+        near[:candidates.num_touches] = (close & aligned).any(axis=1)
+    if pinches and len(candidates.pinch_start_W):
+        bottoms = np.array([a.start_W - [0.0, 0.0, a.depth_m] for a in pinches])
+        candidate_bottoms = candidates.pinch_start_W.copy()
+        candidate_bottoms[:, 2] -= candidates.pinch_depth_m
+        close = np.linalg.norm(candidate_bottoms[:, None, :] - bottoms[None], axis=2) <= radius_m
+        near[candidates.num_touches:] = close.any(axis=1)
+    return near
+
+
 def choose_next_best_touch(rng: np.random.Generator, grid: OccupancyGrid, n_candidates: int,
                            space: ActionSpaceConfig = ActionSpaceConfig(), model: str = "expected",
-                           occupied_threshold: float = 0.5, gripper: GripperGeometry = DEFAULT_GRIPPER) -> NbtDecision:
+                           occupied_threshold: float = 0.5, gripper: GripperGeometry = DEFAULT_GRIPPER, *,
+                           blocked: Sequence[TouchAction | PinchAction] = (),
+                           blocked_radius_m: float = 0.0) -> NbtDecision:
     """Sample ``n_candidates`` actions around the grid's box and pick the largest expected gain
-    (the first one on ties)."""
+    (the first one on ties), leaving out candidates that repeat a ``blocked`` action (see
+    :func:`near_blocked`) unless all do. A blocked action's rays end short of what stopped
+    it, so the grid keeps the gain that drew the planner there, and it would be chosen again."""
     candidates = sample_candidates(rng, grid.bbox, n_candidates, grid.config.height_m, space)
     gains = expected_information_gain(grid, candidates, model, occupied_threshold, gripper)
-    return NbtDecision(candidates, gains, int(np.argmax(gains)))
+    excluded = near_blocked(candidates, blocked, blocked_radius_m)
+    if excluded.all():
+        excluded[:] = False
+    return NbtDecision(candidates, gains, int(np.argmax(np.where(excluded, -np.inf, gains))))

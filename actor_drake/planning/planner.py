@@ -65,6 +65,12 @@ class PlannerConfig(SharedOnCopy):
     #: starts unknown (the paper's p = 0.5), and NBT spends actions sweeping the margin,
     #: whose unknown cells are as much entropy as the box's own.
     free_outside_footprint: bool = True
+    #: NBT leaves out candidates within this distance of an action that was blocked by
+    #: something no taxel senses and found nothing (see nbt.near_blocked); 0: never (the
+    #: paper's rule). A pinch whose fingers' sides land on a bottle's shoulder sweeps its
+    #: inner pads through free space only, so the gain that chose it stays, and NBT chose
+    #: it again (bottle_2, seed 1: 15 blocked pinches in a row).
+    avoid_blocked_radius_m: float = 0.02
 
     def __post_init__(self):
         if self.strategy not in STRATEGIES:
@@ -77,6 +83,8 @@ class PlannerConfig(SharedOnCopy):
             raise ConfigError(f"unknown measurement_model {self.measurement_model!r}; choose one of {', '.join(MEASUREMENT_MODELS)}")
         if not 0.0 < self.occupied_threshold < 1.0:
             raise ConfigError(f"occupied_threshold must lie in (0, 1), got {self.occupied_threshold!r}")
+        if not (np.isfinite(self.avoid_blocked_radius_m) and self.avoid_blocked_radius_m >= 0):
+            raise ConfigError(f"avoid_blocked_radius_m must be non-negative, got {self.avoid_blocked_radius_m!r}")
         if not (np.isfinite(self.patch_size_m) and self.patch_size_m > 0):
             raise ConfigError(f"patch_size_m must be positive, got {self.patch_size_m!r}")
         self.grid_config()  # validates the grid parameters
@@ -125,12 +133,16 @@ class _GridTrackingPlanner:
             self.grid.mark_free_outside_footprint()
         self.num_tactile_points = 0
         self.num_results = 0
+        #: Actions that something no taxel senses blocked and that found nothing.
+        self.blocked_actions: list[TouchAction | PinchAction] = []
 
     def update(self, result: ActionResult) -> None:
         """Integrate one finished action: its swept rays and contacts update the grid."""
         self.grid.integrate_result(result)
         if result.outcome == Outcome.CONTACT:
             self.num_tactile_points += int(len(result.contact_points_W))
+        elif result.blocked:
+            self.blocked_actions.append(result.action)
         self.num_results += 1
 
 
@@ -151,7 +163,9 @@ class NbtStrategy(_GridTrackingPlanner):
             self.last_decision = None
             return sample_touches(rng, self.bbox, 1, self.config.grid_height_m, self.config.action_space)[0]
         self.last_decision = choose_next_best_touch(rng, self.grid, self.config.n_nbt, self.config.action_space,
-                                                    self.config.measurement_model, self.config.occupied_threshold)
+                                                    self.config.measurement_model, self.config.occupied_threshold,
+                                                    blocked=self.blocked_actions,
+                                                    blocked_radius_m=self.config.avoid_blocked_radius_m)
         return self.last_decision.action
 
 
