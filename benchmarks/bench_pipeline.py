@@ -4,7 +4,9 @@ path (free space driven kinematically and the object held while the robot is awa
 full physics (every step simulated: ``ExploreConfig.executor.full_physics``). Target: a 20-action
 episode in 30 s or less, against 5 to 7 minutes per object on the paper's real robot. Both
 paths must make the same decisions and find the same points (within 1 mm): the table says
-whether they did.
+whether they did, action by action. (A taxel at its threshold can read contact on one path
+and not on the other, since the object, held still on the default path while the robot is
+away, is micrometres from where the full physics lets it creep.)
 
     .venv/bin/python -m benchmarks pipeline                     # bottle_1, 20 actions
     .venv/bin/python -m benchmarks.bench_pipeline --objects can cup_1 --actions 10 [--no-baseline]
@@ -76,21 +78,33 @@ def run_episode(name: str, actions: int, seed: int, weights: str | None = None, 
             "startup": result.wall_time_s - stages.get("simulation", 0.0) - metrics - totals["inference"] - final}
 
 
-def same_result(a, b) -> tuple[bool, float]:
-    """Whether two episodes made the same actions with the same outcomes and point counts,
-    and the largest distance from a point of one to the nearest of the other's."""
-    worst = 0.0
-    if len(a.records) != len(b.records):
-        return False, float("inf")
-    for x, y in zip(a.records, b.records):
+def compare_episodes(a, b) -> dict:
+    """How two episodes of the same seed agree, action by action: ``decisions`` (the same
+    action kinds and starts, the same outcomes, in every action), ``same_points`` (actions
+    whose points agree in number and within ``POINT_TOLERANCE_M``), ``actions`` (compared),
+    ``differences`` (``(index, kind, points in a, points in b, worst distance m)`` of the
+    others) and ``worst_m`` over the actions that agree."""
+    decisions = len(a.records) == len(b.records)
+    same, differences, worst = 0, [], 0.0
+    for i, (x, y) in enumerate(zip(a.records, b.records)):
         rx, ry = x.result, y.result
         if (rx.action.kind != ry.action.kind or not np.allclose(rx.action.start_W, ry.action.start_W, atol=1e-6)
-                or rx.outcome != ry.outcome or len(rx.contact_points_W) != len(ry.contact_points_W)):
-            return False, float("inf")
-        if len(rx.contact_points_W):
-            d = np.linalg.norm(rx.contact_points_W[:, None, :] - ry.contact_points_W[None, :, :], axis=2)
-            worst = max(worst, float(d.min(axis=1).max()), float(d.min(axis=0).max()))
-    return worst <= POINT_TOLERANCE_M, worst
+                or rx.outcome != ry.outcome):
+            decisions = False
+        px, py = np.asarray(rx.contact_points_W), np.asarray(ry.contact_points_W)
+        distance = 0.0
+        if len(px) and len(py):
+            d = np.linalg.norm(px[:, None, :] - py[None, :, :], axis=2)
+            distance = max(float(d.min(axis=1).max()), float(d.min(axis=0).max()))
+        elif len(px) != len(py):
+            distance = float("inf")
+        if len(px) == len(py) and distance <= POINT_TOLERANCE_M:
+            same += 1
+            worst = max(worst, distance)
+        else:
+            differences.append((i, rx.action.kind, len(px), len(py), distance))
+    return {"decisions": decisions, "same_points": same, "actions": min(len(a.records), len(b.records)),
+            "differences": differences, "worst_m": worst}
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -125,10 +139,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
         line = f"{fast['object']}: {fast['total']:.1f} s wall ({fast['cpu']:.1f} s CPU), target <= {TARGET_S:.0f} s: {verdict}"
         full = next((r for r in rows if r["path"] == "full physics" and r["object"] == fast["object"]), None)
         if full is not None:
-            same, worst = same_result(full["result"], fast["result"])
+            agreement = compare_episodes(full["result"], fast["result"])
             line += (f"; full physics {full['total']:.1f} s ({full['cpu']:.1f} s CPU): {full['total'] / fast['total']:.1f} x "
-                     f"the wall time; the same actions, outcomes and points: "
-                     + (f"yes (within {1e3 * worst:.2f} mm)" if same else "NO"))
+                     f"the wall time; the same decisions and outcomes: {'yes' if agreement['decisions'] else 'NO'}; "
+                     f"the same points (within {1e3 * POINT_TOLERANCE_M:.0f} mm): {agreement['same_points']} of "
+                     f"{agreement['actions']} actions (worst {1e3 * agreement['worst_m']:.2f} mm)")
+            for index, kind, n_full, n_fast, distance in agreement["differences"]:
+                line += (f"\n  action {index} ({kind}): {n_full} points on the full physics, {n_fast} on the default "
+                         f"path, farthest {1e3 * distance:.1f} mm apart")
         print(line)
     low, high = PAPER_MINUTES_PER_OBJECT
     fast_rows = [r for r in rows if r["path"] == "default"]
