@@ -11,7 +11,9 @@ and training throughput.
 Clouds (100 to 120 points, at a random yaw each) are tactile-like: voxel-grid subsampling of
 the surface a gripper reaches (not facing down, visible from outside) above a height:
 ``robot`` reach starts at ``REACH_FLOOR_M`` (35 mm, the simulated UR5's lowest contacts),
-``base`` reach at 5 mm (clouds that reach the base, as a robot with other fingers could).
+``base`` reach at 5 mm (clouds that reach the base, as a robot with other fingers could);
+``top`` reach (not run by default: ``--reaches robot base top``) from half the object's
+height up, as NBT's clouds of the wine glass are (its stem is out of the gripper's reach).
 ACTOR is told the table's height (z = 0, as in a scene); GPIS gets the points (and estimates
 normals), as in the paper; the hull is sampled uniformly on its surface (2048 points); the
 input is scored as it is. ``actor`` is the network's output alone, ``actor+input`` the same
@@ -35,6 +37,16 @@ METRICS = ("chamfer", "hausdorff", "emd")
 METHODS = ("actor", "actor+input", "gpis", "hull", "input")
 #: Lowest contact height (m above the table) of each kind of cloud.
 REACH_FLOORS_M = {"robot": REACH_FLOOR_M, "base": 0.005}
+#: The ``top`` reach starts at this share of the object's height.
+TOP_REACH_HEIGHT_FRACTION = 0.5
+REACHES = (*REACH_FLOORS_M, "top")
+
+
+def reach_floor_m(reach: str, mesh) -> float:
+    """Lowest contact height (m above the table) of a cloud of ``reach`` on ``mesh``."""
+    if reach == "top":
+        return TOP_REACH_HEIGHT_FRACTION * float(np.ptp(np.asarray(mesh.vertices)[:, 2]))
+    return REACH_FLOORS_M[reach]
 #: Seeds of the held-out family instances benchmarked (apart from the training run's
 #: validation seeds, though neither is ever trained on).
 FAMILY_SEED_START = 3_000_000
@@ -117,7 +129,7 @@ def evaluate(n_clouds: int = 5, exact_emd: bool = True, weights=None, seed: int 
     records = []
     for name, category, subset, mesh in benchmark_objects(sets, family_instances):
         for reach in reaches:
-            clouds = tactile_clouds(mesh, name, n_clouds, seed, REACH_FLOORS_M[reach])
+            clouds = tactile_clouds(mesh, name, n_clouds, seed, reach_floor_m(reach, mesh))
             for index, (truth, sparse) in enumerate(clouds):
                 _score(records, {"object": name, "set": subset, "reach": reach}, sparse, truth, category, weights,
                        index, exact_emd)
@@ -171,7 +183,7 @@ def done_when(summary: dict, actor: str = "actor") -> list[tuple[str, float, flo
             checks += [(f"{group}: CD below GPIS on average", vs_gpis["chamfer"], 45.0),
                        (f"{group}: CD below GPIS on every object", worst_gpis["chamfer"], 25.0),
                        (f"{group}: EMD below GPIS on average", vs_gpis["emd"], 20.0)]
-        else:
+        elif group.endswith("/base"):
             checks += [(f"{group}: CD below the hull on every object", worst_hull["chamfer"], 0.0),
                        (f"{group}: CD below the hull on average", vs_hull["chamfer"], 10.0),
                        (f"{group}: EMD no worse than GPIS's", vs_gpis["emd"], 0.0)]
@@ -243,10 +255,11 @@ def training_steps_per_s(steps: int = 8) -> dict:
 def print_tables(summary: dict, exact_emd: bool) -> None:
     for group, entry in summary.items():
         subset, reach = group.split("/")
-        floor_mm = 1e3 * REACH_FLOORS_M[reach]
         title = {"test": "test objects", "families": "held-out generator families",
                  "explored": "test objects, clouds from the explore job (NBT, 20 actions)"}[subset]
-        where = "" if subset == "explored" else f", clouds from {floor_mm:.0f} mm up ({reach} reach)"
+        floor = (f"{100 * TOP_REACH_HEIGHT_FRACTION:.0f} % of the height" if reach == "top"
+                 else f"{1e3 * REACH_FLOORS_M[reach]:.0f} mm")
+        where = "" if subset == "explored" else f", clouds from {floor} up ({reach} reach)"
         print(f"\n== {title}{where}; mm ==")
         columns = [("CD", m) for m in METHODS] + [("EMD", m) for m in ("actor", "gpis", "hull")] + [
             ("HD", m) for m in ("actor", "gpis")]
@@ -278,7 +291,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--quick", action="store_true", help="2 clouds per object and approximate EMD")
     parser.add_argument("--clouds", type=int, default=None, help="clouds per object and reach (default 5)")
     parser.add_argument("--sets", nargs="+", choices=("test", "families"), default=("test", "families"))
-    parser.add_argument("--reaches", nargs="+", choices=tuple(REACH_FLOORS_M), default=tuple(REACH_FLOORS_M))
+    parser.add_argument("--reaches", nargs="+", choices=REACHES, default=tuple(REACH_FLOORS_M))
     parser.add_argument("--family-instances", type=int, default=1, help="instances of each held-out family")
     parser.add_argument("--explored", default=None, metavar="DIR",
                         help="also score the explore job's clouds recorded by benchmarks.explored_clouds in DIR")

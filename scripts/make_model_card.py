@@ -27,6 +27,8 @@ GROUP_TITLES = {"test/robot": "Test objects, clouds from the robot's reach (abov
                 "test/base": "Test objects, clouds reaching the base (above 5 mm)",
                 "families/robot": "Held-out generator families, clouds from the robot's reach (above 35 mm)",
                 "families/base": "Held-out generator families, clouds reaching the base (above 5 mm)",
+                "test/top": "Test objects, clouds of the top half only (above half the height)",
+                "families/top": "Held-out generator families, clouds of the top half only (above half the height)",
                 "explored/robot": "Test objects, the explore job's final clouds (NBT, 20 actions, seed 0)"}
 
 

@@ -99,6 +99,24 @@ def test_floor_normalisation_reaches_the_resting_plane_and_tactile_inputs_start_
     assert max(np.ptp(x[:, :2], axis=0).max(), x[:, 2].max()) == pytest.approx(1.0)
 
 
+def test_top_only_tactile_inputs_start_at_the_drawn_share_of_the_height_and_keep_the_table():
+    import trimesh
+
+    mesh = trimesh.creation.cylinder(radius=0.03, height=0.2)
+    mesh.apply_translation([0, 0, 0.1])
+    points, normals = sample_surface(mesh, 2048, seed=1, return_normals=True)
+    mask = reachable_mask(mesh, points, normals, 0.004, -0.5)
+    config = replace(DatasetConfig(), input_noise_m=0.0, random_yaw=False, tactile_top_only_fraction=1.0,
+                     tactile_top_only_floor_range=(0.5, 0.5))
+    x, y, normalization = make_input(points, mask, 80, True, config, np.random.default_rng(0))
+    assert normalization.invert(x)[:, 2].min() >= 0.1 - 1e-9  # the top half only
+    assert y[:, 2].min() == pytest.approx(0.0, abs=1e-9)  # still normalised down to the table
+    # The share is a draw per input: with 0 no input is top-only (the earlier training's inputs).
+    plain = replace(config, tactile_top_only_fraction=0.0, tactile_reach_floor_range_m=(0.004, 0.004))
+    x, _, normalization = make_input(points, mask, 80, True, plain, np.random.default_rng(0))
+    assert normalization.invert(x)[:, 2].min() < 0.05
+
+
 def test_learning_rate_drops_by_the_factor_at_each_drop_step():
     assert learning_rate_at(10**6, TrainConfig()) == 1e-4  # the paper's: constant
     config = TrainConfig(learning_rate=1e-3, lr_drop_steps=(100, 200), lr_drop_factor=0.5)
@@ -161,6 +179,8 @@ def test_two_gloo_processes_end_with_identical_weights(tmp_path):
     (["--categories", "teapot"], "unknown categories"),
     (["--lr-drop-at", "0"], "lr-drop-at steps must be positive"),
     (["--lr-drop-factor", "1.5"], "lr-drop-factor must be in (0, 1]"),
+    (["--tactile-top-only", "1.5", "0.3", "0.6"], "--tactile-top-only needs"),
+    (["--tactile-top-only", "0.2", "0.6", "0.3"], "--tactile-top-only needs"),
 ])
 def test_train_cli_rejects_bad_arguments(tmp_path, capsys, arguments, message):
     assert cli_main(["train", "--out", str(tmp_path / "run")] + arguments) == 2

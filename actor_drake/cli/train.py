@@ -26,6 +26,10 @@ def register(subparsers) -> None:
     parser.add_argument("--tactile-reach-floor", type=finite_float, nargs=2, default=None, metavar=("LOW_M", "HIGH_M"),
                         help="tactile-like inputs start above a height drawn from this range "
                              "(default 0.004 0.045 m)")
+    parser.add_argument("--tactile-top-only", type=finite_float, nargs=3, default=None,
+                        metavar=("SHARE", "LOW", "HIGH"),
+                        help="a SHARE of tactile-like inputs start above a height drawn from LOW to HIGH "
+                             "times the object's height (default 0: none)")
     parser.add_argument("--scale-augmentation", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                         help="scale every sample along x, y, z by factors from this range (default 1 1: none)")
     parser.add_argument("--max-tilt", type=float, default=None, metavar="RAD",
@@ -83,6 +87,12 @@ def _config_from_args(args: argparse.Namespace):
         if not 0 <= low <= high:
             raise ConfigError(f"--tactile-reach-floor needs 0 <= LOW <= HIGH, got {low} {high}")
         dataset = replace(dataset, tactile_reach_floor_range_m=(low, high))
+    if args.tactile_top_only is not None:
+        share, low, high = args.tactile_top_only
+        if not (0 <= share <= 1 and 0 <= low <= high < 1):
+            raise ConfigError(f"--tactile-top-only needs 0 <= SHARE <= 1 and 0 <= LOW <= HIGH < 1, "
+                              f"got {share} {low} {high}")
+        dataset = replace(dataset, tactile_top_only_fraction=share, tactile_top_only_floor_range=(low, high))
     if args.val_instances_per_category is not None:
         dataset = replace(dataset, val_instances_per_category=args.val_instances_per_category)
     if args.generator is not None:

@@ -88,6 +88,13 @@ class DatasetConfig:
     #: Tactile-like inputs also drop points below a height drawn uniformly from this range
     #: (metres above the table): the simulated UR5's lowest contacts are 3 to 4 cm up.
     tactile_reach_floor_range_m: tuple[float, float] = (0.004, 0.045)
+    #: Share of tactile-like inputs that cover only the top of the object: their floor is
+    #: drawn from ``tactile_top_only_floor_range`` (fractions of the object's height). An
+    #: explored cloud of a tall object with a thin stem or a narrow waist (the wine glass)
+    #: starts half-way up: the gripper cannot reach lower, and the network must still put
+    #: the object on the table. 0: none (the earlier training).
+    tactile_top_only_fraction: float = 0.0
+    tactile_top_only_floor_range: tuple[float, float] = (0.3, 0.6)
     #: Augmentation: every sample is scaled along x, y and z (after the yaw) by factors
     #: drawn from this range (1, 1: none), and tilted about a random horizontal axis by up
     #: to ``max_tilt_rad``, then set back on its lowest point.
@@ -287,8 +294,14 @@ def make_input(points: np.ndarray, reachable: np.ndarray, n: int, tactile: bool,
         points = points @ rotation.T
     points = augment(points, config, rng)
     if tactile:
-        low, high = config.tactile_reach_floor_range_m
-        reach = reachable & (points[:, 2] - points[:, 2].min() >= rng.uniform(low, high))
+        height = points[:, 2] - points[:, 2].min()
+        if config.tactile_top_only_fraction > 0.0 and rng.random() < config.tactile_top_only_fraction:
+            low, high = config.tactile_top_only_floor_range
+            floor_m = rng.uniform(low, high) * float(height.max())
+        else:
+            low, high = config.tactile_reach_floor_range_m
+            floor_m = rng.uniform(low, high)
+        reach = reachable & (height >= floor_m)
         sparse = tactile_like_input(points, reach if np.count_nonzero(reach) >= n else reachable, n, rng)
     else:
         sparse = voxel_subsample_to_count(points, n, rng)
