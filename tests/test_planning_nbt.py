@@ -323,3 +323,27 @@ def test_nbt_does_not_choose_again_what_a_blocked_empty_pinch_tried():
     assert len(planner.blocked_actions) == 1
     with pytest.raises(ConfigError, match="avoid_blocked_radius_m"):
         PlannerConfig(avoid_blocked_radius_m=-1.0)
+
+
+def test_the_planners_pinch_depths_are_the_executors_to_the_last_bit():
+    """All candidates' depths at once (the planner) equal the executor's descent rule for
+    one pinch at a time: the body's box swept down every 2 mm against the inflated box."""
+    from actor_drake.actions.action_plan import pinch_depths_m
+    from actor_drake.actions.motion import max_clear_travel, pinch_pose
+    from actor_drake.planning.action_space import _planner_world
+    from actor_drake.tactile.layout import DEFAULT_GRIPPER
+
+    rng = np.random.default_rng(0)
+    box, envelope, config = _planner_world(BoundingBox2D.coerce(BOX), 0.15, DEFAULT_GRIPPER)
+    n = 400
+    starts = np.column_stack([rng.uniform(-0.08, 0.08, (n, 2)), rng.uniform(0.0, 0.45, n)])
+    yaws, depths = rng.uniform(-4.0, 4.0, n), rng.uniform(0.0, 0.3, n)
+    together = pinch_depths_m(starts, yaws, depths, box, envelope, config)
+    one_by_one = []
+    for start, yaw, depth in zip(starts, yaws, depths):
+        pose = pinch_pose(PinchAction(start, yaw_rad=float(yaw), depth_m=float(depth)), envelope.geometry)
+        one_by_one.append(max_clear_travel(pose, np.array([0.0, 0.0, -1.0]), min(depth, start[2] - config.table_clearance_m),
+                                           envelope.body_lower_G, envelope.body_upper_G,
+                                           box.inflated(config.clearance_m)))
+    assert np.array_equal(together, one_by_one)
+    assert 0 < np.count_nonzero(together < np.minimum(depths, starts[:, 2] - config.table_clearance_m)) < n  # both cases

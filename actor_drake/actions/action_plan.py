@@ -16,6 +16,7 @@ too near the table or the gripper body onto the box: its depth is a most.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -135,6 +136,14 @@ class TouchLines:
         return np.array([not reason for reason in self.reasons], dtype=bool)
 
 
+@functools.lru_cache(maxsize=8)
+def _leading_pad_frame_G(geometry, opening_m: float) -> np.ndarray:
+    """``X_GP`` of the touch's leading pad (read-only; the planner asks for it at every draw)."""
+    X_GP = geometry.pad_frames_G(opening_m)[LEADING_PAD_KEY]
+    X_GP.setflags(write=False)
+    return X_GP
+
+
 def touch_lines(starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: np.ndarray, obstacle: Aabb,
                 envelope: GripperEnvelope, config: MotionConfig) -> TouchLines:
     """:func:`touch_line` for many touches at once, in arrays (the planner filters its
@@ -153,7 +162,7 @@ def touch_lines(starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: n
     directions = np.asarray(directions_W, dtype=float).reshape(-1, 3)
     max_travel = np.asarray(max_travels_m, dtype=float).reshape(-1)
     n = len(starts)
-    X_GP = geometry.pad_frames_G(config.touch_opening_m)[LEADING_PAD_KEY]
+    X_GP = _leading_pad_frame_G(geometry, config.touch_opening_m)
     yaw = np.arctan2(directions[:, 1], directions[:, 0])
     R = np.stack([R_WG(float(angle)) for angle in yaw]) if n else np.zeros((0, 3, 3))
     p_WG = starts - R @ X_GP[:3, 3]
@@ -206,11 +215,41 @@ def pinch_depth_m(action: PinchAction, obstacle: Aabb, envelope: GripperEnvelope
     """How far a pinch descends: its ``depth_m`` at most, short of the table and with the
     gripper body kept ``clearance_m`` above the box. The one depth rule for pinches: the
     executor plans with it and the planner's virtual sensor casts its rays with it
-    (:func:`actor_drake.planning.action_space.executable_pinch_depth_m`)."""
-    start = pinch_pose(action, envelope.geometry)
-    depth = min(action.depth_m, action.start_W[2] - config.table_clearance_m)
-    return max_clear_travel(start, np.array([0.0, 0.0, -1.0]), depth, envelope.body_lower_G,
-                            envelope.body_upper_G, obstacle.inflated(config.clearance_m))
+    (:func:`actor_drake.planning.action_space.executable_pinch_depth_m`), both through
+    :func:`pinch_depths_m`."""
+    return float(pinch_depths_m(action.start_W[None, :], np.array([action.yaw_rad]), np.array([action.depth_m]),
+                                obstacle, envelope, config)[0])
+
+
+def pinch_depths_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_m: np.ndarray, obstacle: Aabb,
+                   envelope: GripperEnvelope, config: MotionConfig) -> np.ndarray:
+    """:func:`pinch_depth_m` of many pinches at once, ``(N, 3)`` starts, ``(N,)`` yaws and
+    depths: the descent sampled every 2 mm (the samples of
+    :func:`~actor_drake.actions.motion.max_clear_travel`, to the last bit), the body's box
+    against the box inflated by the clearance, the depth the last clear sample."""
+    from actor_drake.actions.motion import R_WG, box_corners, wrap_angle
+
+    starts = np.asarray(starts_W, dtype=float).reshape(-1, 3)
+    yaws = np.asarray(yaws_rad, dtype=float).reshape(-1)
+    depth = np.minimum(np.asarray(depths_m, dtype=float).reshape(-1), starts[:, 2] - config.table_clearance_m)
+    if not len(starts):
+        return depth
+    inflated = obstacle.inflated(config.clearance_m)
+    p_WG = starts + np.array([0.0, 0.0, envelope.geometry.tcp_z_m])
+    corners_G = box_corners(envelope.body_lower_G, envelope.body_upper_G)
+    corners = np.stack([corners_G @ R_WG(wrap_angle(yaw)).T for yaw in yaws])
+    # np.linspace(0, depth, count) per pinch: j * (depth / (count - 1)), the last one depth.
+    count = np.maximum(2, np.ceil(depth / 0.002).astype(int) + 1)
+    j = np.arange(count.max())
+    steps = j[None, :] * (depth / (count - 1))[:, None]
+    steps[np.arange(len(depth)), count - 1] = depth
+    valid = j[None, :] < count[:, None]
+    p = p_WG[:, None, :] + steps[..., None] * np.array([0.0, 0.0, -1.0])
+    # Adding one offset to every corner keeps their order, so the box's bounds move with it.
+    hits = inflated.overlaps(corners.min(axis=1)[:, None, :] + p, corners.max(axis=1)[:, None, :] + p) & valid
+    first = np.argmax(hits, axis=1)
+    previous = steps[np.arange(len(depth)), np.maximum(first - 1, 0)]
+    return np.where(hits.any(axis=1), np.where(first > 0, previous, 0.0), depth)
 
 
 def _plan_pinch(action: PinchAction, current: GripperPose, current_opening_m: float,

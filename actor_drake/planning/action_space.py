@@ -126,9 +126,7 @@ def executable_pinch_depth_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_
     """How far the executor would let pinches descend (the executor's rule,
     :func:`actor_drake.actions.action_plan.pinch_depth_m`: the gripper body stays above the
     box ``bbox`` extruded to ``height_m``, the fingertips above the table)."""
-    from actor_drake.actions.action_plan import pinch_depth_m
-    from actor_drake.actions.types import PinchAction
+    from actor_drake.actions.action_plan import pinch_depths_m
 
     box, envelope, config = _planner_world(bbox, height_m, gripper)
-    return np.array([pinch_depth_m(PinchAction(start, yaw_rad=float(yaw), depth_m=float(depth)), box, envelope, config)
-                     for start, yaw, depth in zip(starts_W, yaws_rad, depths_m)])
+    return pinch_depths_m(starts_W, yaws_rad, depths_m, box, envelope, config)
