@@ -48,7 +48,8 @@ def _timed(fn, repeats: int) -> tuple[float, object]:
 
 @contextmanager
 def _feasibility_one_by_one():
-    """The sampler's feasibility filter as the executor's rule applied to one candidate at a time."""
+    """The sampler's feasibility filter (touches) and pinch depths as the executor's rules
+    applied to one candidate at a time."""
     import actor_drake.planning.nbt as nbt
     from actor_drake.actions.action_plan import touch_line
     from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig, MotionRejected
@@ -67,12 +68,21 @@ def _feasibility_one_by_one():
                 pass
         return executable
 
-    original = nbt.executable_touch_travel_m
-    nbt.executable_touch_travel_m = one_by_one
+    def pinches_one_by_one(starts, yaws, depths, bbox, height_m):
+        from actor_drake.actions.action_plan import pinch_depth_m
+        from actor_drake.actions.types import PinchAction
+
+        box = Aabb([*bbox.min_xy_m, 0.0], [*bbox.max_xy_m, height_m])
+        envelope = GripperEnvelope(*DEFAULT_GRIPPER.body_box_G(), DEFAULT_GRIPPER)
+        return np.array([pinch_depth_m(PinchAction(start, yaw_rad=float(yaw), depth_m=float(depth)), box, envelope,
+                                       MotionConfig()) for start, yaw, depth in zip(starts, yaws, depths)])
+
+    originals = nbt.executable_touch_travel_m, nbt.executable_pinch_depth_m
+    nbt.executable_touch_travel_m, nbt.executable_pinch_depth_m = one_by_one, pinches_one_by_one
     try:
         yield
     finally:
-        nbt.executable_touch_travel_m = original
+        nbt.executable_touch_travel_m, nbt.executable_pinch_depth_m = originals
 
 
 def _cylinder(grid) -> VoxelWorld:
@@ -135,7 +145,7 @@ def main() -> None:
     sampling_s, _ = _timed(lambda: sample_candidates(rng, grid.bbox, 100, grid.config.height_m), 15)
     print(f"\nwhole decision, 1 cm grid, 100 candidates (expected model): {whole_s * 1e3:.2f} ms "
           f"(sampling feasible candidates {sampling_s * 1e3:.2f} ms), target {TARGET_S * 1e3:.0f} ms: "
-          f"{'MET' if whole_s <= TARGET_S else 'MISSED'}; baseline, feasibility one candidate at a time: "
+          f"{'MET' if whole_s <= TARGET_S else 'MISSED'}; baseline, feasibility and depths one candidate at a time: "
           f"{one_by_one_s * 1e3:.1f} ms ({one_by_one_s / whole_s:.0f} x)")
 
     candidates = sample_candidates(np.random.default_rng(2), grid.bbox, 100, grid.config.height_m)
