@@ -187,7 +187,8 @@ def test_a_pinch_that_meets_the_object_with_one_finger_only_does_not_squeeze():
     assert state.finger_touching == (True, False) and not state.squeezing
 
 
-def test_a_pinch_whose_finger_side_meets_the_object_ends_blocked_and_empty():
+@pytest.mark.parametrize("stop_at_m, rays", [(0.025, 8), (0.05, 0)], ids=["inside the box", "outside the box"])
+def test_a_pinch_whose_finger_side_meets_the_object_ends_blocked_and_empty(stop_at_m, rays):
     """Something no taxel senses (a finger's side on a shoulder) stops the closing: the
     result says so, so the planner does not choose the same pinch again."""
     from actor_drake.actions.types import PinchAction
@@ -198,12 +199,26 @@ def test_a_pinch_whose_finger_side_meets_the_object_ends_blocked_and_empty():
     action = stamped(PinchAction(start_W=[0.0, 0.0, 0.2], yaw_rad=0.0, depth_m=0.1), 1)
     state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.CLOSING,))  # nothing under the tips
     q_arm = np.array([*state.motion.pose_at(t).p_WG, 0.0, 0.0, 0.0])
-    state = sequencer.step(state, ExecutorInputs(t + 0.002, action, frame(), q_arm, np.full(2, 0.06),
-                                                 unsensed_force_n=5.0))
+    period = sequencer.settings.period_s
+    while state.fingers[0].at(t)[0] > stop_at_m:  # the fingers close on nothing so far
+        t = round(t + period, 9)
+        state = sequencer.step(state, ExecutorInputs(t, action, frame(), q_arm,
+                                                     np.array([ramp.at(t)[0] for ramp in state.fingers])))
+    q_fingers = np.array([ramp.at(t + period)[0] for ramp in state.fingers])
+    state = sequencer.step(state, ExecutorInputs(t + period, action, frame(), q_arm, q_fingers, unsensed_force_n=5.0))
     assert state.phase == Phase.SETTLE and state.blocked and "no taxel senses" in state.note
-    state, t = run_until(sequencer, state, t + 0.002, frame(), action, (Phase.DONE,))
-    assert state.result.outcome == Outcome.MISS and state.result.blocked
-    assert state.result.to_dict()["blocked"] is True
+    state, t = run_until(sequencer, state, t + period, frame(), action, (Phase.DONE,))
+    result = state.result
+    assert result.outcome == Outcome.MISS and result.blocked and result.to_dict()["blocked"] is True
+    # Where it was blocked: along both inner pads' lower edges (4 taxels a row), from the
+    # open fingers to where they stopped (inside the object's box) and a little past,
+    # below every taxel ray.
+    assert result.blocked_ray_origins_W.shape == result.blocked_ray_ends_W.shape == (rays, 3)
+    if not rays:
+        return  # stopped outside the object's box: not what met the object
+    assert result.blocked_ray_ends_W[:, 2].max() < result.ray_origins_W[:, 2].min()
+    inward = np.abs(result.blocked_ray_ends_W[:, 0]) < np.abs(result.blocked_ray_origins_W[:, 0])
+    assert inward.all()
 
 
 def test_a_touch_that_meets_its_object_is_not_blocked():

@@ -136,3 +136,22 @@ def test_voxel_world_from_a_mesh_matches_the_analytic_cylinder():
     centers = grid.cell_centers_W()[from_mesh & ~analytic]
     outside_by = np.maximum(np.hypot(centers[:, 0], centers[:, 1]) - 0.035, centers[:, 2] - 0.12)
     assert outside_by.max() <= 0.5 * np.sqrt(3.0) * 0.01 + 1e-6
+
+
+def test_a_blocked_motion_teaches_the_grid_where_it_was_blocked_only_when_asked():
+    from actor_drake.actions.types import ActionResult, Outcome, TouchAction
+
+    action = TouchAction(np.array([0.1, 0.0, 0.1]), np.array([-1.0, 0.0, 0.0]), 0.1)
+    result = ActionResult(action, Outcome.MISS, ray_origins_W=np.array([[0.1, 0.0, 0.105]]),
+                          ray_ends_W=np.array([[0.06, 0.0, 0.105]]), ray_hit=np.array([False]), blocked=True,
+                          blocked_ray_origins_W=np.array([[0.1, 0.0, 0.085]]),
+                          blocked_ray_ends_W=np.array([[0.057, 0.0, 0.085]]))
+    def p_at(grid, x_m):
+        cell, _ = grid.geometry.cell_of(np.array([[x_m, 0.0, 0.085]]))
+        return grid.probabilities().reshape(-1)[cell[0]]
+
+    learned, plain = make_grid([[-0.05, -0.05], [0.05, 0.05]]), make_grid([[-0.05, -0.05], [0.05, 0.05]])
+    learned.integrate_result(result)
+    plain.integrate_result(result, blocked_rays=False)
+    assert p_at(learned, 0.0565) > 0.5 and p_at(learned, 0.085) < 0.5  # blocked there, free before it
+    assert p_at(plain, 0.0565) == pytest.approx(0.5) and p_at(plain, 0.085) == pytest.approx(0.5)

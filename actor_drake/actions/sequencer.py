@@ -24,7 +24,7 @@ from actor_drake.actions.motion import (Aabb, CartesianPath, GripperEnvelope, Gr
                                         MotionConfig, MotionRejected, wrap_angle)
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
-from actor_drake.tactile.layout import FINGERS
+from actor_drake.tactile.layout import FINGERS, PADS
 from actor_drake.values import SharedOnCopy
 
 if TYPE_CHECKING:
@@ -70,6 +70,9 @@ class ExecutorConfig:
 LEADING_PAD = LEADING_PAD_KEY
 TIP_PADS = (("left", "tip"), ("right", "tip"))
 INNER_PADS = (("left", "inner"), ("right", "inner"))
+#: A blocked motion's rays end this far past the sweeping pad's lower edge (see
+#: ``ActionSequencer._blocked_rays``): what stopped the gripper is just ahead of it.
+BLOCKED_RAY_OVERSHOOT_M = 0.003
 
 
 class Phase(str, enum.Enum):
@@ -583,11 +586,53 @@ class ActionSequencer:
             hits.append(hit)
         points, normals = points[in_contact], normals[in_contact]
         outcome = Outcome.CONTACT if len(points) else Outcome.MISS
+        blocked_origins, blocked_ends = self._blocked_rays(state, inputs) if state.blocked else (np.zeros((0, 3)),) * 2
         return ActionResult(
             state.action, outcome, contact_points_W=points, contact_normals_W=normals,
             ray_origins_W=np.concatenate(origins) if origins else np.zeros((0, 3)),
             ray_ends_W=np.concatenate(ends) if ends else np.zeros((0, 3)),
-            ray_hit=np.concatenate(hits) if hits else np.zeros(0, dtype=bool), blocked=state.blocked)
+            ray_hit=np.concatenate(hits) if hits else np.zeros(0, dtype=bool), blocked=state.blocked,
+            blocked_ray_origins_W=blocked_origins, blocked_ray_ends_W=blocked_ends)
+
+    def _blocked_rays(self, state: ExecutorState, inputs: ExecutorInputs) -> tuple[np.ndarray, np.ndarray]:
+        """Where a blocked motion most likely met the object: along the lower edge of each
+        pad that led it (a touch's outer pad; a closing's inner pads), from where its sweep
+        began to ``BLOCKED_RAY_OVERSHOOT_M`` past where it stopped. The soft pads leave their
+        rims and the finger's web below them unsensed, and on a shoulder or a flare that
+        widens downwards that lowest strip meets the object first (bottle_2: 8 of 13 random
+        touches and every pinch at its neck blocked so, by the finger's web, measured on
+        the contact results). Empty for a descent (its tips lead) or a pad that did not
+        move; a pad that stopped outside the object's box was not what met the object."""
+        origins, ends = [], []
+        pads = (LEADING_PAD,) if isinstance(state.action, TouchAction) else INNER_PADS
+        for pad in pads:
+            start = state.recording.sweep_start_W.get(pad)
+            if start is None:
+                continue
+            end = state.recording.sweep_end_W.get(pad)
+            end = self._taxels_W(inputs, pad) if end is None else end
+            travel = end.mean(axis=0) - start.mean(axis=0)
+            if np.linalg.norm(travel) < 1e-3:
+                continue
+            direction = (state.plan.direction_W if isinstance(state.action, TouchAction)
+                         else travel / np.linalg.norm(travel))
+            drop = self._pad_edge_below_lowest_row_m(pad)
+            lowest = [points[points[:, 2] <= points[:, 2].min() + 1e-3] - [0.0, 0.0, drop] for points in (start, end)]
+            stop = lowest[1] + BLOCKED_RAY_OVERSHOOT_M * np.asarray(direction, dtype=float)
+            if not self._obstacle.inflated(BLOCKED_RAY_OVERSHOOT_M).contains(stop.mean(axis=0)):
+                continue  # the object lies in its box: the other finger, off-centre, met it
+            origins.append(lowest[0])
+            ends.append(stop)
+        if not origins:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.concatenate(origins), np.concatenate(ends)
+
+    def _pad_edge_below_lowest_row_m(self, pad: tuple[str, str]) -> float:
+        """How far the pad's lower edge lies below its lowest row of taxels (fingers down)."""
+        centres_G, _ = self._geometry.taxels_G(0.0)[pad]
+        layout = next(p for p in PADS if p.name == pad[1])
+        pad_center_z = self._geometry.tcp_z_m - self._geometry.pad_center_from_tip_m
+        return float(pad_center_z + layout.size_m[1] / 2.0 - centres_G[:, 2].max())
 
 
 def _adds_contacts(stops, frame) -> bool:

@@ -106,8 +106,9 @@ class ActionResult:
     ``ray_origins_W``/``ray_ends_W`` are the taxel rays it swept (one per taxel of the
     pads involved); a ray with ``ray_hit`` True ended on the surface (its end cell is
     occupied), otherwise the whole segment was observed free. ``blocked``: a motion stopped
-    on something no taxel senses (a finger's side, a pad's rim), so the rays end short of
-    what stopped them.
+    on something no taxel senses (a finger's web, a pad's rim), so the rays end short of
+    what stopped them; ``blocked_ray_origins_W``/``blocked_ray_ends_W`` then say where it
+    most likely was (along the leading pads' lower edges; each ends on it, a hit).
     """
 
     action: TouchAction | PinchAction
@@ -121,6 +122,8 @@ class ActionResult:
     wall_duration_s: float = 0.0
     reason: str = ""
     blocked: bool = False
+    blocked_ray_origins_W: np.ndarray = field(default_factory=_empty3)
+    blocked_ray_ends_W: np.ndarray = field(default_factory=_empty3)
 
     def to_dict(self) -> dict:
         return {

@@ -257,9 +257,16 @@ class OccupancyGrid:
         self.integrate_scan(hit_cells, miss_cells)
         return hit_cells, miss_cells
 
-    def integrate_result(self, result) -> tuple[np.ndarray, np.ndarray]:
-        """Integrate an :class:`~actor_drake.actions.types.ActionResult` (its rays and contacts)."""
-        return self.integrate_rays(result.ray_origins_W, result.ray_ends_W, result.ray_hit, result.contact_points_W)
+    def integrate_result(self, result, *, blocked_rays: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate an :class:`~actor_drake.actions.types.ActionResult` (its rays and contacts,
+        and, with ``blocked_rays``, the rays of a blocked motion, each ending in a hit)."""
+        origins, ends, hits = result.ray_origins_W, result.ray_ends_W, result.ray_hit
+        blocked_origins = getattr(result, "blocked_ray_origins_W", None)
+        if blocked_rays and blocked_origins is not None and len(blocked_origins):
+            origins = np.concatenate([np.reshape(origins, (-1, 3)), blocked_origins])
+            ends = np.concatenate([np.reshape(ends, (-1, 3)), result.blocked_ray_ends_W])
+            hits = np.concatenate([np.reshape(hits, -1), np.ones(len(blocked_origins), dtype=bool)])
+        return self.integrate_rays(origins, ends, hits, result.contact_points_W)
 
 
 def make_grid(bbox, config: OccupancyGridConfig | None = None) -> OccupancyGrid:

@@ -71,6 +71,10 @@ class PlannerConfig(SharedOnCopy):
     #: inner pads through free space only, so the gain that chose it stays, and NBT chose
     #: it again (bottle_2, seed 1: 15 blocked pinches in a row).
     avoid_blocked_radius_m: float = 0.02
+    #: The grid learns where a blocked motion met the object (the rays along the leading
+    #: pads' lower edges, ending in a hit; ActionResult.blocked_ray_*). False: a blocked
+    #: motion's taxel rays only (free up to where it stopped), as the paper's sensor model.
+    learn_from_blocked: bool = True
 
     def __post_init__(self):
         if self.strategy not in STRATEGIES:
@@ -138,7 +142,7 @@ class _GridTrackingPlanner:
 
     def update(self, result: ActionResult) -> None:
         """Integrate one finished action: its swept rays and contacts update the grid."""
-        self.grid.integrate_result(result)
+        self.grid.integrate_result(result, blocked_rays=self.config.learn_from_blocked)
         if result.outcome == Outcome.CONTACT:
             self.num_tactile_points += int(len(result.contact_points_W))
         elif result.blocked:
