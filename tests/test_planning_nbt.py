@@ -95,12 +95,13 @@ def test_candidates_whose_rays_miss_the_grid_gain_nothing(model):
     np.testing.assert_array_equal(expected_information_gain(make_grid(BOX), [far_away, far_away], model), [0.0, 0.0])
 
 
+@pytest.mark.parametrize("blocking_edges", [False, True], ids=["whole sweeps", "blocking edges"])
 @pytest.mark.parametrize("model", MEASUREMENT_MODELS)
-def test_vectorised_gain_equals_brute_force_and_the_planner_picks_its_argmax(model):
+def test_vectorised_gain_equals_brute_force_and_the_planner_picks_its_argmax(model, blocking_edges):
     grid = _explored_grid()
     assert np.count_nonzero(grid.probabilities() > 0.5) > 20  # some rays are expected to stop
-    decision = choose_next_best_touch(np.random.default_rng(11), grid, 60, model=model)
-    brute = expected_information_gain_brute_force(grid, decision.candidates, model)
+    decision = choose_next_best_touch(np.random.default_rng(11), grid, 60, model=model, blocking_edges=blocking_edges)
+    brute = expected_information_gain_brute_force(grid, decision.candidates, model, blocking_edges=blocking_edges)
     np.testing.assert_allclose(decision.gains_bits, brute, rtol=1e-9, atol=1e-9)
     assert decision.best == int(np.argmax(brute))
     assert np.ptp(brute) > 0.5  # the comparison is not between equal numbers
@@ -347,3 +348,25 @@ def test_the_planners_pinch_depths_are_the_executors_to_the_last_bit():
                                            box.inflated(config.clearance_m)))
     assert np.array_equal(together, one_by_one)
     assert 0 < np.count_nonzero(together < np.minimum(depths, starts[:, 2] - config.table_clearance_m)) < n  # both cases
+
+
+def test_a_finger_whose_lower_edge_would_meet_an_occupied_cell_first_sweeps_no_further():
+    """A touch at the height of a neck above a wide shoulder: its pad's rays pass over the
+    shoulder's occupied cells, but the pad's lower edge meets them, and the executor stops
+    there; with blocking edges the predicted sweep ends there too, so it gains less."""
+    from actor_drake.planning.sensor_model import touch_edge_rays, touch_rays
+
+    grid = make_grid(BOX)
+    start, direction, travel = np.array([[0.1, 0.0, 0.1]]), np.array([[-1.0, 0.0, 0.0]]), np.array([0.15])
+    edge = touch_edge_rays(start, direction, travel)
+    rays = touch_rays(start, direction, travel)
+    assert edge.origins_W[:, 2].max() < rays.origins_W[:, 2].min()  # the edge lies below every taxel
+    # An occupied cell on the edge's path, [0.01, 0.02] m in x (entered 8 cm along the line),
+    # below the taxel rays' cells.
+    cell, _ = grid.geometry.cell_of(edge.origins_W[1:2] + [-0.085, 0.0, -0.001])
+    grid.log_odds.reshape(-1)[cell] = 3.0
+    touch = TouchAction(start[0], direction[0], float(travel[0]))
+    whole = expected_information_gain(grid, [touch])[0]
+    blocked = expected_information_gain(grid, [touch], blocking_edges=True)[0]
+    shorter = expected_information_gain(grid, [TouchAction(start[0], direction[0], 0.08)])[0]
+    assert blocked == pytest.approx(shorter, rel=1e-12) and 0.0 < blocked < whole

@@ -24,7 +24,7 @@ from actor_drake.actions.motion import (Aabb, CartesianPath, GripperEnvelope, Gr
                                         MotionConfig, MotionRejected, wrap_angle)
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
-from actor_drake.tactile.layout import FINGERS, PADS
+from actor_drake.tactile.layout import FINGERS
 from actor_drake.values import SharedOnCopy
 
 if TYPE_CHECKING:
@@ -616,7 +616,8 @@ class ActionSequencer:
                 continue
             direction = (state.plan.direction_W if isinstance(state.action, TouchAction)
                          else travel / np.linalg.norm(travel))
-            drop = self._pad_edge_below_lowest_row_m(pad)
+            centres_G, _ = self._geometry.taxels_G(0.0)[pad]
+            drop = float(self._geometry.pad_lower_edge_G(0.0, pad)[0, 2] - centres_G[:, 2].max())
             lowest = [points[points[:, 2] <= points[:, 2].min() + 1e-3] - [0.0, 0.0, drop] for points in (start, end)]
             stop = lowest[1] + BLOCKED_RAY_OVERSHOOT_M * np.asarray(direction, dtype=float)
             if not self._obstacle.inflated(BLOCKED_RAY_OVERSHOOT_M).contains(stop.mean(axis=0)):
@@ -626,13 +627,6 @@ class ActionSequencer:
         if not origins:
             return np.zeros((0, 3)), np.zeros((0, 3))
         return np.concatenate(origins), np.concatenate(ends)
-
-    def _pad_edge_below_lowest_row_m(self, pad: tuple[str, str]) -> float:
-        """How far the pad's lower edge lies below its lowest row of taxels (fingers down)."""
-        centres_G, _ = self._geometry.taxels_G(0.0)[pad]
-        layout = next(p for p in PADS if p.name == pad[1])
-        pad_center_z = self._geometry.tcp_z_m - self._geometry.pad_center_from_tip_m
-        return float(pad_center_z + layout.size_m[1] / 2.0 - centres_G[:, 2].max())
 
 
 def _adds_contacts(stops, frame) -> bool:

@@ -43,10 +43,13 @@ from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGrid, binary_
 from actor_drake.planning.raycast import traverse, traverse_reference
 from actor_drake.planning.sensor_model import (
     TaxelRays,
+    action_edge_rays,
     action_rays,
     expected_measurement,
+    pinch_edge_rays,
     pinch_rays,
     reach_probability,
+    touch_edge_rays,
     touch_rays,
 )
 from actor_drake.tactile.layout import DEFAULT_GRIPPER, GripperGeometry
@@ -96,8 +99,19 @@ class CandidateSet(SharedOnCopy):
         """All candidates' taxel rays, grouped by candidate index."""
         touch = touch_rays(self.touch_start_W, self.touch_direction_W, self.touch_travel_m, gripper)
         pinch = pinch_rays(self.pinch_start_W, self.pinch_yaw_rad, self.pinch_depth_m, gripper)
-        return TaxelRays(np.concatenate([touch.origins_W, pinch.origins_W]), np.concatenate([touch.ends_W, pinch.ends_W]),
-                         np.concatenate([touch.action_index, pinch.action_index + self.num_touches]))
+        return _joined(touch, pinch, self.num_touches)
+
+    def edge_rays(self, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
+        """The paths of all candidates' leading pads' lower edges (see sensor_model)."""
+        touch = touch_edge_rays(self.touch_start_W, self.touch_direction_W, self.touch_travel_m, gripper)
+        pinch = pinch_edge_rays(self.pinch_start_W, self.pinch_yaw_rad, self.pinch_depth_m, gripper)
+        return _joined(touch, pinch, self.num_touches)
+
+
+def _joined(touch: TaxelRays, pinch: TaxelRays, num_touches: int) -> TaxelRays:
+    return TaxelRays(np.concatenate([touch.origins_W, pinch.origins_W]), np.concatenate([touch.ends_W, pinch.ends_W]),
+                     np.concatenate([touch.action_index, pinch.action_index + num_touches]),
+                     np.concatenate([touch.finger, pinch.finger]))
 
 
 def _sample_touch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, space: ActionSpaceConfig,
@@ -220,23 +234,65 @@ def _max_per_pair(action: np.ndarray, cell: np.ndarray, num_cells: int, values: 
     return key[starts] // num_cells, key[starts] % num_cells, np.maximum.reduceat(values[order], starts)
 
 
+def _edge_stops_m(p: np.ndarray, grid: OccupancyGrid, edges: TaxelRays, num_candidates: int,
+                  occupied_threshold: float) -> np.ndarray:
+    """How far each candidate's finger (``(num_candidates, 2)``, metres) moves before its
+    pad's lower edge enters a cell believed occupied (p above ``occupied_threshold``);
+    infinity where it does not."""
+    stops = np.full((num_candidates, 2), np.inf)
+    traversal = traverse(edges.origins_W, edges.ends_W, grid.geometry)
+    occupied = p[traversal.cell_index] > occupied_threshold
+    ray = traversal.ray_index[occupied]
+    np.minimum.at(stops, (edges.action_index[ray], edges.finger[ray]), traversal.t_enter_m[occupied])
+    return stops
+
+
+def _visits_before_edge_stops(traversal, rays: TaxelRays, stops: np.ndarray) -> np.ndarray:
+    """Which visits of the taxel rays' ``traversal`` come before their finger stops (the
+    descent's rays, finger -1, are never stopped by an edge)."""
+    finger = rays.finger[traversal.ray_index]
+    stop = stops[rays.action_index[traversal.ray_index], np.maximum(finger, 0)]
+    return (finger < 0) | (traversal.t_enter_m < stop)
+
+
+def _kept(traversal, mask: np.ndarray):
+    from actor_drake.planning.raycast import Traversal
+
+    return Traversal(traversal.ray_index[mask], traversal.cell_index[mask], traversal.t_enter_m[mask],
+                     traversal.t_exit_m[mask], traversal.num_rays)
+
+
 def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Sequence[TouchAction | PinchAction],
                               model: str = "expected", occupied_threshold: float = 0.5,
-                              gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
+                              gripper: GripperGeometry = DEFAULT_GRIPPER, *, blocking_edges: bool = False) -> np.ndarray:
     """Expected information gain (bits) of every candidate, ``(len(candidates),)``, in one batch.
 
-    ``occupied_threshold`` is used by the ``"most_likely"`` model only."""
+    ``occupied_threshold`` is used by the ``"most_likely"`` model, and by ``blocking_edges``:
+    a finger's taxel rays end where its pad's unsensed lower edge (a touch's leading pad, a
+    pinch's closing pads) would enter a cell believed occupied, as the executor stops
+    there (a blocked motion)."""
     _check_model(model)
-    rays = candidates.rays(gripper) if isinstance(candidates, CandidateSet) else action_rays(list(candidates), gripper)
+    is_set = isinstance(candidates, CandidateSet)
+    rays = candidates.rays(gripper) if is_set else action_rays(list(candidates), gripper)
     p = probability(grid.log_odds.reshape(-1))
     gain_if_hit, gain_if_miss = _cell_gains(grid)
+    if blocking_edges:
+        edges = candidates.edge_rays(gripper) if is_set else action_edge_rays(list(candidates), gripper)
+        stops = _edge_stops_m(p, grid, edges, len(candidates), occupied_threshold)
+        traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry)
+        traversal = _kept(traversal, _visits_before_edge_stops(traversal, rays, stops))
+    else:
+        traversal = None
     if model == "most_likely":
-        scan = expected_measurement(p, grid.geometry, rays.origins_W, rays.ends_W, occupied_threshold)
+        if traversal is None:
+            traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry)
+        scan = expected_measurement(p, grid.geometry, rays.origins_W, rays.ends_W, occupied_threshold, traversal)
         action, cell, hit = _max_per_pair(rays.action_index[scan.visit_ray], scan.visit_cell, grid.num_cells,
                                           scan.visit_hit)  # a hit wins over a miss
         gain = np.where(hit, gain_if_hit[cell], gain_if_miss[cell])
     else:
-        traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry, distances=False)
+        if traversal is None:
+            traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry, distances=False)
         action, cell, reach = _max_per_pair(rays.action_index[traversal.ray_index], traversal.cell_index,
                                             grid.num_cells, reach_probability(p, traversal))
         gain = reach * (p[cell] * gain_if_hit[cell] + (1.0 - p[cell]) * gain_if_miss[cell])
@@ -245,7 +301,8 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
 
 def expected_information_gain_brute_force(grid: OccupancyGrid, candidates: CandidateSet | Sequence[TouchAction | PinchAction],
                                           model: str = "expected", occupied_threshold: float = 0.5,
-                                          gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
+                                          gripper: GripperGeometry = DEFAULT_GRIPPER, *,
+                                          blocking_edges: bool = False) -> np.ndarray:
     """The same gains by the definitions, one candidate at a time, walking each ray cell by
     cell (reference traversal). ``"most_likely"``: build the expected scan, apply it to a copy
     of the grid and take the drop of the whole grid's entropy. ``"expected"``: carry the
@@ -258,7 +315,23 @@ def expected_information_gain_brute_force(grid: OccupancyGrid, candidates: Candi
     for candidate in candidates:
         rays = action_rays([candidate], gripper)
         traversal = traverse_reference(rays.origins_W, rays.ends_W, grid.geometry)
-        ray_cells = [traversal.cell_index[traversal.ray_index == r] for r in range(len(rays))]
+        stop_m = {0: np.inf, 1: np.inf}
+        if blocking_edges:
+            edges = action_edge_rays([candidate], gripper)
+            edge_traversal = traverse_reference(edges.origins_W, edges.ends_W, grid.geometry)
+            for r in range(len(edges)):
+                for cell, t in zip(edge_traversal.cell_index[edge_traversal.ray_index == r],
+                                   edge_traversal.t_enter_m[edge_traversal.ray_index == r]):
+                    if p[cell] > occupied_threshold:
+                        finger = int(edges.finger[r])
+                        stop_m[finger] = min(stop_m[finger], float(t))
+                        break
+        ray_cells = []
+        for r in range(len(rays)):
+            mine = traversal.ray_index == r
+            cells, enters = traversal.cell_index[mine], traversal.t_enter_m[mine]
+            finger = int(rays.finger[r])
+            ray_cells.append(cells if finger < 0 else cells[enters < stop_m[finger]])
         if model == "most_likely":
             hits, misses = set(), set()
             for cells in ray_cells:
@@ -333,13 +406,14 @@ def choose_next_best_touch(rng: np.random.Generator, grid: OccupancyGrid, n_cand
                            space: ActionSpaceConfig = ActionSpaceConfig(), model: str = "expected",
                            occupied_threshold: float = 0.5, gripper: GripperGeometry = DEFAULT_GRIPPER, *,
                            blocked: Sequence[TouchAction | PinchAction] = (),
-                           blocked_radius_m: float = 0.0) -> NbtDecision:
+                           blocked_radius_m: float = 0.0, blocking_edges: bool = False) -> NbtDecision:
     """Sample ``n_candidates`` actions around the grid's box and pick the largest expected gain
     (the first one on ties), leaving out candidates that repeat a ``blocked`` action (see
     :func:`near_blocked`) unless all do. A blocked action's rays end short of what stopped
     it, so the grid keeps the gain that drew the planner there, and it would be chosen again."""
     candidates = sample_candidates(rng, grid.bbox, n_candidates, grid.config.height_m, space)
-    gains = expected_information_gain(grid, candidates, model, occupied_threshold, gripper)
+    gains = expected_information_gain(grid, candidates, model, occupied_threshold, gripper,
+                                      blocking_edges=blocking_edges)
     excluded = near_blocked(candidates, blocked, blocked_radius_m)
     if excluded.all():
         excluded[:] = False

@@ -75,6 +75,11 @@ class PlannerConfig(SharedOnCopy):
     #: pads' lower edges, ending in a hit; ActionResult.blocked_ray_*). False: a blocked
     #: motion's taxel rays only (free up to where it stopped), as the paper's sensor model.
     learn_from_blocked: bool = True
+    #: The virtual sensor stops a finger's taxel rays where its pad's unsensed lower edge
+    #: would enter a cell believed occupied (``occupied_threshold``), as the executor stops
+    #: a blocked motion there (nbt.expected_information_gain). False: the paper's sensor,
+    #: whose rays always sweep their whole length.
+    blocking_edges: bool = True
 
     def __post_init__(self):
         if self.strategy not in STRATEGIES:
@@ -169,7 +174,8 @@ class NbtStrategy(_GridTrackingPlanner):
         self.last_decision = choose_next_best_touch(rng, self.grid, self.config.n_nbt, self.config.action_space,
                                                     self.config.measurement_model, self.config.occupied_threshold,
                                                     blocked=self.blocked_actions,
-                                                    blocked_radius_m=self.config.avoid_blocked_radius_m)
+                                                    blocked_radius_m=self.config.avoid_blocked_radius_m,
+                                                    blocking_edges=self.config.blocking_edges)
         return self.last_decision.action
 
 

@@ -41,11 +41,14 @@ from actor_drake.tactile.layout import DEFAULT_GRIPPER, GripperGeometry
 
 @dataclass(frozen=True, eq=False)
 class TaxelRays:
-    """Ray segments ``origins_W[r] -> ends_W[r]`` and the index of the action that casts each."""
+    """Ray segments ``origins_W[r] -> ends_W[r]``, the index of the action that casts each,
+    and which of its fingers moves it (``finger``: 0 for a touch's leading finger, 0 and 1
+    for a pinch's closing fingers, -1 for a pinch's descent; None where not needed)."""
 
     origins_W: np.ndarray
     ends_W: np.ndarray
     action_index: np.ndarray
+    finger: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.origins_W)
@@ -76,6 +79,30 @@ def _touch_taxels_from_pad_center_G(gripper: GripperGeometry) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
+def _touch_edge_from_pad_center_G(gripper: GripperGeometry) -> np.ndarray:
+    """The left outer pad's lower edge (see GripperGeometry.pad_lower_edge_G) relative to
+    its centre, in G."""
+    pad_center_G = gripper.pad_frames_G(0.0)[("left", "outer")][:3, 3]
+    offsets = gripper.pad_lower_edge_G(0.0, ("left", "outer")) - pad_center_G
+    offsets.setflags(write=False)
+    return offsets
+
+
+@functools.lru_cache(maxsize=8)
+def _pinch_edges_from_tcp_G(gripper: GripperGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inner pads' lower edges open and closed relative to the TCP, in G (left then
+    right), and each point's finger (0 left, 1 right)."""
+    tcp_G = np.array([0.0, 0.0, gripper.tcp_z_m])
+    fingers = ("left", "right")
+    opened = np.concatenate([gripper.pad_lower_edge_G(gripper.stroke_m, (f, "inner")) for f in fingers]) - tcp_G
+    closed = np.concatenate([gripper.pad_lower_edge_G(0.0, (f, "inner")) for f in fingers]) - tcp_G
+    finger = np.repeat([0, 1], len(opened) // 2)
+    for array in (opened, closed, finger):
+        array.setflags(write=False)
+    return opened, closed, finger
+
+
+@functools.lru_cache(maxsize=8)
 def _pinch_taxels_from_tcp_G(gripper: GripperGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fingertip taxels (open), inner-pad taxels open and closed, relative to the TCP, in G."""
     tcp_G = np.array([0.0, 0.0, gripper.tcp_z_m])
@@ -99,7 +126,20 @@ def touch_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry = DE
     origins = _place(R_WG, taxels_G, start)
     per_action = len(taxels_G)
     ends = origins + np.repeat(direction * travel[:, None], per_action, axis=0)
-    return TaxelRays(origins, ends, np.repeat(np.arange(len(start)), per_action))
+    return TaxelRays(origins, ends, np.repeat(np.arange(len(start)), per_action),
+                     np.zeros(len(origins), dtype=np.int64))
+
+
+def touch_edge_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
+    """The paths of a batch of touches' leading-pad lower edges (finger 0), as
+    :func:`touch_rays` casts the taxels'."""
+    start = np.asarray(start_W, dtype=np.float64).reshape(-1, 3)
+    direction = np.asarray(direction_W, dtype=np.float64).reshape(-1, 3)
+    travel = np.broadcast_to(np.asarray(max_travel_m, dtype=np.float64), (len(start),))
+    edge_G = _touch_edge_from_pad_center_G(gripper)
+    origins = _place(rotation_fingers_down_WG(np.arctan2(direction[:, 1], direction[:, 0])), edge_G, start)
+    ends = origins + np.repeat(direction * travel[:, None], len(edge_G), axis=0)
+    return TaxelRays(origins, ends, np.repeat(np.arange(len(start)), len(edge_G)), np.zeros(len(origins), dtype=np.int64))
 
 
 def pinch_rays(start_W, yaw_rad, depth_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
@@ -117,7 +157,19 @@ def pinch_rays(start_W, yaw_rad, depth_m, gripper: GripperGeometry = DEFAULT_GRI
                               _place(R_WG, inner_open_G, bottom).reshape(n, n_inner, 3)], axis=1)
     ends = np.concatenate([_place(R_WG, tips_G, bottom).reshape(n, n_tips, 3),
                            _place(R_WG, inner_closed_G, bottom).reshape(n, n_inner, 3)], axis=1)
-    return TaxelRays(origins.reshape(-1, 3), ends.reshape(-1, 3), np.repeat(np.arange(n), n_tips + n_inner))
+    finger = np.tile(np.r_[np.full(n_tips, -1), np.repeat([0, 1], n_inner // 2)], n)
+    return TaxelRays(origins.reshape(-1, 3), ends.reshape(-1, 3), np.repeat(np.arange(n), n_tips + n_inner), finger)
+
+
+def pinch_edge_rays(start_W, yaw_rad, depth_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
+    """The closing paths of a batch of pinches' inner-pad lower edges (finger 0 left, 1 right)."""
+    start = np.asarray(start_W, dtype=np.float64).reshape(-1, 3)
+    n = len(start)
+    R_WG = rotation_fingers_down_WG(np.broadcast_to(np.asarray(yaw_rad, dtype=np.float64), (n,)))
+    bottom = start - np.broadcast_to(np.asarray(depth_m, dtype=np.float64), (n,))[:, None] * np.array([0.0, 0.0, 1.0])
+    opened_G, closed_G, finger = _pinch_edges_from_tcp_G(gripper)
+    return TaxelRays(_place(R_WG, opened_G, bottom), _place(R_WG, closed_G, bottom),
+                     np.repeat(np.arange(n), len(opened_G)), np.tile(finger, n))
 
 
 def action_rays(actions: Sequence[TouchAction | PinchAction], gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
@@ -140,12 +192,35 @@ def action_rays(actions: Sequence[TouchAction | PinchAction], gripper: GripperGe
                           np.array([a.depth_m for a in pinches]), gripper)
         parts.append((rays, np.asarray(pinch_ids)))
     if not parts:
-        return TaxelRays(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64))
+        return TaxelRays(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
     origins = np.concatenate([r.origins_W for r, _ in parts])
     ends = np.concatenate([r.ends_W for r, _ in parts])
     index = np.concatenate([ids[r.action_index] for r, ids in parts])
+    finger = np.concatenate([r.finger for r, _ in parts])
     order = np.argsort(index, kind="stable")
-    return TaxelRays(origins[order], ends[order], index[order])
+    return TaxelRays(origins[order], ends[order], index[order], finger[order])
+
+
+def action_edge_rays(actions: Sequence[TouchAction | PinchAction], gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
+    """:func:`touch_edge_rays` and :func:`pinch_edge_rays` of a mixed list of actions."""
+    actions = list(actions)
+    parts = []
+    for kind, make in ((TouchAction, lambda a: touch_edge_rays(np.array([x.start_W for x in a]),
+                                                               np.array([x.direction_W for x in a]),
+                                                               np.array([x.max_travel_m for x in a]), gripper)),
+                       (PinchAction, lambda a: pinch_edge_rays(np.array([x.start_W for x in a]),
+                                                               np.array([x.yaw_rad for x in a]),
+                                                               np.array([x.depth_m for x in a]), gripper))):
+        ids = np.array([i for i, a in enumerate(actions) if isinstance(a, kind)], dtype=np.int64)
+        if len(ids):
+            parts.append((make([actions[i] for i in ids]), ids))
+    if not parts:
+        return TaxelRays(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    index = np.concatenate([ids[r.action_index] for r, ids in parts])
+    order = np.argsort(index, kind="stable")
+    return TaxelRays(np.concatenate([r.origins_W for r, _ in parts])[order],
+                     np.concatenate([r.ends_W for r, _ in parts])[order], index[order],
+                     np.concatenate([r.finger for r, _ in parts])[order])
 
 
 @dataclass(frozen=True, eq=False)

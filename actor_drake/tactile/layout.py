@@ -134,6 +134,18 @@ class GripperGeometry:
                 frames[(finger, name)] = X
         return frames
 
+    def pad_lower_edge_G(self, opening_m: float, pad: tuple[str, str]) -> np.ndarray:
+        """Points along the lower edge (towards the tip) of the inner or outer pad ``pad``:
+        its lowest row of taxel centres moved down to the pad's rim, ``(cols, 3)`` in G. The
+        strip below the lowest row (the rim, where a soft pad's pressure vanishes, and the
+        finger's web below it) senses nothing, and on a surface that widens downwards it
+        leads the pad."""
+        layout = next(p for p in PADS if p.name == pad[1])
+        centres, _ = self.taxels_G(opening_m)[pad]
+        lowest = centres[centres[:, 2] >= centres[:, 2].max() - 1e-9].copy()
+        lowest[:, 2] = self.tcp_z_m - self.pad_center_from_tip_m + layout.size_m[1] / 2.0
+        return lowest
+
     def taxels_G(self, opening_m: float) -> dict[tuple[str, str], tuple[np.ndarray, np.ndarray]]:
         """Taxel centres and outward normals in G, keyed by (finger, pad name)."""
         layouts = {pad.name: pad for pad in PADS}
