@@ -77,9 +77,11 @@ class PlannerConfig(SharedOnCopy):
     learn_from_blocked: bool = True
     #: The virtual sensor stops a finger's taxel rays where its pad's unsensed lower edge
     #: would enter a cell believed occupied (``occupied_threshold``), as the executor stops
-    #: a blocked motion there (nbt.expected_information_gain). False: the paper's sensor,
-    #: whose rays always sweep their whole length.
-    blocking_edges: bool = True
+    #: a blocked motion there (nbt.expected_information_gain). Off by default (the paper's
+    #: sensor, whose rays sweep their whole length): on bottle_2 (seed 0) it left NBT's
+    #: choices as they were, since a pinch's gain there comes from its descent, whose tips
+    #: sweep the free space around the neck, more than from its closing.
+    blocking_edges: bool = False
 
     def __post_init__(self):
         if self.strategy not in STRATEGIES:
