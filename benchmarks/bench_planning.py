@@ -26,6 +26,7 @@ from actor_drake.planning.nbt import (
     expected_information_gain_brute_force,
     sample_candidates,
 )
+from actor_drake.planning.action_space import ActionSpaceConfig
 from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGridConfig, make_grid
 from actor_drake.planning.planner import PlannerConfig, make_planner
 from actor_drake.planning.raycast import traverse, traverse_reference
@@ -85,8 +86,11 @@ def _feasibility_one_by_one():
         nbt.executable_touch_travel_m, nbt.executable_pinch_depth_m = originals
 
 
+CYLINDER_HEIGHT_M = 0.12
+
+
 def _cylinder(grid) -> VoxelWorld:
-    return VoxelWorld.cylinder(grid.geometry, radius_m=0.035, height_m=0.12)
+    return VoxelWorld.cylinder(grid.geometry, radius_m=0.035, height_m=CYLINDER_HEIGHT_M)
 
 
 def explored_grid(resolution_m: float, n_actions: int = 20, seed: int = 0):
@@ -101,12 +105,18 @@ def exploration(strategy: str, model: str, seed: int, mesh=None, n_actions: int 
     """Distinct surface cells touched and final entropy after ``n_actions`` actions (NBT's
     initial random touches included) in a voxel world: the cylinder, or ``mesh`` voxelised
     under a grid 5 cm taller than it."""
+    # The planner knows the object's box, its height included, as in an episode
+    # (pipeline.diagram): against a box as tall as the grid, the executor's rule would cut
+    # every touch below the grid's top where the gripper body enters the box.
     if mesh is None:
-        planner = make_planner(PlannerConfig(strategy=strategy, measurement_model=model), BOX)
+        config = PlannerConfig(strategy=strategy, measurement_model=model,
+                               action_space=ActionSpaceConfig(box_height_m=CYLINDER_HEIGHT_M))
+        planner = make_planner(config, BOX)
         world = _cylinder(planner.grid)
     else:
-        height = round(float(mesh.bounds[1][2]) + 0.05, 3)
-        config = PlannerConfig(strategy=strategy, measurement_model=model, grid_height_m=height)
+        top = float(mesh.bounds[1][2])
+        config = PlannerConfig(strategy=strategy, measurement_model=model, grid_height_m=round(top + 0.05, 3),
+                               action_space=ActionSpaceConfig(box_height_m=top))
         planner = make_planner(config, BoundingBox2D.from_points(mesh.vertices))
         world = VoxelWorld.from_mesh(planner.grid.geometry, mesh)
     rng = np.random.default_rng(seed)

@@ -145,7 +145,10 @@ def _bench_tables(bench: dict, floor: dict) -> list[str]:
     return lines
 
 
-def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, notes=(), init_weights=None) -> str:
+def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, notes=(), init_weights=None,
+         earlier: tuple[int, float, str] | None = None) -> str:
+    """``earlier``: ``(steps, minutes, what)`` of the training before this run, where the
+    weights it started from do not say (they record their own run only)."""
     import torch
 
     from actor_drake.objects import HELD_OUT_TOLERANCE, TEST_OBJECTS
@@ -172,8 +175,14 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         start = torch.load(init_weights, map_location="cpu", weights_only=False)
         before = {"step": start.get("step") or 0, "elapsed_s": float((start.get("metadata") or {}).get(
             "train_elapsed_s") or 0.0)}
+    earlier_label = (f"on the parametric generator alone (`{init_weights}`, the weights shipped before the "
+                     "generator families)")
+    if earlier is not None:
+        before = {"step": earlier[0], "elapsed_s": 60.0 * earlier[1]}
+        earlier_label = earlier[2]
     total_steps = step + before.get("step", 0)
     total_h = (elapsed_s + before.get("elapsed_s", 0.0)) / 3600
+    phase = "phase 3" if earlier is None else "the last phase"
     drop_flags = (f" --lr-drop-at {' '.join(map(str, config.lr_drop_steps))} --lr-drop-factor {config.lr_drop_factor:g}"
                   if config.lr_drop_steps else "")
     drops = (f", multiplied by {config.lr_drop_factor:g} at step{'s' if len(config.lr_drop_steps) > 1 else ''} "
@@ -238,7 +247,11 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         f"{data.max_input_points} points, {100 * data.tactile_fraction:.0f} % tactile-like (voxel-grid subsampling "
         f"of what a gripper reaches: above a height drawn from {1e3 * data.tactile_reach_floor_range_m[0]:.0f} to "
         f"{1e3 * data.tactile_reach_floor_range_m[1]:.0f} mm above the table, normal z >= "
-        f"{data.tactile_min_normal_z}, visible from outside), the rest uniform voxel-grid subsampling; "
+        f"{data.tactile_min_normal_z}, visible from outside"
+        + (f"; a {100 * data.tactile_top_only_fraction:.0f} % share of them only above {data.tactile_top_only_floor_range[0]:g} "
+           f"to {data.tactile_top_only_floor_range[1]:g} of the object's height, as NBT's clouds of a wine glass are"
+           if data.tactile_top_only_fraction else "")
+        + "), the rest uniform voxel-grid subsampling; "
         f"Gaussian noise {1e3 * data.input_noise_m:.1f} mm; random yaw; non-uniform scaling by "
         f"{data.anisotropic_scale_range[0]:g} to {data.anisotropic_scale_range[1]:g} along x, y and z and a tilt "
         f"of up to {np.degrees(data.max_tilt_rad):.1f} degrees; input and target normalised by the INPUT's "
@@ -249,19 +262,22 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         f"- **{total_steps} steps of batch {config.batch_size} in all, {total_h:.1f} h of training wall time** on "
         f"{_cpu_name()}, 1 process x {config.num_threads} torch thread on a 2-core machine shared with other jobs "
         f"(so the steps per second vary with the load), torch {meta.get('torch', torch.__version__)}:",
-        f"  - phases 1 and 2: {before.get('step', 0)} steps, {before.get('elapsed_s', 0.0) / 60:.0f} min, on the "
-        f"parametric generator alone (`{init_weights}`, the weights shipped before the generator families);",
-        f"  - phase 3 (this run, `{run}`): {step} steps ({step * config.batch_size:,} samples), "
+        f"  - {'phases 1 and 2' if earlier is None else 'the earlier phases'}: {before.get('step', 0)} steps, "
+        f"{before.get('elapsed_s', 0.0) / 60:.0f} min, {earlier_label};",
+        f"  - {phase} (this run, `{run}`): {step} steps ({step * config.batch_size:,} samples), "
         f"{elapsed_s / 60:.0f} min ({step / max(elapsed_s, 1e-9):.2f} steps/s incl. validation), started from "
-        "phase 2's weights on the data above.",
-        f"- Phase 3, its last command (the earlier ones are in the note below): `actor-drake train --out {run} "
+        f"`{init_weights}` on the data above.",
+        f"- {phase[0].upper() + phase[1:]}, its last command (the earlier ones are in the note below): "
+        f"`actor-drake train --out {run} "
         f"--resume --steps {step} "
         f"--lr {config.learning_rate:g}{drop_flags} --bn-decay-steps {config.bn_decay_steps} --seed {config.seed} "
         f"--threads {config.num_threads} --instances-per-category {data.train_instances_per_category} "
         f"--family-val-instances-per-category {data.family_val_instances_per_category} --scale-augmentation "
         f"{data.anisotropic_scale_range[0]:g} {data.anisotropic_scale_range[1]:g} --max-tilt {data.max_tilt_rad:g} "
-        f"--sliced-wasserstein-weight {config.sliced_wasserstein_weight:g} --export {weights}` "
-        "(`bash scripts/train_shipped_weights.sh` runs all three phases).",
+        f"--sliced-wasserstein-weight {config.sliced_wasserstein_weight:g}"
+        + (f" --tactile-top-only {data.tactile_top_only_fraction:g} {data.tactile_top_only_floor_range[0]:g} "
+           f"{data.tactile_top_only_floor_range[1]:g}" if data.tactile_top_only_fraction else "")
+        + f" --export {weights}` (`bash scripts/train_shipped_weights.sh` runs every phase).",
         f"- Adam (beta1 {config.adam_betas[0]}, beta2 {config.adam_betas[1]}), loss {loss} against the full "
         f"{data.n_points}-point cloud, learning rate {config.learning_rate:g}{drops}, BN decay (TF convention) "
         f"{config.bn_decay_start} -> {config.bn_decay_end} linearly over {config.bn_decay_steps} steps, seed "
@@ -371,6 +387,8 @@ def main(argv=None) -> None:
     parser.add_argument("--note", action="append", default=[], help="a remark added under the deviations")
     parser.add_argument("--init-weights", type=Path, default=None,
                         help="the weights the run started from (default: its config's init_weights)")
+    parser.add_argument("--earlier", nargs=3, default=None, metavar=("STEPS", "MINUTES", "WHAT"),
+                        help="the training before this run (when the weights it started from do not record it)")
     args = parser.parse_args(argv)
     import torch
 
@@ -379,7 +397,8 @@ def main(argv=None) -> None:
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     config = TrainConfig.from_dict(torch.load(args.weights, map_location="cpu", weights_only=False)["train_config"])
     text = card(args.run, args.weights, json.loads(args.bench.read_text()),
-                shipped_validation(args.weights, config), sampling_floor(), args.note, args.init_weights)
+                shipped_validation(args.weights, config), sampling_floor(), args.note, args.init_weights,
+                None if args.earlier is None else (int(args.earlier[0]), float(args.earlier[1]), args.earlier[2]))
     args.out.write_text(text)
     print(f"wrote {args.out}\n\nREADME table:\n{readme_table(json.loads(args.bench.read_text()))}")
 
