@@ -269,7 +269,7 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         f"`{init_weights}` on the data above.",
         f"- {phase[0].upper() + phase[1:]}, its last command (the earlier ones are in the note below): "
         f"`actor-drake train --out {run} "
-        f"--resume --steps {step} "
+        + ("--resume" if earlier is None else f"--init-weights {init_weights}") + f" --steps {step} "
         f"--lr {config.learning_rate:g}{drop_flags} --bn-decay-steps {config.bn_decay_steps} --seed {config.seed} "
         f"--threads {config.num_threads} --instances-per-category {data.train_instances_per_category} "
         f"--family-val-instances-per-category {data.family_val_instances_per_category} --scale-augmentation "
