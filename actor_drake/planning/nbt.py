@@ -14,14 +14,14 @@ models (see :mod:`.sensor_model`):
   scan update (hits win where two rays of the candidate meet).
 
 Why the expectation is the default: in the most likely measurement unknown cells let rays
-through, so long sweeps through unknown free space look most informative and NBT spends its
-actions above and around the object, where nothing is touched. In a voxel world (a cylinder
-of 3.5 cm radius and 12 cm height in a 10 cm box, 30 actions including the initial touches,
-mean of 8 seeds) NBT with the expected model touched 94 distinct surface cells, with the most
-likely model 72, uniform 62 and random 28; the most likely model lowered the grid entropy most,
-which is what it optimises. On voxelised test objects (bottle_1, cup_1, wineglass) the
-expected model touched 1.2 to 3.3 times as many cells as the most likely one and 2 to 7
-times as many as uniform. ``benchmarks/bench_planning.py`` reproduces both comparisons.
+through, so long sweeps through unknown free space look most informative. In voxel worlds
+(``benchmarks/bench_planning.py``: 30 actions including the initial random touches, the
+planner given the object's box as in an episode) NBT with the expected model touched 88
+distinct surface cells of a cylinder (3.5 cm radius, 12 cm tall, mean of 8 seeds), with the
+most likely model 89, uniform 62 and random 57; on voxelised test objects (3 seeds; expected,
+most likely, uniform, random) 120 / 102 / 109 / 125 on bottle_1, 264 / 241 / 92 / 115 on
+cup_1 and 222 / 199 / 40 / 111 on the wine glass: the expected model is ahead of the most
+likely one on the three test objects and level with it on the cylinder.
 
 All candidates' rays are traversed and scored in one batch (:func:`expected_information_gain`);
 :func:`expected_information_gain_brute_force` computes the same numbers by the definitions, one
