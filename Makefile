@@ -8,7 +8,7 @@ OUT ?= out/demo
 setup:
 	bash scripts/setup.sh
 
-# The test suite also needs pytest, Playwright and Debian's chromium (the replay's browser test).
+# The test suite also needs pytest (with pytest-xdist), Playwright and Debian's chromium (the replay's browser test).
 setup-test:
 	bash scripts/setup.sh --test
 
@@ -16,8 +16,9 @@ setup-test:
 run: setup
 	$(VENV)/bin/actor-drake explore --object can --strategy nbt --actions 20 --out $(OUT)
 
+# One pytest worker per core; a module's tests stay on one worker (they share its fixtures).
 test: setup-test
-	ACTOR_DRAKE_REQUIRE_BROWSER=1 $(PY) -m pytest
+	ACTOR_DRAKE_REQUIRE_BROWSER=1 $(PY) -m pytest -n auto --dist loadscope
 
 bench: setup
 	$(PY) -m benchmarks

@@ -133,6 +133,18 @@ def test_binary_ply_with_more_rows_than_its_header(tmp_path, capsys):
 
 # --- values ------------------------------------------------------------------------------------------
 
+@pytest.mark.parametrize("strategies, message", [
+    ("uniform,random", "strategies must include nbt"),
+    ("nbt,greedy", "strategies must include nbt and be among nbt, uniform, random, got nbt, greedy"),
+    ("nbt,nbt", "strategies listed twice: nbt, nbt"),
+    (",", "strategies must include nbt"),
+])
+def test_evaluate_refuses_bad_strategies(tmp_path, capsys, strategies, message):
+    run = tmp_path / "run"
+    one_line_error(capsys, ["evaluate", "--quick", "--strategies", strategies, "--out", run], message)
+    assert not run.exists()
+
+
 def test_negative_seeds_are_refused_everywhere(tmp_path, capsys):
     run = tmp_path / "run"
     one_line_error(capsys, ["explore", "--object", "can", "--seed", "-1", "--out", run], "argument --seed")

@@ -1,6 +1,6 @@
 """``actor-drake evaluate --quick`` for real: simulated episodes in worker processes, all
-three experiments, every file (the CI protocol), and the same episodes as tasks on a local
-Ray with 2 CPUs giving the same numbers; a re-run reuses the finished episodes."""
+three experiments, every file (the CI protocol), and two of the same episodes as tasks on a
+local Ray with 2 CPUs giving the same numbers; a re-run reuses the finished episodes."""
 
 import contextlib
 import csv
@@ -68,19 +68,22 @@ def test_ray_gives_the_same_numbers_and_a_rerun_reuses_its_episodes(quick, tmp_p
     pytest.importorskip("ray")
     _, _, pool_out = quick
     out = tmp_path / "ray"
-    argv = ["evaluate", "--quick", "--objects", "can", "--ray", "--workers", "2", "--out", str(out)]
+    # Two of the can's three episodes, one per Ray CPU (a third would add minutes to the suite).
+    argv = ["evaluate", "--quick", "--objects", "can", "--strategies", "nbt,random", "--ray", "--workers", "2",
+            "--out", str(out)]
     code, printed = _run(argv)
     assert code == 0 and "a local Ray with 2 CPU(s)" in printed
     on_ray = {(r["object"], r["strategy"]): r for r in _rows(out / "episodes.csv")}
-    in_pool = {(r["object"], r["strategy"]): r for r in _rows(pool_out / "episodes.csv") if r["object"] == "can"}
-    assert set(on_ray) == set(in_pool) and len(on_ray) == 3
+    in_pool = {(r["object"], r["strategy"]): r for r in _rows(pool_out / "episodes.csv")
+               if r["object"] == "can" and r["strategy"] != "uniform"}
+    assert set(on_ray) == set(in_pool) and len(on_ray) == 2
     for key, row in on_ray.items():
         assert {c: row[c] for c in RESULT_COLUMNS} == {c: in_pool[key][c] for c in RESULT_COLUMNS}
     pose = lambda path: [{k: v for k, v in r.items() if k != "seconds"} for r in _rows(path) if r["object"] == "can"]
     assert pose(out / "pose_raw.csv") == pose(pool_out / "pose_raw.csv")
 
     code, printed = _run(argv)  # every episode is reused: nothing runs, not even Ray
-    assert code == 0 and "3 reused" in printed and "a local Ray" in printed
+    assert code == 0 and "2 reused" in printed and "a local Ray" in printed
     assert {(r["object"], r["strategy"]): r["num_points"] for r in _rows(out / "episodes.csv")} == {
         key: row["num_points"] for key, row in on_ray.items()}
 

@@ -24,6 +24,8 @@ def register(subparsers) -> None:
                              "(the options below still override it)")
     parser.add_argument("--objects", type=_names, default=None, metavar="A,B,...",
                         help="test objects (default: all nine)")
+    parser.add_argument("--strategies", type=_names, default=None, metavar="A,B,...",
+                        help="exploration strategies, nbt among them (default: nbt,uniform,random)")
     parser.add_argument("--seeds", type=int, default=None, metavar="N",
                         help="episodes per object and strategy (default: 10)")
     parser.add_argument("--actions", type=int, default=None, metavar="N",
@@ -52,7 +54,7 @@ def run(args) -> int:
     from actor_drake.pipeline.evaluation_report import short_table, write_report
 
     overrides = {key: value for key, value in (
-        ("objects", args.objects), ("seeds", args.seeds), ("actions", args.actions),
+        ("objects", args.objects), ("strategies", args.strategies), ("seeds", args.seeds), ("actions", args.actions),
         ("pose_trials", args.pose_trials), ("workers", args.workers), ("weights", args.weights),
         ("seed", args.seed)) if value is not None}
     config = EvaluationConfig.quick_mode(**overrides) if args.quick else EvaluationConfig(**overrides)

@@ -127,6 +127,8 @@ class EvaluationConfig:
         if bad_strategies or "nbt" not in self.strategies:
             raise ConfigError(f"strategies must include nbt and be among {', '.join(STRATEGIES)}, "
                               f"got {', '.join(self.strategies)}")
+        if len(set(self.strategies)) != len(self.strategies):
+            raise ConfigError(f"strategies listed twice: {', '.join(self.strategies)}")
         bad_methods = [m for m in self.pose_methods if m not in POSE_METHODS]
         if bad_methods or not self.pose_methods:
             raise ConfigError(f"pose methods must be among {', '.join(POSE_METHODS)}, got {', '.join(self.pose_methods)}")
