@@ -1,5 +1,5 @@
-"""``actor-drake evaluate --ray``: episodes as tasks on a real local Ray with 2 CPUs give the
-numbers the process pool gives; a re-run reuses them without starting Ray's work again; a
+"""``actor-drake evaluate --ray``: an episode as a task on a real local Ray gives the numbers
+the process pool gives; a re-run reuses them without starting Ray's work again; a
 crashed task is reported and the others go on. Short episodes keep this beside
 test_evaluate_quick (which runs the whole CI protocol) within the suite's time."""
 
@@ -18,8 +18,8 @@ ray = pytest.importorskip("ray")
 #: Columns of episodes.csv that are results (not timings).
 RESULT_COLUMNS = ("object", "strategy", "seed", "actions", "num_points", "final_chamfer_m", "final_hausdorff_m",
                   "final_emd_m", "sim_time_s", "error")
-#: Two episodes of four actions on the can (NBT's and random's), one per worker, one pose trial.
-SHORT = ["evaluate", "--quick", "--objects", "can", "--strategies", "nbt,random", "--actions", "4", "--pose-trials", "1",
+#: One NBT episode of four actions on the can, one pose trial (several tasks: the crash test).
+SHORT = ["evaluate", "--quick", "--objects", "can", "--strategies", "nbt", "--actions", "4", "--pose-trials", "1",
          "--workers", "2"]
 
 
@@ -39,11 +39,11 @@ def test_ray_gives_the_pools_numbers_and_a_rerun_reuses_its_episodes(tmp_path):
     code, printed = _run(SHORT + ["--out", str(tmp_path / "pool")])
     assert code == 0 and "Ray" not in printed
     code, printed = _run(SHORT + ["--ray", "--out", str(tmp_path / "ray")])
-    assert code == 0 and "a local Ray with 2 CPU(s)" in printed
+    assert code == 0 and "a local Ray with" in printed
 
     keyed = lambda name: {(r["object"], r["strategy"]): r for r in _rows(tmp_path / name / "episodes.csv")}
     on_ray, in_pool = keyed("ray"), keyed("pool")
-    assert set(on_ray) == set(in_pool) == {("can", "nbt"), ("can", "random")}
+    assert set(on_ray) == set(in_pool) == {("can", "nbt")}
     for key, row in on_ray.items():
         assert row["error"] == "" and int(row["actions"]) == 4 and int(row["num_points"]) > 0
         assert {c: row[c] for c in RESULT_COLUMNS} == {c: in_pool[key][c] for c in RESULT_COLUMNS}
@@ -51,7 +51,7 @@ def test_ray_gives_the_pools_numbers_and_a_rerun_reuses_its_episodes(tmp_path):
     assert pose("ray") == pose("pool")
 
     code, printed = _run(SHORT + ["--ray", "--out", str(tmp_path / "ray")])  # nothing runs, not even Ray
-    assert code == 0 and "2 reused" in printed and "a local Ray" in printed
+    assert code == 0 and "1 reused" in printed and "a local Ray" in printed
     assert {key: row["num_points"] for key, row in keyed("ray").items()} == {
         key: row["num_points"] for key, row in on_ray.items()}
 

@@ -138,6 +138,52 @@ def test_expected_gain_of_separate_rays_is_the_mean_over_sampled_measurements():
     assert standard_error < 0.1 * abs(analytic)  # a meaningful comparison
 
 
+def test_guarded_gain_is_the_mean_over_sampled_motions_that_stop_at_their_first_contact():
+    # The same touch, but the whole pad stops where its first taxel meets an occupied cell:
+    # the guarded model's gain is then the exact mean entropy drop (no two rays share a cell).
+    config = OccupancyGridConfig(resolution_m=0.005, height_m=0.1, margin_m=0.0)
+    grid = make_grid([[-0.03, -0.03], [0.03, 0.03]], config)
+    rng = np.random.default_rng(5)
+    grid.log_odds[:] = rng.uniform(*config.log_odds_limits, grid.shape) - 1.0  # mostly free, some walls
+    touch = TouchAction([-0.04, 0.001, 0.05], [1.0, 0.02, 0.0], max_travel_m=0.08)
+    rays = touch_rays([touch.start_W], [touch.direction_W], touch.max_travel_m)
+    traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry)
+    assert len(np.unique(traversal.cell_index)) == len(traversal)
+    analytic = expected_information_gain(grid, [touch], "guarded")[0]
+    assert analytic < 0.8 * expected_information_gain(grid, [touch], "expected")[0]  # a different number
+
+    p, prior = grid.probabilities().reshape(-1), grid.entropy_bits()
+    drops = []
+    for _ in range(3000):
+        occupied = rng.random(len(traversal)) < p[traversal.cell_index]
+        stop = traversal.t_enter_m[occupied].min() if occupied.any() else np.inf
+        seen = traversal.t_enter_m <= stop
+        hit = seen & occupied
+        posterior = grid.copy()
+        posterior.integrate_scan(traversal.cell_index[hit], traversal.cell_index[seen & ~hit])
+        drops.append(prior - posterior.entropy_bits())
+    standard_error = np.std(drops) / np.sqrt(len(drops))
+    assert abs(np.mean(drops) - analytic) < 4 * standard_error
+    assert standard_error < 0.1 * abs(analytic)
+
+
+def test_a_guarded_pinch_whose_descent_meets_a_believed_wall_gains_nothing_from_its_closing():
+    # Free space but for an unknown block low in the middle, which the open fingertips (7 cm
+    # either side) pass on their way down and the closing pads sweep.
+    grid = make_grid([[-0.1, -0.1], [0.1, 0.1]])
+    centers = grid.geometry.cell_centers_W()
+    height = centers[:, 2].reshape(grid.shape)
+    low, high = grid.config.log_odds_limits
+    grid.log_odds[:] = np.where(((np.abs(centers[:, 0]) < 0.04) & (centers[:, 2] < 0.2)).reshape(grid.shape), 0.0, low)
+    pinch = PinchAction([0.0, 0.0, 0.4], yaw_rad=0.0, depth_m=0.28)  # closes 12 to 14 cm up
+    open_top = {model: expected_information_gain(grid, [pinch], model)[0] for model in ("expected", "guarded")}
+    assert open_top["guarded"] > 0.5  # the descent reaches the unknown cells and closes in them
+    grid.log_odds[(height > 0.28) & (height < 0.3)] = high  # a lid the fingertips cannot pass
+    lidded = {model: expected_information_gain(grid, [pinch], model)[0] for model in ("expected", "guarded")}
+    assert lidded["guarded"] < 0.1 * open_top["guarded"]  # a guarded descent stops on the lid
+    assert lidded["expected"] > 0.9 * open_top["expected"]  # rays alone: the closing still counts
+
+
 def test_nbt_initialises_with_random_touches_until_twenty_points():
     world = make_grid(BOX)
     truth = VoxelWorld.cylinder(world.geometry, radius_m=0.035, height_m=0.12)

@@ -12,6 +12,15 @@ models (see :mod:`.sensor_model`):
   A cell believed free contributes a little negative gain: a hit there would raise its entropy.
 - ``"most_likely"``: the entropy drop of the most likely measurement ``z_hat``, applied as one
   scan update (hits win where two rays of the candidate meet).
+- ``"guarded"``: the expectation as in ``"expected"``, but a ray reaches a cell only if its
+  whole motion does: the executor's guarded motions stop at the first contact of any taxel of
+  the moving pad, so ``r_c`` is the product of ``1 - p`` over every cell that any ray of the
+  same motion (a touch's pad, a pinch's descent, each closing finger) enters earlier (each
+  cell once; cells at the grid's lower clamp stop nothing), and a pinch's closing needs its
+  descent to get down without contact
+  (:func:`.sensor_model.guarded_reach_probability`). Under ``"expected"`` each of a pad's rays
+  goes on alone, so a pinch's twelve descending fingertip rays each sweep the unknown cells
+  around a bottle's neck, which no real descent does after its first contact.
 
 Why the expectation is the default: in the most likely measurement unknown cells let rays
 through, so long sweeps through unknown free space look most informative. In voxel worlds
@@ -46,6 +55,7 @@ from actor_drake.planning.sensor_model import (
     action_edge_rays,
     action_rays,
     expected_measurement,
+    guarded_reach_probability,
     pinch_edge_rays,
     pinch_rays,
     reach_probability,
@@ -206,7 +216,7 @@ def sample_candidates(rng: np.random.Generator, bbox: BoundingBox2D, n: int, hei
     return CandidateSet(*touches, *pinches)
 
 
-MEASUREMENT_MODELS = ("expected", "most_likely")
+MEASUREMENT_MODELS = ("expected", "most_likely", "guarded")
 
 
 def _check_model(model: str) -> None:
@@ -221,6 +231,14 @@ def _cell_gains(grid: OccupancyGrid) -> tuple[np.ndarray, np.ndarray]:
     if_hit = prior - binary_entropy_bits(probability(updated_log_odds(log_odds, True, grid.config)))
     if_miss = prior - binary_entropy_bits(probability(updated_log_odds(log_odds, False, grid.config)))
     return if_hit, if_miss
+
+
+def _guarded_probability(p: np.ndarray, grid: OccupancyGrid) -> np.ndarray:
+    """The guarded model takes cells at the grid's lower clamp (believed free as firmly as the
+    map can say) as free: at the clamp's 12 %, the few hundred free cells that a pinch's
+    descent sweeps would make every descent look certain to stop, and would each count a
+    hit's rise in entropy."""
+    return np.where(p <= grid.config.p_clamp_min * (1.0 + 1e-9), 0.0, p)
 
 
 def _max_per_pair(action: np.ndarray, cell: np.ndarray, num_cells: int, values: np.ndarray):
@@ -292,9 +310,14 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
         gain = np.where(hit, gain_if_hit[cell], gain_if_miss[cell])
     else:
         if traversal is None:
-            traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry, distances=False)
+            traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry, distances=model == "guarded")
+        if model == "guarded":
+            p = _guarded_probability(p, grid)
+            reach = guarded_reach_probability(p, traversal, rays)
+        else:
+            reach = reach_probability(p, traversal)
         action, cell, reach = _max_per_pair(rays.action_index[traversal.ray_index], traversal.cell_index,
-                                            grid.num_cells, reach_probability(p, traversal))
+                                            grid.num_cells, reach)
         gain = reach * (p[cell] * gain_if_hit[cell] + (1.0 - p[cell]) * gain_if_miss[cell])
     return np.bincount(action, weights=gain, minlength=len(candidates))
 
@@ -306,9 +329,11 @@ def expected_information_gain_brute_force(grid: OccupancyGrid, candidates: Candi
     """The same gains by the definitions, one candidate at a time, walking each ray cell by
     cell (reference traversal). ``"most_likely"``: build the expected scan, apply it to a copy
     of the grid and take the drop of the whole grid's entropy. ``"expected"``: carry the
-    probability of getting through along each ray. For tests and the benchmark."""
+    probability of getting through along each ray. ``"guarded"``: for each visit, the product
+    over the cells its motion enters first at a smaller distance. For tests and the benchmark."""
     _check_model(model)
     p = grid.probabilities().reshape(-1)
+    p_guarded = np.array([0.0 if value <= grid.config.p_clamp_min * (1.0 + 1e-9) else value for value in p])
     prior_entropy = grid.entropy_bits()
     gain_if_hit, gain_if_miss = _cell_gains(grid)
     gains = []
@@ -343,14 +368,31 @@ def expected_information_gain_brute_force(grid: OccupancyGrid, candidates: Candi
             posterior = grid.copy()
             posterior.integrate_scan(sorted(hits), sorted(misses - hits))
             gains.append(prior_entropy - posterior.entropy_bits())
-        else:
+        elif model == "guarded":
             best_reach: dict[int, float] = {}
+            first_entry: dict[int, dict[int, float]] = {}  # finger -> {cell: first distance of any ray}
+            for r, cells in enumerate(ray_cells):
+                entries = first_entry.setdefault(int(rays.finger[r]), {})
+                for t, cell in zip(traversal.t_enter_m[traversal.ray_index == r], cells):
+                    entries[int(cell)] = min(entries.get(int(cell), np.inf), float(t))
+            passes = lambda cells: float(np.prod([1.0 - p_guarded[c] for c in cells]))
+            descent = passes(first_entry.get(-1, {}))
+            for r, cells in enumerate(ray_cells):
+                entries = first_entry[int(rays.finger[r])]
+                for t, cell in zip(traversal.t_enter_m[traversal.ray_index == r], cells):
+                    reach = passes([c for c, t_c in entries.items() if t_c < t])
+                    reach *= descent if rays.finger[r] >= 0 else 1.0
+                    best_reach[int(cell)] = max(best_reach.get(int(cell), 0.0), reach)
+        else:
+            best_reach = {}
             for cells in ray_cells:
                 reach = 1.0
                 for cell in cells:
                     best_reach[int(cell)] = max(best_reach.get(int(cell), 0.0), reach)
                     reach *= 1.0 - p[cell]
-            gains.append(sum(r * (p[c] * gain_if_hit[c] + (1.0 - p[c]) * gain_if_miss[c]) for c, r in best_reach.items()))
+        if model != "most_likely":
+            q = p_guarded if model == "guarded" else p
+            gains.append(sum(r * (q[c] * gain_if_hit[c] + (1.0 - q[c]) * gain_if_miss[c]) for c, r in best_reach.items()))
     return np.asarray(gains)
 
 

@@ -47,8 +47,9 @@ class PlannerConfig(SharedOnCopy):
     #: Preset grid height above the table and margin around the bounding box.
     grid_height_m: float = 0.4
     grid_margin_m: float = 0.02
-    #: How a candidate's measurement is predicted: "expected" (over the stop distribution) or
-    #: "most_likely" (see nbt).
+    #: How a candidate's measurement is predicted: "expected" (over the stop distribution of
+    #: each ray alone, the default), "most_likely", or "guarded" (each motion stops at its
+    #: pad's first contact, as the executor's do); see nbt.
     measurement_model: str = "expected"
     #: Probability above which a cell stops a ray in the "most_likely" model (see sensor_model).
     occupied_threshold: float = 0.5

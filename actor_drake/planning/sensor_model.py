@@ -288,3 +288,44 @@ def reach_probability(occupancy_probability, traversal: Traversal) -> np.ndarray
     starts = np.flatnonzero(first)
     before_ray = np.where(starts > 0, through[np.maximum(starts - 1, 0)], 0.0)
     return np.exp(through - log_pass - before_ray[np.cumsum(first) - 1])
+
+
+def guarded_reach_probability(occupancy_probability, traversal: Traversal, rays: TaxelRays) -> np.ndarray:
+    """For every visit of ``traversal`` (of ``rays``), the probability that the motion moving
+    its ray gets into that cell, when that motion stops at the first contact of any of its
+    taxels (the executor's guarded motions): ``prod(1 - p)`` over the distinct cells that the
+    same motion (the same action and finger, ``rays.finger``) enters earlier along it, each
+    once, at its first entry by any of the motion's rays. A pinch's closing (fingers 0 and 1)
+    happens only after its descent (finger -1) went its whole depth without contact, so its
+    visits also carry the product over the descent's cells."""
+    p = np.asarray(occupancy_probability, dtype=np.float64).reshape(-1)
+    if len(traversal) == 0:
+        return np.zeros(0)
+    ray = traversal.ray_index
+    action = rays.action_index[ray]
+    finger = np.zeros(len(ray), dtype=np.int64) if rays.finger is None else rays.finger[ray].astype(np.int64)
+    motion = action * 3 + finger + 1  # each action's descent, then its two closing fingers
+    # Each (motion, cell) once, at its earliest entry.
+    num_cells = int(traversal.cell_index.max()) + 1
+    pair = motion * num_cells + traversal.cell_index
+    by_pair = np.lexsort((traversal.t_enter_m, pair))
+    first = np.r_[True, pair[by_pair][1:] != pair[by_pair][:-1]]
+    entry = by_pair[first]
+    cell_p = p[traversal.cell_index[entry]]
+    log_pass = np.log1p(-np.minimum(cell_p, 1.0 - 1e-12))
+    # Cumulative sums along each motion, looked up by (motion, distance): keys sort by motion,
+    # then by distance (distances are far below 1e3 m).
+    entry_key = motion[entry] * 1e3 + traversal.t_enter_m[entry]
+    order = np.argsort(entry_key, kind="stable")
+    sorted_key = entry_key[order]
+    through = np.r_[0.0, np.cumsum(log_pass[order])]
+
+    def summed(low_key, high_key):  # log-pass over the motion entries with low <= key < high
+        return through[np.searchsorted(sorted_key, high_key, side="left")] - through[
+            np.searchsorted(sorted_key, low_key, side="left")]
+
+    log_reach = summed(motion * 1e3, motion * 1e3 + traversal.t_enter_m)
+    # A finger's visits also need its action's whole descent (motion 3 a; a touch has none).
+    closing = finger >= 0
+    log_reach[closing] += summed(action * 3e3, (action * 3 + 1) * 1e3)[closing]
+    return np.exp(log_reach)
