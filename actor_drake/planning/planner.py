@@ -49,7 +49,8 @@ class PlannerConfig(SharedOnCopy):
     grid_margin_m: float = 0.02
     #: How a candidate's measurement is predicted: "expected" (over the stop distribution of
     #: each ray alone, the default), "most_likely", or "guarded" (each motion stops at its
-    #: pad's first contact, as the executor's do); see nbt.
+    #: pad's first contact, as the executor's do; see nbt). "guarded" gathered more points
+    #: but a worse final Chamfer on one seed of the nine objects (README, Planner).
     measurement_model: str = "expected"
     #: Probability above which a cell stops a ray in the "most_likely" model (see sensor_model).
     occupied_threshold: float = 0.5
