@@ -12,8 +12,9 @@ A variant is a name, optionally the strategies it runs, and PlannerConfig settin
 NBT alone is compared with the baselines of the first variant named in the results (the
 baselines' planners do not read NBT's settings).
 ``--summary`` prints, per variant, the mean Chamfer (objects averaged per seed, as in
-``evaluate``'s exploration table) after 4, 10, 15 and 20 actions, and the first action count
-at which NBT's mean reaches random's after 20, over the episodes that ran.
+``evaluate``'s exploration table) after 4, 10, 15 and 20 actions, per object the mean final
+Chamfer (over the episodes that reconstruct) and points, and the first action count at which
+NBT's mean reaches random's after 20, over the episodes that ran.
 
     .venv/bin/python -m benchmarks.ablate_nbt --out runs/ablation --objects can,cup_1 --seeds 2 \\
         --strategies nbt,random --variant default --variant "n400@nbt:n_nbt=400"
@@ -182,6 +183,17 @@ def summarize(args) -> None:
             print(f"  {strategy:8s} {cells}  {np.mean([o['points'] for o in executed]):10.1f} "
                   f"{np.mean(touch) if touch else float('nan'):9.1f} {np.mean(pinch) if pinch else float('nan'):9.1f} "
                   f"{len(outs) - len(executed):9d}")
+        print(f"  {'object':10s} " + " ".join(f"{s + ' CD@last mm (recon/eps, pts)':>34s}" for s in strategies))
+        for obj in c["objects"]:
+            cells = []
+            for strategy in strategies:
+                mine = [r for r in vrows if r["object"] == obj and r["strategy"] == strategy]
+                finals = [r["exploration"][-1]["chamfer_m"] for r in mine if r["exploration"]]
+                finals = [f for f in finals if f is not None]
+                mean = f"{1000 * np.mean(finals):6.2f}" if finals else f"{'-':>6s}"
+                points = np.mean([r["num_points"] for r in mine]) if mine else float("nan")
+                cells.append(f"{mean} ({len(finals)}/{len(mine)}, {points:5.1f})")
+            print(f"  {obj:10s} " + " ".join(f"{cell:>34s}" for cell in cells))
         for other, v in nbt_against_baselines(c["table"], strategies).items():
             if v["objects"]:
                 print(f"  NBT {1000 * v['nbt_m']:.2f} mm against {other}'s {1000 * v['other_m']:.2f} mm after "
