@@ -50,7 +50,7 @@ class PlannerConfig(SharedOnCopy):
     #: How a candidate's measurement is predicted: "expected" (over the stop distribution of
     #: each ray alone, the default), "most_likely", or "guarded" (each motion stops at its
     #: pad's first contact, as the executor's do; see nbt). "guarded" gathered more points
-    #: but a worse final Chamfer on one seed of the nine objects (README, Planner).
+    #: but ended level with random on two seeds of the nine objects (README, Planner).
     measurement_model: str = "expected"
     #: Probability above which a cell stops a ray in the "most_likely" model (see sensor_model).
     occupied_threshold: float = 0.5
