@@ -1,33 +1,19 @@
 """``actor-drake evaluate --quick`` for real: simulated episodes in worker processes, all
 three experiments, every file (the CI protocol). The same on Ray: test_evaluate_ray."""
 
-import contextlib
-import csv
-import io
 import json
 
 import pytest
 
-from actor_drake.cli import main
+from cli_run import csv_rows, run_cli
 
 pytestmark = pytest.mark.slow
-
-def _rows(path):
-    with open(path, newline="") as stream:
-        return list(csv.DictReader(stream))
-
-
-def _run(argv):
-    printed = io.StringIO()
-    with contextlib.redirect_stdout(printed):
-        code = main(argv)
-    return code, printed.getvalue()
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("quick") / "evaluation"
-    code, printed = _run(["evaluate", "--quick", "--out", str(out)])
+    code, printed = run_cli(["evaluate", "--quick", "--out", str(out)])
     return code, printed, out
 
 
@@ -36,19 +22,19 @@ def test_quick_evaluation_runs_every_experiment_and_writes_every_file(quick):
     assert code == 0
     assert "paper" in printed and "45.0 % lower" in printed
 
-    episodes = _rows(out / "episodes.csv")
+    episodes = csv_rows(out / "episodes.csv")
     assert {(r["object"], r["strategy"]) for r in episodes} == {
         (o, s) for o in ("can", "bottle_1") for s in ("nbt", "uniform", "random")}
     assert all(r["error"] == "" and int(r["actions"]) == 10 for r in episodes)
     assert all(int(r["num_points"]) > 0 for r in episodes)
     assert len(list((out / "episodes").glob("*.json"))) == 6
 
-    reconstruction = _rows(out / "reconstruction_raw.csv")
+    reconstruction = csv_rows(out / "reconstruction_raw.csv")
     assert {r["method"] for r in reconstruction} == {"actor", "gpis", "hull", "input"}
     assert any(r["chamfer_m"] and 0 < float(r["chamfer_m"]) < 0.1 for r in reconstruction)
-    exploration = _rows(out / "exploration_raw.csv")
+    exploration = csv_rows(out / "exploration_raw.csv")
     assert exploration and {r["strategy"] for r in exploration} <= {"nbt", "uniform", "random"}
-    pose = _rows(out / "pose_raw.csv")
+    pose = csv_rows(out / "pose_raw.csv")
     assert {r["method"] for r in pose} == {"tiqf", "icp", "sparse-icp"}
 
     summary = json.loads((out / "summary.json").read_text())

@@ -3,14 +3,11 @@ the process pool gives; a re-run reuses them without starting Ray's work again; 
 crashed task is reported and the others go on. Short episodes keep this beside
 test_evaluate_quick (which runs the whole CI protocol) within the suite's time."""
 
-import contextlib
-import csv
-import io
 import sys
 
 import pytest
 
-from actor_drake.cli import main
+from cli_run import csv_rows, run_cli
 
 pytestmark = pytest.mark.slow
 ray = pytest.importorskip("ray")
@@ -23,34 +20,22 @@ SHORT = ["evaluate", "--quick", "--objects", "can", "--strategies", "nbt", "--ac
          "--workers", "2"]
 
 
-def _rows(path):
-    with open(path, newline="") as stream:
-        return list(csv.DictReader(stream))
-
-
-def _run(argv):
-    printed = io.StringIO()
-    with contextlib.redirect_stdout(printed):
-        code = main(argv)
-    return code, printed.getvalue()
-
-
 def test_ray_gives_the_pools_numbers_and_a_rerun_reuses_its_episodes(tmp_path):
-    code, printed = _run(SHORT + ["--out", str(tmp_path / "pool")])
+    code, printed = run_cli(SHORT + ["--out", str(tmp_path / "pool")])
     assert code == 0 and "Ray" not in printed
-    code, printed = _run(SHORT + ["--ray", "--out", str(tmp_path / "ray")])
+    code, printed = run_cli(SHORT + ["--ray", "--out", str(tmp_path / "ray")])
     assert code == 0 and "a local Ray with" in printed
 
-    keyed = lambda name: {(r["object"], r["strategy"]): r for r in _rows(tmp_path / name / "episodes.csv")}
+    keyed = lambda name: {(r["object"], r["strategy"]): r for r in csv_rows(tmp_path / name / "episodes.csv")}
     on_ray, in_pool = keyed("ray"), keyed("pool")
     assert set(on_ray) == set(in_pool) == {("can", "nbt")}
     for key, row in on_ray.items():
         assert row["error"] == "" and int(row["actions"]) == 4 and int(row["num_points"]) > 0
         assert {c: row[c] for c in RESULT_COLUMNS} == {c: in_pool[key][c] for c in RESULT_COLUMNS}
-    pose = lambda name: [{k: v for k, v in r.items() if k != "seconds"} for r in _rows(tmp_path / name / "pose_raw.csv")]
+    pose = lambda name: [{k: v for k, v in r.items() if k != "seconds"} for r in csv_rows(tmp_path / name / "pose_raw.csv")]
     assert pose("ray") == pose("pool")
 
-    code, printed = _run(SHORT + ["--ray", "--out", str(tmp_path / "ray")])  # nothing runs, not even Ray
+    code, printed = run_cli(SHORT + ["--ray", "--out", str(tmp_path / "ray")])  # nothing runs, not even Ray
     assert code == 0 and "1 reused" in printed and "a local Ray" in printed
     assert {key: row["num_points"] for key, row in keyed("ray").items()} == {
         key: row["num_points"] for key, row in on_ray.items()}
