@@ -54,6 +54,36 @@ def test_candidates_are_half_touches_half_pinches_around_the_box():
     assert np.all((depths >= 0.05) & (depths <= 0.39))
 
 
+def test_sampled_pinches_enclose_the_box_with_both_open_pads_outside_it():
+    """The paper's pinch is an enclosure grasp: along its closing axis both open inner pads
+    (7 cm either side of the centre) clear the footprint by the margin; off the axis the
+    sampled offset stays. Over a box wider than the open gripper, the centre line."""
+    from actor_drake.planning.action_space import enclosing_pinch_xy_m
+
+    space = ActionSpaceConfig()
+    for corners, fits in ((BOX, True), ([[-0.03, -0.07], [0.04, 0.01]], True), ([[-0.08, -0.08], [0.08, 0.08]], False)):
+        box = BoundingBox2D(*corners)
+        pinches = sample_pinches(np.random.default_rng(3), box, 400, 0.3, space)
+        xy = np.array([p.start_W[:2] for p in pinches]) - box.center_xy_m
+        yaw = np.array([p.yaw_rad for p in pinches])
+        axis, across = np.column_stack([np.cos(yaw), np.sin(yaw)]), np.column_stack([-np.sin(yaw), np.cos(yaw)])
+        half_extent = np.abs(axis) @ (0.5 * box.size_xy_m)
+        along = np.einsum("ij,ij->i", xy, axis)
+        pad_clearance = 0.07 - (np.abs(along) + half_extent)
+        if fits:
+            assert np.all(pad_clearance >= 0.005 - 1e-12)
+        else:  # wider than 14 cm along every axis: centred on it
+            np.testing.assert_allclose(along, 0.0, atol=1e-12)
+        free = sample_pinches(np.random.default_rng(3), box, 400, 0.3, ActionSpaceConfig(enclose_pinches=False))
+        free_xy = np.array([p.start_W[:2] for p in free]) - box.center_xy_m
+        np.testing.assert_allclose(np.einsum("ij,ij->i", xy, across), np.einsum("ij,ij->i", free_xy, across), atol=1e-12)
+        moved = np.linalg.norm(xy - free_xy, axis=1) > 1e-12
+        assert 0 < np.count_nonzero(moved) < 400 if fits else np.all(moved)
+    # Unchanged where the sampled pinch already encloses the box.
+    centre = enclosing_pinch_xy_m(np.array([[0.005, 0.01]]), np.array([0.3]), BoundingBox2D(*BOX), space)
+    np.testing.assert_allclose(centre, [[0.005, 0.01]])
+
+
 def test_candidate_set_builds_the_same_actions_as_the_list_samplers():
     box = BoundingBox2D(*BOX)
     candidates = sample_candidates(np.random.default_rng(9), box, 7, 0.4)

@@ -48,6 +48,14 @@ class ActionSpaceConfig(SharedOnCopy):
     #: release), whose rays, for a pinch over a tall object, close the fingers near the
     #: table while the real pinch closes them 8 cm below the object's top at most.
     cut_to_executable: bool = True
+    #: Pinches are enclosure grasps (the paper's "antipodal enclosure grasp"): a sampled
+    #: pinch's centre is moved along its closing axis until both open inner pads clear the
+    #: box's footprint by ``pinch_enclosure_margin_m`` (to the box's centre line where the
+    #: box is wider than the open gripper). False: anywhere over the box (the first
+    #: releases), which lowers a finger into an open vessel: on the wine glass NBT chose
+    #: 12 such pinches of 20, each closing on the rim's few centimetres.
+    enclose_pinches: bool = True
+    pinch_enclosure_margin_m: float = 0.005
     #: Height of the object's bounding box, when known (the explore job knows it: it puts
     #: the grid 3 cm above it); the executor's extent is computed against the footprint
     #: extruded to this height. None: to the grid height, which errs short: a touch whose
@@ -55,7 +63,8 @@ class ActionSpaceConfig(SharedOnCopy):
     box_height_m: float | None = None
 
     def __post_init__(self):
-        for name in ("touch_standoff_m", "touch_jitter_rad", "min_tip_height_m", "pinch_min_depth_m"):
+        for name in ("touch_standoff_m", "touch_jitter_rad", "min_tip_height_m", "pinch_min_depth_m",
+                     "pinch_enclosure_margin_m"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"action space {name} must be a non-negative number, got {value!r}")
@@ -90,6 +99,22 @@ def pinch_depth_range_m(height_m: float, space: ActionSpaceConfig) -> tuple[floa
     if deepest < space.pinch_min_depth_m:
         raise ConfigError(f"grid height {height_m} m leaves no room for a pinch of depth {space.pinch_min_depth_m} m")
     return space.pinch_min_depth_m, deepest
+
+
+def enclosing_pinch_xy_m(xy_m: np.ndarray, yaws_rad: np.ndarray, bbox: BoundingBox2D, space: ActionSpaceConfig,
+                         gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
+    """Pinch centres ``(N, 2)`` moved along their closing axes (G x, at ``yaws_rad``) just
+    enough that both open inner pads (``stroke_m / 2`` either side) clear the footprint
+    ``bbox`` by the enclosure margin; the offset across the axis is kept. Where the box is
+    wider along the axis than that allows, the centre goes onto the box's centre line."""
+    xy = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
+    yaw = np.asarray(yaws_rad, dtype=np.float64).reshape(-1)
+    axis = np.column_stack([np.cos(yaw), np.sin(yaw)])
+    half_size = 0.5 * np.asarray(bbox.size_xy_m)
+    half_extent = np.abs(axis) @ half_size  # the box's half-width along each closing axis
+    allowed = np.maximum(0.0, 0.5 * gripper.stroke_m - space.pinch_enclosure_margin_m - half_extent)
+    along = np.einsum("ij,ij->i", xy - bbox.center_xy_m, axis)
+    return xy + (np.clip(along, -allowed, allowed) - along)[:, None] * axis
 
 
 def _planner_world(bbox: BoundingBox2D, height_m: float, gripper: GripperGeometry):

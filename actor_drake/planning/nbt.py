@@ -46,8 +46,8 @@ import numpy as np
 
 from actor_drake.actions.types import PinchAction, TouchAction
 from actor_drake.errors import ConfigError
-from actor_drake.planning.action_space import (ActionSpaceConfig, executable_pinch_depth_m, executable_touch_travel_m,
-                                               pinch_depth_range_m, touch_height_range_m, touch_ring_radius_m)
+from actor_drake.planning.action_space import (ActionSpaceConfig, enclosing_pinch_xy_m, executable_pinch_depth_m,
+                                               executable_touch_travel_m, pinch_depth_range_m, touch_height_range_m, touch_ring_radius_m)
 from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGrid, binary_entropy_bits, probability, updated_log_odds
 from actor_drake.planning.raycast import traverse, traverse_reference
 from actor_drake.planning.sensor_model import (
@@ -183,6 +183,8 @@ def _sample_pinch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
     xy = rng.uniform(bbox.min_xy_m, bbox.max_xy_m, (n, 2))
     yaw = rng.uniform(0.0, np.pi, n)
     depth = rng.uniform(depth_low, depth_high, n)
+    if space.enclose_pinches:
+        xy = enclosing_pinch_xy_m(xy, yaw, bbox, space)
     if space.cut_to_executable:
         # The executor stops the descent where the gripper body would come down onto the box.
         starts = np.column_stack([xy, np.full(n, height_m)])
