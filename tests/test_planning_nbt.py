@@ -324,6 +324,10 @@ def test_planner_config_validation_and_from_dict():
         PlannerConfig.from_dict({"n_candidates": 3})
     with pytest.raises(ConfigError, match="unknown action space setting"):
         PlannerConfig.from_dict({"action_space": {"jitter": 0.1}})
+    with pytest.raises(ConfigError, match="enclose_pinches must be true or false"):
+        PlannerConfig.from_dict({"action_space": {"enclose_pinches": "no"}})
+    with pytest.raises(ConfigError, match="pinch_enclosure_margin_m must be a non-negative number"):
+        PlannerConfig.from_dict({"action_space": {"pinch_enclosure_margin_m": float("nan")}})
     with pytest.raises(ConfigError, match="strategy"):
         PlannerConfig(strategy="greedy")
     with pytest.raises(ConfigError, match="n_nbt"):

@@ -68,6 +68,9 @@ class ActionSpaceConfig(SharedOnCopy):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"action space {name} must be a non-negative number, got {value!r}")
+        for name in ("cut_to_executable", "enclose_pinches"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ConfigError(f"action space {name} must be true or false, got {getattr(self, name)!r}")
         if self.box_height_m is not None and not (np.isfinite(self.box_height_m) and self.box_height_m > 0):
             raise ConfigError(f"action space box_height_m must be a positive number, got {self.box_height_m!r}")
 
