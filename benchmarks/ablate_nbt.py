@@ -12,7 +12,9 @@ A variant is a name, optionally the strategies it runs, and PlannerConfig settin
 NBT alone is compared with the baselines of the first variant named in the results (the
 baselines' planners do not read NBT's settings).
 ``--summary`` prints, per variant, the mean Chamfer (objects averaged per seed, as in
-``evaluate``'s exploration table) after 4, 10, 15 and 20 actions, per object the mean final
+``evaluate``'s exploration table) after 4, 10, 15 and 20 actions, points per action, the share
+of actions stopped by something no taxel senses ("blocked") and the mean action count after
+which an episode could first reconstruct ("recon from"), per object the mean final
 Chamfer (over the episodes that reconstruct) and points, and the first action count at which
 NBT's mean reaches random's after 20, over the episodes that ran.
 
@@ -81,7 +83,8 @@ def run_one(task: dict) -> dict:
         exploration=[{"actions": r["actions"], "num_points": r["num_points"], "chamfer_m": r["chamfer_m"]}
                      for r in exploration_rows(result)],
         outcomes=[{"kind": r.result.action.kind, "outcome": r.result.outcome.value,
-                   "points": int(len(r.result.contact_points_W)), "reason": r.result.reason[:80]}
+                   "points": int(len(r.result.contact_points_W)), "blocked": bool(r.result.blocked),
+                   "reason": r.result.reason[:80]}
                   for r in records],
         num_points=int(len(result.tactile_points_W)),
         executed=sum(r.result.outcome != Outcome.REJECTED for r in records))
@@ -97,6 +100,13 @@ def load_rows(out: Path) -> list[dict]:
     if not path.is_file():
         return []
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def was_blocked(outcome: dict) -> bool:
+    """Whether a motion of the action stopped on something no taxel senses. Rows written
+    before ``blocked`` was recorded say so only in the executor's reason, whose three
+    blocked notes all contain "no taxel senses"."""
+    return outcome["blocked"] if "blocked" in outcome else "no taxel senses" in outcome["reason"]
 
 
 def run_sweep(args) -> None:
@@ -172,7 +182,7 @@ def summarize(args) -> None:
             {r["seed"] for r in vrows if r["strategy"] == "uniform"}) >= len({r["seed"] for r in vrows})])
         print(f"\n{variant}: {c['episodes']} episodes, objects {','.join(c['objects'])}, seeds {c['seeds']}")
         print(f"  {'strategy':8s} " + " ".join(f"CD@{n:<2d} mm" for n in REPORT_ACTIONS)
-              + "  pts/action  touch pts  pinch pts  rejected")
+              + "  pts/action  touch pts  pinch pts  rejected  blocked %  recon from")
         for strategy in strategies:
             curve = c["curves"][strategy]
             cells = " ".join(f"{1000 * curve[n][0]:8.2f}" if n in curve else f"{'-':>8s}" for n in REPORT_ACTIONS)
@@ -180,10 +190,13 @@ def summarize(args) -> None:
             executed = [o for o in outs if o["outcome"] != "rejected"]
             touch = [o["points"] for o in executed if o["kind"] == "touch"]
             pinch = [o["points"] for o in executed if o["kind"] == "pinch"]
+            blocked = 100.0 * np.mean([was_blocked(o) for o in executed]) if executed else float("nan")
+            # The action after which the episode first had enough points to reconstruct.
+            firsts = [r["exploration"][0]["actions"] for r in vrows if r["strategy"] == strategy and r["exploration"]]
             print(f"  {strategy:8s} {cells}  {np.mean([o['points'] for o in executed]):10.1f} "
                   f"{np.mean(touch) if touch else float('nan'):9.1f} {np.mean(pinch) if pinch else float('nan'):9.1f} "
-                  f"{len(outs) - len(executed):9d}")
-        print(f"  {'object':10s} " + " ".join(f"{s + ' CD@last mm (recon/eps, pts)':>34s}" for s in strategies))
+                  f"{len(outs) - len(executed):9d} {blocked:10.1f} {np.mean(firsts) if firsts else float('nan'):11.1f}")
+        print(f"  {'object':10s} " + " ".join(f"{s + ' CD@last mm (recon/eps, pts, blocked %)':>44s}" for s in strategies))
         for obj in c["objects"]:
             cells = []
             for strategy in strategies:
@@ -192,8 +205,10 @@ def summarize(args) -> None:
                 finals = [f for f in finals if f is not None]
                 mean = f"{1000 * np.mean(finals):6.2f}" if finals else f"{'-':>6s}"
                 points = np.mean([r["num_points"] for r in mine]) if mine else float("nan")
-                cells.append(f"{mean} ({len(finals)}/{len(mine)}, {points:5.1f})")
-            print(f"  {obj:10s} " + " ".join(f"{cell:>34s}" for cell in cells))
+                executed = [o for r in mine for o in r["outcomes"] if o["outcome"] != "rejected"]
+                blocked = 100.0 * np.mean([was_blocked(o) for o in executed]) if executed else float("nan")
+                cells.append(f"{mean} ({len(finals)}/{len(mine)}, {points:5.1f}, {blocked:4.0f})")
+            print(f"  {obj:10s} " + " ".join(f"{cell:>44s}" for cell in cells))
         for other, v in nbt_against_baselines(c["table"], strategies).items():
             if v["objects"]:
                 print(f"  NBT {1000 * v['nbt_m']:.2f} mm against {other}'s {1000 * v['other_m']:.2f} mm after "

@@ -307,7 +307,7 @@ def test_random_baseline_picks_patch_actions():
 def test_random_baseline_uses_every_patch_once_before_repeating_unless_asked_not_to():
     box = BoundingBox2D(*BOX)
     planner = make_planner(PlannerConfig(strategy="random"), box)
-    n = len(planner.patches)
+    n = len(planner.random_patches.patches)
     rng = np.random.default_rng(3)
     first_round = [str(planner.next_action(rng).to_dict()) for _ in range(n)]
     assert len(set(first_round)) == n
@@ -316,6 +316,22 @@ def test_random_baseline_uses_every_patch_once_before_repeating_unless_asked_not
     with_replacement = make_planner(PlannerConfig(strategy="random", random_with_replacement=True), box)
     picks = [str(with_replacement.next_action(rng).to_dict()) for _ in range(n)]
     assert len(set(picks)) < n  # n draws with replacement from n patches repeat (almost surely)
+
+
+def test_nbt_starts_with_the_random_baselines_patches_or_with_its_own_touches():
+    box = BoundingBox2D(*BOX)
+    random_baseline = make_planner(PlannerConfig(strategy="random"), box)
+    nbt = make_planner(PlannerConfig(strategy="nbt", init_actions="patches"), box)
+    assert nbt.initialising
+    rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
+    baseline_picks = [str(random_baseline.next_action(rng_a).to_dict()) for _ in range(12)]
+    start_picks = [str(nbt.next_action(rng_b).to_dict()) for _ in range(12)]
+    assert start_picks == baseline_picks and nbt.last_decision is None
+    touches = make_planner(PlannerConfig(strategy="nbt"), box)  # the default
+    rng_c, rng_d = np.random.default_rng(5), np.random.default_rng(5)
+    assert touches.next_action(rng_c).to_dict() == sample_touches(rng_d, box, 1, 0.4)[0].to_dict()
+    with pytest.raises(ConfigError, match="unknown init_actions 'pinches'"):
+        PlannerConfig(init_actions="pinches")
 
 
 def test_planner_config_validation_and_from_dict():

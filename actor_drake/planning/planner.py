@@ -21,6 +21,9 @@ from actor_drake.planning.nbt import MEASUREMENT_MODELS, NbtDecision, choose_nex
 from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGrid, OccupancyGridConfig, make_grid
 from actor_drake.values import SharedOnCopy
 
+#: What NBT's random start draws (PlannerConfig.init_actions).
+INIT_ACTIONS = ("touches", "patches")
+
 
 @dataclass(frozen=True)
 class PlannerConfig(SharedOnCopy):
@@ -40,8 +43,14 @@ class PlannerConfig(SharedOnCopy):
     og_res_m: float = 0.01
     p_hit: float = 0.7
     p_miss: float = 0.4
-    #: NBT starts with random touches until this many tactile points exist (the paper's 20).
+    #: NBT starts with random actions until this many tactile points exist (the paper's 20).
     n_init_points: int = 20
+    #: What those random actions are: "touches" from NBT's own candidate sampler (random
+    #: heights up to the box's top, aimed at its axis; the paper's "random touches"), or
+    #: "patches", the random baseline's actions (the box's 3 cm side and top patches in a
+    #: random order, without repeats). "patches" was worse on the nine objects (README,
+    #: Exploration on main): on cup_1 it never reached the 20 points, as random does not.
+    init_actions: str = "touches"
     #: Seed of the random generator that the NbtPlanner system keeps in its state.
     seed: int = 0
     #: Preset grid height above the table and margin around the bounding box.
@@ -92,6 +101,8 @@ class PlannerConfig(SharedOnCopy):
             raise ConfigError(f"n_nbt must be an integer of at least 2 (a touch and a pinch), got {self.n_nbt!r}")
         if not (isinstance(self.n_init_points, (int, np.integer)) and self.n_init_points >= 0):
             raise ConfigError(f"n_init_points must be a non-negative integer, got {self.n_init_points!r}")
+        if self.init_actions not in INIT_ACTIONS:
+            raise ConfigError(f"unknown init_actions {self.init_actions!r}; choose one of {', '.join(INIT_ACTIONS)}")
         if self.measurement_model not in MEASUREMENT_MODELS:
             raise ConfigError(f"unknown measurement_model {self.measurement_model!r}; choose one of {', '.join(MEASUREMENT_MODELS)}")
         if not 0.0 < self.occupied_threshold < 1.0:
@@ -159,13 +170,34 @@ class _GridTrackingPlanner:
         self.num_results += 1
 
 
+class _RandomPatches:
+    """The box's baseline patches drawn at random: each once per round in a fresh order, or,
+    ``with_replacement``, independently."""
+
+    def __init__(self, config: PlannerConfig, bbox: BoundingBox2D):
+        self.config, self.bbox = config, bbox
+        self.patches = tuple(bounding_box_patches(bbox, config.grid_height_m, config.patch_size_m, config.action_space))
+        self.queue: tuple[int, ...] = ()
+
+    def next_action(self, rng: np.random.Generator, *, with_replacement: bool = False) -> TouchAction | PinchAction:
+        if with_replacement:
+            index = int(rng.integers(len(self.patches)))
+        else:
+            if not self.queue:
+                self.queue = tuple(int(i) for i in rng.permutation(len(self.patches)))
+            index, self.queue = self.queue[0], self.queue[1:]
+        return patch_action(self.patches[index], self.bbox, self.config.grid_height_m, self.config.action_space)
+
+
 class NbtStrategy(_GridTrackingPlanner):
-    """ACTOR's next-best-touch: random touches until ``n_init_points`` tactile points exist,
-    then the argmax of the expected information gain over ``n_nbt`` sampled candidates."""
+    """ACTOR's next-best-touch: random actions (``init_actions``) until ``n_init_points``
+    tactile points exist, then the argmax of the expected information gain over ``n_nbt``
+    sampled candidates."""
 
     def __init__(self, config: PlannerConfig, bbox):
         super().__init__(config, bbox)
         self.last_decision: NbtDecision | None = None
+        self.start_patches = _RandomPatches(config, self.bbox)
 
     @property
     def initialising(self) -> bool:
@@ -174,6 +206,8 @@ class NbtStrategy(_GridTrackingPlanner):
     def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction:
         if self.initialising:
             self.last_decision = None
+            if self.config.init_actions == "patches":
+                return self.start_patches.next_action(rng)
             return sample_touches(rng, self.bbox, 1, self.config.grid_height_m, self.config.action_space)[0]
         self.last_decision = choose_next_best_touch(rng, self.grid, self.config.n_nbt, self.config.action_space,
                                                     self.config.measurement_model, self.config.occupied_threshold,
@@ -205,17 +239,10 @@ class RandomStrategy(_GridTrackingPlanner):
 
     def __init__(self, config: PlannerConfig, bbox):
         super().__init__(config, bbox)
-        self.patches = tuple(bounding_box_patches(self.bbox, config.grid_height_m, config.patch_size_m, config.action_space))
-        self.queue: tuple[int, ...] = ()
+        self.random_patches = _RandomPatches(config, self.bbox)
 
     def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction:
-        if self.config.random_with_replacement:
-            index = int(rng.integers(len(self.patches)))
-        else:
-            if not self.queue:
-                self.queue = tuple(int(i) for i in rng.permutation(len(self.patches)))
-            index, self.queue = self.queue[0], self.queue[1:]
-        return patch_action(self.patches[index], self.bbox, self.config.grid_height_m, self.config.action_space)
+        return self.random_patches.next_action(rng, with_replacement=self.config.random_with_replacement)
 
 
 _STRATEGY_CLASSES = {"nbt": NbtStrategy, "uniform": UniformStrategy, "random": RandomStrategy}

@@ -1,0 +1,33 @@
+"""The NBT ablation's summary: blocked shares and the first reconstructing action, from a
+results file written by hand (no episode is run)."""
+
+import json
+
+from benchmarks.ablate_nbt import main, was_blocked
+
+
+def _row(strategy, seed, first_action, outcomes):
+    exploration = [{"actions": n, "num_points": 20 + n, "chamfer_m": 0.02 - 0.0005 * n} for n in range(first_action, 21)]
+    return {"variant": "default", "settings": {}, "object": "can", "strategy": strategy, "seed": seed, "actions": 20,
+            "error": "", "wall_s": 1.0, "sim_s": 1.0, "exploration": exploration, "outcomes": outcomes,
+            "num_points": 40, "executed": len(outcomes)}
+
+
+def test_blocked_is_read_from_the_flag_or_from_older_rows_reason():
+    assert was_blocked({"blocked": True, "reason": ""})
+    assert not was_blocked({"blocked": False, "reason": "stopped where something no taxel senses blocked"})
+    assert was_blocked({"reason": "the closing stopped where something no taxel senses pushed back"})
+    assert not was_blocked({"reason": ""})
+
+
+def test_summary_prints_blocked_share_and_first_reconstructing_action(tmp_path, capsys):
+    touch = {"kind": "touch", "outcome": "contact", "points": 3, "blocked": False, "reason": ""}
+    stuck = {"kind": "touch", "outcome": "miss", "points": 0, "blocked": True, "reason": ""}
+    rows = [_row("nbt", 0, 4, [touch] * 3 + [stuck]), _row("random", 0, 8, [touch, stuck])]
+    (tmp_path / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    main(["--out", str(tmp_path), "--summary"])
+    lines = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines() if line.strip()}
+    # ... pts/action, touch pts, pinch pts, rejected, blocked %, recon from
+    assert lines["nbt"][-2:] == ["25.0", "4.0"]
+    assert lines["random"][-2:] == ["50.0", "8.0"]
+    assert " ".join(lines["can"]) == "can 10.00 (1/1, 40.0, 25) 10.00 (1/1, 40.0, 50)"
