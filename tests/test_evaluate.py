@@ -299,7 +299,8 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     for outcome in evaluation.outcomes:  # as if each episode had simulated for 15 min
         outcome.episode["episode_wall_s"] = 900.0
     paths, summary = write_report(evaluation, tmp_path)
-    expected = {"reconstruction.csv", "exploration.csv", "pose.csv", "final.csv", "episodes.csv", "reconstruction_raw.csv",
+    expected = {"reconstruction.csv", "exploration.csv", "pose.csv", "final.csv", "final_by_object.csv", "episodes.csv",
+                "reconstruction_raw.csv",
                 "exploration_raw.csv", "pose_raw.csv", "reconstruction.png", "exploration.png", "pose.png",
                 "summary.md", "summary.json"}
     assert {p.name for p in paths.values()} == expected
@@ -317,6 +318,8 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     text = (tmp_path / "summary.md").read_text()
     assert "paper 45.0 %" in text and "## 3. Pose" in text
     assert "sums to 2.00 worker-hours" in text  # 8 episodes x 15 min, reused ones included
+    assert "| can | " in text and "| cup_1 | " in text and "(2/2, " in text  # the per-object table, 2 seeds each
+    assert "| 900.0 (" in text  # the median episode wall time
 
 
 def test_run_evaluation_in_spawned_workers_matches_one_process():
@@ -431,6 +434,24 @@ def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows
     assert nbt["max_object_displacement_m"] == pytest.approx(0.0021)
     assert (random_["episodes"], random_["reconstructed"]) == (2, 2)
     assert random_["final_chamfer_mean_m"] == pytest.approx(0.030) and random_["final_chamfer_median_m"] == pytest.approx(0.030)
+    assert (nbt["moved_episodes"], random_["moved_episodes"]) == (1, 0)
+
+
+def test_final_table_per_object_keeps_objects_apart_and_takes_median_times():
+    from actor_drake.pipeline.evaluation_tables import final_by_object_table
+
+    rows = [{"object": "can", "strategy": "nbt", "final_chamfer_m": "0.010", "num_points": "100", "error": "",
+             "episode_wall_s": "50", "sim_time_s": "60", "analysis_wall_s": "10"},
+            {"object": "can", "strategy": "nbt", "final_chamfer_m": "0.020", "num_points": "80", "error": "",
+             "episode_wall_s": "70", "sim_time_s": "62", "analysis_wall_s": "14"},
+            {"object": "cup_1", "strategy": "nbt", "final_chamfer_m": "", "num_points": "12", "error": "",
+             "episode_wall_s": "30", "sim_time_s": "40", "analysis_wall_s": "1"}]
+    can, cup, can_random = (final_by_object_table(rows, ("can", "cup_1"), ("nbt", "random"))[i] for i in (0, 2, 1))
+    assert (can["object"], can["episodes"], can["reconstructed"]) == ("can", 2, 2)
+    assert can["final_chamfer_mean_m"] == pytest.approx(0.015) and can["num_points_mean"] == 90.0
+    assert (can["episode_wall_median_s"], can["sim_time_median_s"], can["analysis_wall_median_s"]) == (60.0, 61.0, 12.0)
+    assert (cup["object"], cup["episodes"], cup["reconstructed"], cup["final_chamfer_mean_m"]) == ("cup_1", 1, 0, None)
+    assert (can_random["strategy"], can_random["episodes"], can_random["final_chamfer_mean_m"]) == ("random", 0, None)
 
 
 # --- resuming, failures and backends -----------------------------------------------------------

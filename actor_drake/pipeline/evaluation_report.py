@@ -30,6 +30,7 @@ from actor_drake.pipeline.evaluate import METRIC_NAMES, RECONSTRUCTION_METHODS, 
 from actor_drake.pipeline.evaluation_tables import (
     PAPER,
     exploration_table,
+    final_by_object_table,
     final_table,
     headline,
     pose_table,
@@ -158,6 +159,14 @@ def _mm_text(value) -> str:
     return "-" if value is None else f"{1e3 * value:.2f}"
 
 
+def _count_text(value) -> str:
+    return "-" if value is None else f"{value:.0f}"
+
+
+def _seconds_text(value) -> str:
+    return "-" if value is None else f"{value:.1f}"
+
+
 def _settings(evaluation: Evaluation) -> dict:
     config = evaluation.config
     settings = asdict(config)
@@ -239,13 +248,25 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
     lines += ["", "After the last action, over all episodes of each strategy (Chamfer in mm; episodes whose "
               "cloud never exceeded n_min points have no reconstruction):", "",
               "| strategy | episodes | reconstructed | final CD mean | final CD median | tactile points "
-              "| object moved (max, mm) |",
-              "|---|---|---|---|---|---|---|"]
+              "| episodes moving the object > 1 mm (max, mm) | episode wall s (robot s), median | analysis wall s, median |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for row in tables["final"]:
-        points = "-" if row["num_points_mean"] is None else f"{row['num_points_mean']:.0f}"
         lines.append(f"| {METHOD_LABELS[row['strategy']]} | {row['episodes']} | {row['reconstructed']} | "
-                     f"{_mm_text(row['final_chamfer_mean_m'])} | {_mm_text(row['final_chamfer_median_m'])} | {points} "
-                     f"| {_mm_text(row['max_object_displacement_m'])} |")
+                     f"{_mm_text(row['final_chamfer_mean_m'])} | {_mm_text(row['final_chamfer_median_m'])} "
+                     f"| {_count_text(row['num_points_mean'])} "
+                     f"| {row['moved_episodes']} ({_mm_text(row['max_object_displacement_m'])}) "
+                     f"| {_seconds_text(row['episode_wall_median_s'])} ({_seconds_text(row['sim_time_median_s'])}) "
+                     f"| {_seconds_text(row['analysis_wall_median_s'])} |")
+    lines += ["", "Per object after the last action: mean final Chamfer over the seeds with a reconstruction, mm "
+              "(episodes reconstructed of all, mean tactile points):", "",
+              "| object | " + " | ".join(METHOD_LABELS[s] for s in config.strategies) + " |",
+              "|---|" + "---|" * len(config.strategies)]
+    by_object = {(r["object"], r["strategy"]): r for r in tables["final_by_object"]}
+    for name in config.objects:
+        cells = [by_object[(name, strategy)] for strategy in config.strategies]
+        lines.append(f"| {name} | " + " | ".join(
+            f"{_mm_text(c['final_chamfer_mean_m'])} ({c['reconstructed']}/{c['episodes']}, "
+            f"{_count_text(c['num_points_mean'])})" for c in cells) + " |")
     if explo["nbt_versus"]:
         lines += ["", "NBT against each baseline after the last action, over the objects on which both have a "
                       "reconstruction then (mean over objects of the per-object mean Chamfer over seeds):", "",
@@ -339,6 +360,7 @@ def write_report(evaluation: Evaluation, out_dir: str | Path) -> tuple[dict[str,
         "exploration": exploration_table(evaluation.exploration_rows, config.objects, config.strategies),
         "pose": pose_table(evaluation.pose_rows, config.pose_methods),
         "final": final_table(evaluation.episode_rows, config.strategies),
+        "final_by_object": final_by_object_table(evaluation.episode_rows, config.objects, config.strategies),
     }
     head = headline(tables["reconstruction"], tables["exploration"], tables["pose"], config.strategies,
                     config.pose_methods)

@@ -175,21 +175,41 @@ def pose_table(rows: list[dict], methods) -> list[dict]:
     return table
 
 
+#: An action that moves the object more than this breaks the paper's condition (the object stays still).
+MOVED_THRESHOLD_M = 0.001
+
+
+def _final_row(rows: list[dict]) -> dict:
+    chamfer = _stats(_float_or_none(r["final_chamfer_m"]) for r in rows)
+    displacement = [_float_or_none(r.get("max_object_displacement_m")) or 0.0 for r in rows]
+    return {"episodes": len(rows), "reconstructed": chamfer["n"],
+            "final_chamfer_mean_m": chamfer["mean"], "final_chamfer_median_m": chamfer["median"],
+            "num_points_mean": _mean_or_none(_float_or_none(r["num_points"]) for r in rows),
+            "moved_episodes": sum(d > MOVED_THRESHOLD_M for d in displacement),
+            "max_object_displacement_m": max(displacement, default=None),
+            "episode_wall_median_s": _stats(_float_or_none(r.get("episode_wall_s")) for r in rows)["median"],
+            "sim_time_median_s": _stats(_float_or_none(r.get("sim_time_s")) for r in rows)["median"],
+            "analysis_wall_median_s": _stats(_float_or_none(r.get("analysis_wall_s")) for r in rows)["median"]}
+
+
 def final_table(episode_rows: list[dict], strategies) -> list[dict]:
     """Per strategy, over all its episodes: the reconstruction Chamfer after the last action
     (mean, median; episodes without a reconstruction are counted, not averaged), the
-    tactile points gathered and the most any episode moved its object. Unlike the per-action means it needs no action count shared
-    by every object."""
-    table = []
-    for strategy in strategies:
-        rows = [r for r in episode_rows if r["strategy"] == strategy and not r.get("error")]
-        chamfer = _stats(_float_or_none(r["final_chamfer_m"]) for r in rows)
-        table.append({"strategy": strategy, "episodes": len(rows), "reconstructed": chamfer["n"],
-                      "final_chamfer_mean_m": chamfer["mean"], "final_chamfer_median_m": chamfer["median"],
-                      "num_points_mean": _mean_or_none(_float_or_none(r["num_points"]) for r in rows),
-                      "max_object_displacement_m": max((_float_or_none(r.get("max_object_displacement_m")) or 0.0
-                                                        for r in rows), default=None)})
-    return table
+    tactile points gathered, how many episodes moved their object more than
+    :data:`MOVED_THRESHOLD_M` during an action and the most any did, and the median wall
+    and robot time of an episode. Unlike the per-action means it needs no action count
+    shared by every object."""
+    return [{"strategy": strategy, **_final_row([r for r in episode_rows
+                                                  if r["strategy"] == strategy and not r.get("error")])}
+            for strategy in strategies]
+
+
+def final_by_object_table(episode_rows: list[dict], objects, strategies) -> list[dict]:
+    """:func:`final_table`'s row for each object and strategy (its seeds' episodes)."""
+    return [{"object": name, "strategy": strategy,
+             **_final_row([r for r in episode_rows if r["object"] == name and r["strategy"] == strategy
+                           and not r.get("error")])}
+            for name in objects for strategy in strategies]
 
 
 def _float_or_none(value) -> float | None:
