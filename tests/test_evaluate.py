@@ -437,6 +437,23 @@ def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows
     assert (nbt["moved_episodes"], random_["moved_episodes"]) == (1, 0)
 
 
+def test_exploration_plot_keeps_each_strategys_colour_where_another_has_no_data(tmp_path, monkeypatch):
+    import actor_drake.pipeline.evaluation_report as report
+
+    figures = []
+    make_figure = report._figure
+    monkeypatch.setattr(report, "_figure", lambda *a: figures.append(make_figure(*a)) or figures[-1])
+    row = dict(chamfer_mean_m=0.01, chamfer_std_m=0.001, n=2)
+    table = [{**row, "object": "can", "strategy": s, "actions": k} for s in ("nbt", "uniform", "random") for k in (4, 5)]
+    table += [{**row, "object": "cup_1", "strategy": s, "actions": k} for s in ("nbt", "random") for k in (4, 5)]
+    report.plot_exploration(table, ("can", "cup_1"), ("nbt", "uniform", "random"), tmp_path / "e.png")
+    figure, axes = figures[0]
+    colours = [{line.get_label(): line.get_color() for line in axes[0][i].get_lines()} for i in (0, 1)]
+    assert set(colours[1]) == {"NBT", "random"}
+    assert colours[1]["random"] == colours[0]["random"] != colours[0]["uniform"]
+    assert [t.get_text() for t in axes[0][0].get_legend().get_texts()] == ["NBT", "uniform", "random"]
+
+
 def test_final_table_per_object_keeps_objects_apart_and_takes_median_times():
     from actor_drake.pipeline.evaluation_tables import final_by_object_table
 

@@ -62,6 +62,18 @@ def _figure(rows: int, cols: int, width_in: float, height_in: float):
     return figure, figure.subplots(rows, cols, squeeze=False)
 
 
+def _colors(names) -> dict:
+    """One colour per strategy or method, the same in every panel (matplotlib's cycle would
+    shift them in a panel where one has no data)."""
+    return {name: f"C{index}" for index, name in enumerate(names)}
+
+
+def _legend_handles(names, colors: dict, marker: str) -> list:
+    from matplotlib.lines import Line2D
+
+    return [Line2D([], [], color=colors[name], marker=marker, label=METHOD_LABELS[name]) for name in names]
+
+
 def _mm(value) -> float:
     return np.nan if value is None else 1e3 * value  # NaN only as a missing bar in a plot
 
@@ -96,6 +108,7 @@ def plot_exploration(table: list[dict], objects, strategies, path: Path) -> Path
     cols = min(4, len(panels))
     rows = int(np.ceil(len(panels) / cols))
     figure, axes = _figure(rows, cols, 4.0 * cols, 3.2 * rows)
+    colors = _colors(strategies)
     for index, name in enumerate(panels):
         ax = axes[index // cols][index % cols]
         for strategy in strategies:
@@ -106,15 +119,15 @@ def plot_exploration(table: list[dict], objects, strategies, path: Path) -> Path
             actions = np.array([r["actions"] for r in series])
             mean = np.array([_mm(r["chamfer_mean_m"]) for r in series])
             std = np.array([_mm(r["chamfer_std_m"]) for r in series])
-            line, = ax.plot(actions, mean, marker=".", label=METHOD_LABELS[strategy])
-            ax.fill_between(actions, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            ax.plot(actions, mean, marker=".", color=colors[strategy], label=METHOD_LABELS[strategy])
+            ax.fill_between(actions, mean - std, mean + std, color=colors[strategy], alpha=0.2)
         ax.set_title("average over objects" if name == "mean" else name)
         ax.set_xlabel("actions")
         ax.set_ylabel("Chamfer (mm)")
         ax.grid(alpha=0.3)
     for index in range(len(panels), rows * cols):
         axes[index // cols][index % cols].set_visible(False)
-    axes[0][0].legend()
+    axes[0][0].legend(handles=_legend_handles(strategies, colors, marker="."))
     figure.suptitle("Active exploration: reconstruction Chamfer vs number of actions (mean +- std over seeds)")
     figure.savefig(path, dpi=110)
     return path
@@ -124,6 +137,7 @@ def plot_pose(table: list[dict], methods, path: Path) -> Path:
     """Median ADI vs tactile points with the interquartile band, per level."""
     figure, axes = _figure(1, 2, 11.0, 4.2)
     titles = {"instance": "instance-level (true model)", "category": "category-level (reconstruction, with scale)"}
+    colors = _colors(methods)
     for ax, level in zip(axes[0], POSE_LEVELS):
         for method in methods:
             series = sorted((r for r in table if r["level"] == level and r["method"] == method
@@ -131,9 +145,10 @@ def plot_pose(table: list[dict], methods, path: Path) -> Path:
             if not series:
                 continue
             n = np.array([r["num_points"] for r in series])
-            line, = ax.plot(n, [_mm(r["adi_median_m"]) for r in series], marker="o", label=METHOD_LABELS[method])
+            ax.plot(n, [_mm(r["adi_median_m"]) for r in series], marker="o", color=colors[method],
+                    label=METHOD_LABELS[method])
             ax.fill_between(n, [_mm(r["adi_q25_m"]) for r in series], [_mm(r["adi_q75_m"]) for r in series],
-                            color=line.get_color(), alpha=0.2)
+                            color=colors[method], alpha=0.2)
         floor = sorted((r for r in table if r["level"] == level and r["method"] == methods[0]
                         and r["error_at_true_pose_median_m"]), key=lambda r: r["num_points"])
         if floor:
