@@ -133,6 +133,11 @@ def _mean(values) -> float:
     return float(np.mean(values)) if len(values) else float("nan")
 
 
+def _mean_text(values, width: int = 6) -> str:
+    """The mean to one decimal, or a dash where there is nothing to average (no NaN in a table)."""
+    return f"{_mean(values):{width}.1f}" if len(values) else f"{'-':>{width}s}"
+
+
 def _times(pairs) -> str:
     if not pairs:
         return f"{'-':>13s}"
@@ -141,12 +146,11 @@ def _times(pairs) -> str:
 
 def _row(label: str, n: int, r: dict) -> str:
     c, pts, disp = r["counts"], r["points"], 1000 * np.asarray(r["displacement"])
-    per_action = _mean(r["executed_points"])
     dmax = f"{disp.max():5.2f}" if len(disp) else f"{'-':>5s}"
     dp95 = f"{np.percentile(disp, 95):5.2f}" if len(disp) else f"{'-':>5s}"
     first3 = f"{r['first3']:6d}" if r["first3"] is not None else f"{'-':>6s}"
     return (f"{label} {n:3d} {100 * c['rejected'] / max(n, 1):5.0f} {100 * c['contact'] / max(n, 1):5.0f} "
-            f"{_mean(pts['touch']):6.1f} {_mean(pts['pinch']):6.1f} {per_action:6.1f} {first3} "
+            f"{_mean_text(pts['touch'])} {_mean_text(pts['pinch'])} {_mean_text(r['executed_points'])} {first3} "
             f"{dmax} {dp95}  {_times(r['times']['touch'])} {_times(r['times']['pinch'])}")
 
 
