@@ -51,7 +51,7 @@ def frame(touched=None):
     return reading
 
 
-def run_until(sequencer, state, t, reading, action, phases, limit_s=20.0):
+def run_until(sequencer, state, t, reading, action, phases, limit_s=20.0, unsensed_force_n=0.0):
     """Step until the state's phase is one of ``phases``; the arm on the commanded line and
     the fingers at their commands."""
     period = sequencer.settings.period_s
@@ -61,7 +61,8 @@ def run_until(sequencer, state, t, reading, action, phases, limit_s=20.0):
         t = round(t + period, 9)
         pose = state.motion.pose_at(t)
         q_fingers = np.array([ramp.at(t)[0] for ramp in state.fingers])
-        inputs = ExecutorInputs(t, action, reading, np.array([*pose.p_WG, pose.yaw_rad, 0.0, 0.0]), q_fingers)
+        inputs = ExecutorInputs(t, action, reading, np.array([*pose.p_WG, pose.yaw_rad, 0.0, 0.0]), q_fingers,
+                                unsensed_force_n=unsensed_force_n)
         state = sequencer.step(state, inputs)
     return state, t
 
@@ -228,3 +229,51 @@ def test_a_touch_that_meets_its_object_is_not_blocked():
     action = stamped(TouchAction(start_W=[-0.1, 0.0, 0.1], direction_W=[1, 0, 0], max_travel_m=0.15), 1)
     state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.DONE,))
     assert state.result.outcome == Outcome.MISS and not state.result.blocked
+
+
+def _touch_in_guarded_move(height_m=0.1):
+    motion = MotionConfig()
+    sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm(), motion=motion)
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    action = stamped(TouchAction(start_W=[-0.1, 0.0, height_m], direction_W=[1, 0, 0], max_travel_m=0.15), 1)
+    state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.GUARDED,))
+    return sequencer, state, t, action, motion.touch_force_limit_n(height_m)
+
+
+def test_a_touch_press_counts_a_finger_link_against_the_object_in_its_push():
+    """cup_1 tipped 2.2 mm under a press whose pads read 0.15 N while the fingertip's link
+    pushed it with 0.9 N: the press stops once pads and links together reach the limit, and
+    keeps what the taxels read."""
+    sequencer, state, t, action, limit = _touch_in_guarded_move()
+    normal = np.array([-1.0, 0.0, 0.0])
+    light = frame({4: (np.array([-0.033, 0.0, 0.1]), normal, 0.3 * limit)})
+    state, t = run_until(sequencer, state, t + 0.2, light, action, (Phase.PRESS,))
+    state, t = run_until(sequencer, state, t, light, action, (Phase.PRESS, Phase.SETTLE), limit_s=0.1)
+    assert state.phase == Phase.PRESS  # the pads alone push less than the limit: press on
+    state, t_stop = run_until(sequencer, state, t, light, action, (Phase.SETTLE,), limit_s=0.1,
+                              unsensed_force_n=0.8 * limit)
+    period = sequencer.settings.period_s
+    assert t_stop == pytest.approx(t + period) and not state.blocked
+    state, t = run_until(sequencer, state, t_stop, light, action, (Phase.DONE,))
+    assert state.result.outcome == Outcome.CONTACT and len(state.result.contact_points_W) == 1
+
+
+def test_a_touch_guarded_move_stops_blocked_at_the_touch_limit_and_a_pinch_at_the_unsensed_limit():
+    from actor_drake.actions.types import PinchAction
+
+    sequencer, state, t, action, limit = _touch_in_guarded_move()
+    assert limit < MotionConfig().unsensed_force_n
+    pushed = 0.5 * (limit + MotionConfig().unsensed_force_n)  # above the touch's limit, below the pinch's
+    state, t = run_until(sequencer, state, t + 0.05, frame(), action, (Phase.SETTLE, Phase.DONE), limit_s=0.1,
+                         unsensed_force_n=pushed)
+    assert state.blocked and "no taxel senses" in state.note
+
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    pinch = stamped(PinchAction(start_W=[0.0, 0.0, 0.2], yaw_rad=0.0, depth_m=0.1), 2)
+    state, t = run_until(sequencer, state, 0.0, frame(), pinch, (Phase.GUARDED,))
+    state, t = run_until(sequencer, state, t, frame(), pinch, (Phase.GUARDED,), unsensed_force_n=pushed)
+    state, t = run_until(sequencer, state, t, frame(), pinch, (Phase.CLOSING, Phase.SETTLE, Phase.DONE),
+                         unsensed_force_n=pushed)
+    assert not state.blocked

@@ -60,7 +60,9 @@ class MotionConfig:
     #: as if on contact and records no points. Free motion lags under 0.3 mm there.
     blocked_tolerance_m: float = 0.003
     #: Contact force on the gripper's parts without taxels (finger links, pad rims; see
-    #: actions.contact_guard) at which a guarded move stops and a transit aborts.
+    #: actions.contact_guard) at which a guarded move stops and a transit aborts; a
+    #: touch's guarded move stops at no more than ``touch_force_limit_n`` at its height,
+    #: and its press counts that force in the push on the object.
     unsensed_force_n: float = 1.0
     #: Closing speed of a pinch (change of the opening per second), guarded by the
     #: inner pads; and the speed of all other finger motion (2F-140: up to 0.25).

@@ -320,7 +320,7 @@ class ActionSequencer:
     def _during_guarded(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
         t = inputs.t_s
         touched = inputs.frame is not None and inputs.frame.in_contact
-        blocked = not touched and (inputs.unsensed_force_n > self._config.unsensed_force_n
+        blocked = not touched and (inputs.unsensed_force_n > self._unsensed_limit_n(state.action)
                                    or self._blocked(state, inputs))
         if not touched and not blocked and t < state.motion.end_time_s:
             return state
@@ -357,11 +357,18 @@ class ActionSequencer:
                        phase_end_s=t_s + self._config.settle_s)
 
     def _during_press(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
-        """A touch after its first contact: press on until the pads push with
-        ``touch_force_n``, the indentation cap is reached, or something no taxel senses
-        pushes back; then hold where the line is (the arm where it is, if blocked)."""
+        """A touch after its first contact: press on until the pads and any finger link
+        against the object push with ``touch_force_limit_n`` at the touch's height, the
+        indentation cap is reached, or something no taxel senses pushes back with more
+        than ``unsensed_force_n`` (blocked); then hold where the line is (the arm where it
+        is, if blocked)."""
         t, config = inputs.t_s, self._config
-        if self._pads_force_n(inputs.frame) >= config.touch_force_limit_n(float(state.action.start_W[2])):
+        # What pushes the object is the pads and any finger link already against it: a
+        # link that meets the object beside the pad (a wall seen past the pad's rim, a
+        # shoulder) tips a light cup well before the pads alone reach the limit.
+        push_n = self._pads_force_n(inputs.frame) + inputs.unsensed_force_n
+        if push_n >= config.touch_force_limit_n(float(state.action.start_W[2])) \
+                and inputs.unsensed_force_n <= config.unsensed_force_n:
             # Keep this reading: the contact rings a little while the arm holds (see _after_settle).
             recording = replace(state.recording, stops=state.recording.stops + ((inputs.frame, None),))
             return self._settle_at(replace(state, recording=recording), state.motion.pose_at(t), t)
@@ -372,6 +379,14 @@ class ActionSequencer:
         if t >= state.motion.end_time_s:
             return self._settle_at(state, state.motion.end, t)
         return state
+
+    def _unsensed_limit_n(self, action) -> float:
+        """Force on the gripper's parts without taxels at which a guarded move stops,
+        blocked: ``MotionConfig.unsensed_force_n``, and for a touch no more than the push
+        that keeps the object still at the touch's height (``touch_force_limit_n``)."""
+        if isinstance(action, TouchAction):
+            return min(self._config.unsensed_force_n, self._config.touch_force_limit_n(float(action.start_W[2])))
+        return self._config.unsensed_force_n
 
     def _blocked(self, state: ExecutorState, inputs: ExecutorInputs) -> bool:
         """Whether the slow part of a guarded move lags by more than ``blocked_tolerance_m``
