@@ -103,3 +103,13 @@ def test_pinch_descent_stops_above_the_table_and_keeps_the_body_off_the_box():
     body_bottom = plan.guarded.end.p_WG[2] - ENVELOPE.body_upper_G[2]
     assert tcp_end >= CONFIG.table_clearance_m
     assert body_bottom >= CAN.top_z + CONFIG.clearance_m - 1e-3
+
+
+def test_rotations_of_many_yaws_are_the_single_yaw_rotations_to_the_last_bit():
+    """The planner's batch of candidates and the executor's one action must be judged on the
+    very same numbers."""
+    yaws = np.random.default_rng(0).uniform(-7.0, 7.0, 500)
+    many = R_WG(yaws)
+    assert many.shape == (500, 3, 3)
+    assert all(np.array_equal(R, R_WG(float(yaw))) for R, yaw in zip(many, yaws))
+    assert R_WG(np.zeros(0)).shape == (0, 3, 3)

@@ -164,7 +164,7 @@ def touch_lines(starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: n
     n = len(starts)
     X_GP = _leading_pad_frame_G(geometry, config.touch_opening_m)
     yaw = np.arctan2(directions[:, 1], directions[:, 0])
-    R = np.stack([R_WG(float(angle)) for angle in yaw]) if n else np.zeros((0, 3, 3))
+    R = R_WG(yaw)
     p_WG = starts - R @ X_GP[:3, 3]
     reasons = [""] * n
 
@@ -201,13 +201,13 @@ def touch_lines(starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: n
         first = np.argmax(hits, axis=1)
         hit = hits.any(axis=1)
         travel[group] = np.where(hit, np.where(first > 0, steps[np.maximum(first - 1, 0)], 0.0), value)
-    for i in range(n):
-        if reasons[i]:
-            continue
-        if not np.isnan(entry[i]) and travel[i] < entry[i]:
-            reasons[i] = "the gripper body would hit the object's bounding box before the pad reaches it"
-        elif travel[i] <= 1e-4:
-            reasons[i] = "the gripper body would hit the object's bounding box during the touch"
+    with np.errstate(invalid="ignore"):
+        before_pad = ~np.isnan(entry) & (travel < entry)
+    at_once = ~before_pad & (travel <= 1e-4)
+    for i in np.flatnonzero(before_pad | at_once):
+        if not reasons[i]:
+            reasons[i] = ("the gripper body would hit the object's bounding box before the pad reaches it"
+                          if before_pad[i] else "the gripper body would hit the object's bounding box during the touch")
     return TouchLines(p_WG, yaw, entry, travel, tuple(reasons))
 
 
@@ -227,7 +227,7 @@ def pinch_depths_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_m: np.ndar
     depths: the descent sampled every 2 mm (the samples of
     :func:`~actor_drake.actions.motion.max_clear_travel`, to the last bit), the body's box
     against the box inflated by the clearance, the depth the last clear sample."""
-    from actor_drake.actions.motion import R_WG, box_corners, wrap_angle
+    from actor_drake.actions.motion import R_WG, box_corners
 
     starts = np.asarray(starts_W, dtype=float).reshape(-1, 3)
     yaws = np.asarray(yaws_rad, dtype=float).reshape(-1)
@@ -237,7 +237,7 @@ def pinch_depths_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_m: np.ndar
     inflated = obstacle.inflated(config.clearance_m)
     p_WG = starts + np.array([0.0, 0.0, envelope.geometry.tcp_z_m])
     corners_G = box_corners(envelope.body_lower_G, envelope.body_upper_G)
-    corners = np.stack([corners_G @ R_WG(wrap_angle(yaw)).T for yaw in yaws])
+    corners = np.stack([corners_G @ R.T for R in R_WG((yaws + np.pi) % (2.0 * np.pi) - np.pi)])  # wrap_angle's
     # np.linspace(0, depth, count) per pinch: j * (depth / (count - 1)), the last one depth.
     count = np.maximum(2, np.ceil(depth / 0.002).astype(int) + 1)
     j = np.arange(count.max())

@@ -117,11 +117,20 @@ class MotionConfig:
         return min(self.touch_force_n, self.touch_moment_nm / max(height_m, 1e-3))
 
 
-def R_WG(yaw_rad: float) -> np.ndarray:
-    """Rotation of G with the fingers down (G z = -W z) and G x at ``yaw`` from W x."""
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    # Columns: G x, G y = G z x G x, G z.
-    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
+def R_WG(yaw_rad: float | np.ndarray) -> np.ndarray:
+    """Rotation of G with the fingers down (G z = -W z) and G x at ``yaw`` from W x;
+    ``(3, 3)``, or ``(N, 3, 3)`` for ``N`` yaws (the same numbers, to the last bit)."""
+    if np.ndim(yaw_rad) == 0:  # the executor's many single poses: no array machinery
+        c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+        # Columns: G x, G y = G z x G x, G z.
+        return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
+    yaw = np.asarray(yaw_rad, dtype=float).reshape(-1)
+    R = np.zeros((len(yaw), 3, 3))
+    R[:, 0, 0] = R[:, 1, 1] = np.cos(yaw)
+    R[:, 1, 1] *= -1.0
+    R[:, 0, 1] = R[:, 1, 0] = np.sin(yaw)
+    R[:, 2, 2] = -1.0
+    return R
 
 
 def wrap_angle(angle: float) -> float:

@@ -138,11 +138,11 @@ def executable_touch_travel_m(starts_W: np.ndarray, directions_W: np.ndarray, tr
     from actor_drake.actions.action_plan import touch_lines
 
     box, envelope, config = _planner_world(bbox, height_m, gripper)
-    # Horizontal unit directions exactly as TouchAction makes them (row by row, so that
-    # the executor later judges the very same numbers).
+    # Horizontal unit directions exactly as TouchAction makes them (to the last bit, so
+    # that the executor later judges the very same numbers).
     directions = np.array(directions_W, dtype=np.float64).reshape(-1, 3)
     directions[:, 2] = 0.0
-    directions /= np.array([np.linalg.norm(row) for row in directions])[:, None]
+    directions /= np.linalg.norm(directions, axis=1)[:, None]
     lines = touch_lines(np.asarray(starts_W, dtype=np.float64).reshape(-1, 3), directions,
                         np.asarray(travels_m, dtype=np.float64).reshape(-1), box, envelope, config)
     return np.where(lines.feasible, lines.travel_m, np.nan)
