@@ -6,7 +6,7 @@ import pytest
 from actor_drake.actions.action_plan import plan_action
 from actor_drake.actions.motion import (Aabb, CartesianPath, GripperEnvelope, GripperPose,
                                         MotionConfig, MotionRejected, R_WG, guarded_waypoints,
-                                        plan_transit, segment_to, swept_hits, touch_pose)
+                                        plan_transit, segment_to, swept_hits, touch_pose, wrap_angle)
 from actor_drake.actions.types import PinchAction, TouchAction
 from actor_drake.tactile.layout import DEFAULT_GRIPPER
 
@@ -113,3 +113,10 @@ def test_rotations_of_many_yaws_are_the_single_yaw_rotations_to_the_last_bit():
     assert many.shape == (500, 3, 3)
     assert all(np.array_equal(R, R_WG(float(yaw))) for R, yaw in zip(many, yaws))
     assert R_WG(np.zeros(0)).shape == (0, 3, 3)
+
+
+def test_wrapping_many_angles_is_wrapping_each_to_the_last_bit():
+    angles = np.random.default_rng(1).uniform(-20.0, 20.0, 300)
+    many = wrap_angle(angles)
+    assert all(many[i] == wrap_angle(float(a)) for i, a in enumerate(angles))
+    assert isinstance(wrap_angle(3.5), float) and -np.pi <= wrap_angle(3.5 * np.pi) < np.pi

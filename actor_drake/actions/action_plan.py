@@ -154,7 +154,7 @@ def touch_lines(starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: n
     and the travel until the gripper body would come within ``clearance_m`` of the box
     (sampled every 2 mm); a touch whose body would get there before its pad reaches the
     box, or at once, cannot be made."""
-    from actor_drake.actions.motion import R_WG, box_corners
+    from actor_drake.actions.motion import R_WG, box_corners, wrap_angle
     from actor_drake.tactile.layout import OUTER_PAD
 
     geometry = envelope.geometry
@@ -227,7 +227,7 @@ def pinch_depths_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_m: np.ndar
     depths: the descent sampled every 2 mm (the samples of
     :func:`~actor_drake.actions.motion.max_clear_travel`, to the last bit), the body's box
     against the box inflated by the clearance, the depth the last clear sample."""
-    from actor_drake.actions.motion import R_WG, box_corners
+    from actor_drake.actions.motion import R_WG, box_corners, wrap_angle
 
     starts = np.asarray(starts_W, dtype=float).reshape(-1, 3)
     yaws = np.asarray(yaws_rad, dtype=float).reshape(-1)
@@ -237,7 +237,7 @@ def pinch_depths_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_m: np.ndar
     inflated = obstacle.inflated(config.clearance_m)
     p_WG = starts + np.array([0.0, 0.0, envelope.geometry.tcp_z_m])
     corners_G = box_corners(envelope.body_lower_G, envelope.body_upper_G)
-    corners = np.stack([corners_G @ R.T for R in R_WG((yaws + np.pi) % (2.0 * np.pi) - np.pi)])  # wrap_angle's
+    corners = np.stack([corners_G @ R.T for R in R_WG(wrap_angle(yaws))])
     # np.linspace(0, depth, count) per pinch: j * (depth / (count - 1)), the last one depth.
     count = np.maximum(2, np.ceil(depth / 0.002).astype(int) + 1)
     j = np.arange(count.max())

@@ -133,9 +133,10 @@ def R_WG(yaw_rad: float | np.ndarray) -> np.ndarray:
     return R
 
 
-def wrap_angle(angle: float) -> float:
-    """The same angle in [-pi, pi)."""
-    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
+def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
+    """The same angle in [-pi, pi); an array of angles element by element."""
+    wrapped = (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    return float(wrapped) if np.ndim(angle) == 0 else wrapped
 
 
 @dataclass(frozen=True)
