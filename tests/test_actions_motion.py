@@ -120,3 +120,38 @@ def test_wrapping_many_angles_is_wrapping_each_to_the_last_bit():
     many = wrap_angle(angles)
     assert all(many[i] == wrap_angle(float(a)) for i, a in enumerate(angles))
     assert isinstance(wrap_angle(3.5), float) and -np.pi <= wrap_angle(3.5 * np.pi) < np.pi
+
+
+def _closing(center_xy, yaw_rad=0.0, q_m=(0.07, 0.07)):
+    """Each finger's closing segments, as arrays of (q_m, speed) rows."""
+    from actor_drake.actions.motion import closing_segments
+
+    return [np.array(steps) for steps in closing_segments(np.array([*center_xy, 0.1]), yaw_rad, q_m, CAN,
+                                                           DEFAULT_GRIPPER, MotionConfig())]
+
+
+def test_a_centred_pinch_closes_fast_to_the_box_margin_then_at_the_guarded_speed():
+    config = MotionConfig()
+    fast, slow = config.closing_speed_m_per_s / 2, config.guarded_closing_speed_m_per_s / 2
+    reach = 0.033 + config.guard_margin_m
+    for yaw in (0.0, np.pi / 2):
+        for steps in _closing((0.0, 0.0), yaw):
+            np.testing.assert_allclose(steps, [[reach, fast], [0.0, slow]])
+
+
+def test_a_pinch_off_the_box_closes_fast_where_its_fingers_cannot_meet_it():
+    config = MotionConfig()
+    fast, slow = config.closing_speed_m_per_s / 2, config.guarded_closing_speed_m_per_s / 2
+    # Beside the box: the fingers (27 mm wide) pass 40 mm from its side.
+    beside = 0.033 + 0.0135 + config.guard_margin_m + 0.005
+    for steps in _closing((0.0, beside)):
+        np.testing.assert_allclose(steps, [[0.0, fast]])
+    # Centred 50 mm past the box's centre along the closing axis: the left finger never
+    # meets it; the right one, 70 mm out, is already within the margin of the box's far
+    # face (83 mm), crosses the box slowly and closes on fast beyond its near face (17 mm).
+    left, right = _closing((0.05, 0.0))
+    np.testing.assert_allclose(left, [[0.0, fast]])
+    np.testing.assert_allclose(right, [[0.017, slow], [0.0, fast]])
+    # Opened wider, it closes fast to the margin first.
+    _, right = _closing((0.05, 0.0), q_m=(0.07, 0.1))
+    np.testing.assert_allclose(right, [[0.083 + config.guard_margin_m, fast], [0.017, slow], [0.0, fast]])

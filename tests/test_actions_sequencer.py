@@ -151,9 +151,32 @@ def test_a_pinch_whose_pads_push_the_object_sideways_stops_both_fingers(tip_W, s
     pressing down, lets it close on."""
     sequencer, state, t, action = _closing_pinch()
     reading = _pinch_frame(tip_W=tip_W)
-    state, t = run_until(sequencer, state, t, reading, action, (Phase.SETTLE,), limit_s=0.01 if stops else 2.0)
+    state, t = run_until(sequencer, state, t, reading, action, (Phase.SETTLE,), limit_s=0.01 if stops else 4.0)
     assert state.finger_stopped == (True, True)
     assert ("pushed the object sideways" in state.note) == stops
+
+
+def test_a_pinch_closes_at_the_guarded_speed_from_the_box_margin_on():
+    """Fast to guard_margin_m before the box, then slowly across it: a finger link that meets
+    the object before the pads is stopped by the unsensed-force limit at the guarded speed,
+    not at the closing speed (a random pinch off a cup's axis slid it 8.6 mm that way)."""
+    sequencer, state, t, action = _closing_pinch()
+    config = sequencer.motion_config
+    reach_q = 0.033 + config.guard_margin_m  # the can's box half-width plus the margin
+    left, right = state.fingers
+    assert left.speed_m_per_s == pytest.approx(config.closing_speed_m_per_s / 2)
+    assert left.q1_m == pytest.approx(reach_q) and right.q1_m == pytest.approx(reach_q)
+    nothing = _pinch_frame()
+    while t < left.end_time_s + 0.004:  # past the margin, nothing touched
+        t = round(t + sequencer.settings.period_s, 9)
+        q_fingers = np.array([ramp.at(t)[0] for ramp in state.fingers])
+        state = sequencer.step(state, ExecutorInputs(t, action, nothing, np.array([0.0, 0.0, 0.2, 0.0, 0.0, 0.0]),
+                                                     q_fingers))
+    for ramp in state.fingers:
+        assert ramp.speed_m_per_s == pytest.approx(config.guarded_closing_speed_m_per_s / 2) and ramp.q1_m == 0.0
+    assert state.phase == Phase.CLOSING and state.phase_deadline_s > state.fingers[0].end_time_s
+    state, t = run_until(sequencer, state, t, nothing, action, (Phase.SETTLE,), unsensed_force_n=1.5)
+    assert state.blocked and "no taxel senses" in state.note
 
 
 def test_a_pinch_holds_the_first_finger_on_contact_and_squeezes_with_both():

@@ -30,7 +30,8 @@ taxel contact, read at the executor's period from the sensor's latest frame) -> 
 touch ``press`` (on along the line at ``press_speed_m_per_s`` until the pads push with
 ``touch_force_n`` or the pad has gone ``touch_indentation_cap_m`` past the first
 contact, so the compliant pad conforms to the surface), for a pinch ``closing`` (each
-finger closes until its inner pad's first taxel contact and holds there, so an
+finger closes, at ``guarded_closing_speed_m_per_s`` from ``guard_margin_m`` before the
+box and across it, until its inner pad's first taxel contact and holds there, so an
 off-centre object is not pushed by one finger alone; then both squeeze until each pad
 carries ``pinch_force_n``; both stop at once when a finger's side pushes with more than
 ``unsensed_force_n``, or the fingertips and outer pads push the object sideways harder

@@ -234,8 +234,9 @@ class FreeSpaceShortcut:
             linear, angular = config.max_speed_m_per_s, config.max_yaw_rate_rad_per_s
         if state.phase in (Phase.IDLE, Phase.DONE):
             linear, angular = config.max_speed_m_per_s, config.max_yaw_rate_rad_per_s
-        fingers = max((ramp.speed_m_per_s for ramp in state.fingers
-                       if ramp.end_time_s > t0_s and ramp.q0_m != ramp.q1_m), default=0.0)
+        # A pinch's closing goes on in segments of other speeds once its ramps end.
+        fingers = max([ramp.speed_m_per_s for ramp in state.fingers if ramp.end_time_s > t0_s and ramp.q0_m != ramp.q1_m]
+                      + [speed for steps in state.closing_plan for _, speed in steps], default=0.0)
         return 2.0 * linear + GRIPPER_REACH_M * angular + fingers + 1e-3
 
     def _note_object_motion(self, root) -> None:

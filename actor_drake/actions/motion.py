@@ -67,6 +67,11 @@ class MotionConfig:
     #: Closing speed of a pinch (change of the opening per second), guarded by the
     #: inner pads; and the speed of all other finger motion (2F-140: up to 0.25).
     closing_speed_m_per_s: float = 0.15
+    #: Closing speed (change of the opening per second) while a finger is within
+    #: ``guard_margin_m`` of the box or across it: the guarded speed, so that a finger's
+    #: link without taxels that meets the object first (a pinch centred off its axis) is
+    #: stopped, on ``unsensed_force_n``, before it shoves a light object aside.
+    guarded_closing_speed_m_per_s: float = 0.05
     finger_speed_m_per_s: float = 0.25
     #: A pinch closes each finger until its inner pad's first taxel contact and holds it
     #: there; once both pads rest on the object, both fingers squeeze at
@@ -513,6 +518,36 @@ def guarded_waypoints(start: GripperPose, direction_W: np.ndarray, travel_m: flo
     if travel_m - fast > 1e-6 or not waypoints:
         waypoints.append((end, slow_speed_m_per_s))
     return waypoints
+
+
+def closing_segments(center_W: np.ndarray, yaw_rad: float, q_fingers_m: tuple[float, float], obstacle: Aabb,
+                     geometry: GripperGeometry, config: MotionConfig) -> tuple[tuple[tuple[float, float], ...], ...]:
+    """How each finger (left, right) closes from its position in ``q_fingers_m`` (half an
+    opening each) to shut: ``((q_m, speed_m_per_s), ...)``, at ``closing_speed_m_per_s``
+    except from ``guard_margin_m`` before the box, and across it, at
+    ``guarded_closing_speed_m_per_s`` (both changes of the opening: a finger moves at half).
+    The left finger's inner face is at ``+q`` along G x (at ``yaw_rad`` from W x), the right
+    one's at ``-q``; a finger whose width (along G y, plus the margin) passes beside the box
+    closes at full speed."""
+    fast, slow = config.closing_speed_m_per_s / 2.0, config.guarded_closing_speed_m_per_s / 2.0
+    margin = config.guard_margin_m
+    corners = box_corners(obstacle.lower, obstacle.upper)[:, :2] - np.asarray(center_W, float)[:2]
+    along = corners @ np.array([np.cos(yaw_rad), np.sin(yaw_rad)])
+    across = corners @ np.array([np.sin(yaw_rad), -np.cos(yaw_rad)])
+    half_width = geometry.finger_width_m / 2.0 + margin
+    beside = across.max() < -half_width or across.min() > half_width
+    segments = []
+    for sign, q0 in zip((1.0, -1.0), q_fingers_m):
+        # The finger's face at q is inside the box's extent along G x for q in [near, far].
+        far, near = max(sign * along), min(sign * along)
+        slow_from, slow_to = min(q0, far + margin), max(near, 0.0)
+        if beside or slow_from <= slow_to:
+            segments.append(((0.0, fast),))
+            continue
+        steps = [(slow_from, fast), (slow_to, slow), (0.0, fast)]
+        segments.append(tuple(step for i, step in enumerate(steps)
+                              if abs(step[0] - (q0 if i == 0 else steps[i - 1][0])) > 1e-9))
+    return tuple(segments)
 
 
 def max_clear_travel(start: GripperPose, direction_W: np.ndarray, travel_m: float,

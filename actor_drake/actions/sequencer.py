@@ -21,7 +21,7 @@ import numpy as np
 
 from actor_drake.actions.action_plan import LEADING_PAD_KEY, ActionPlan, plan_action
 from actor_drake.actions.motion import (Aabb, CartesianPath, GripperEnvelope, GripperPose,
-                                        MotionConfig, MotionRejected, wrap_angle)
+                                        MotionConfig, MotionRejected, closing_segments, wrap_angle)
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
 from actor_drake.tactile.layout import FINGERS
@@ -162,6 +162,9 @@ class ExecutorState(SharedOnCopy):
     #: Which fingers' inner pads have met the object in this pinch (each holds there until
     #: both have, then both squeeze together; see ``ActionSequencer._during_closing``).
     finger_touching: tuple[bool, bool] = (False, False)
+    #: Per finger, the segments ``(q_m, speed_m_per_s)`` of its closing still to come
+    #: after its current ramp (see ``actions.motion.closing_segments``).
+    closing_plan: tuple = ((), ())
     squeezing: bool = False
     recording: Recording = field(default_factory=Recording)
     #: Why a guarded move stopped without a taxel contact (reported as the result's reason).
@@ -287,7 +290,8 @@ class ActionSequencer:
         base = replace(state, action=inputs.action, action_id=inputs.action.action_id,
                        t_action_start_s=t, pending=None,
                        recording=Recording(), finger_stopped=(False, False),
-                       finger_touching=(False, False), squeezing=False, note="", blocked=False)
+                       finger_touching=(False, False), closing_plan=((), ()), squeezing=False, note="",
+                       blocked=False)
         try:
             plan = plan_action(inputs.action, current, self._opening_at(state, t), self._obstacle,
                                self._envelope, self._config, self._kinematics, inputs.q_arm)
@@ -340,10 +344,12 @@ class ActionSequencer:
             starts = dict(recording.sweep_start_W)
             starts.update({pad: self._taxels_W(inputs, pad) for pad in INNER_PADS})
             recording = replace(recording, sweep_start_W=starts, sweep_end_W=ends)
-            closing = self._config.closing_speed_m_per_s / 2.0
-            fingers = tuple(ramp.towards(0.0, t, closing) for ramp in state.fingers)
-            return replace(state, phase=Phase.CLOSING, motion=CartesianPath.hold(stop, t),
-                           fingers=fingers, recording=recording)
+            # Fast to the box's margin, at the guarded speed across the box.
+            segments = closing_segments(stop.p_WG, stop.yaw_rad, tuple(ramp.at(t)[0] for ramp in state.fingers),
+                                        self._obstacle, self._envelope.geometry, self._config)
+            fingers = tuple(ramp.towards(steps[0][0], t, steps[0][1]) for ramp, steps in zip(state.fingers, segments))
+            return replace(state, phase=Phase.CLOSING, motion=CartesianPath.hold(stop, t), fingers=fingers,
+                           closing_plan=tuple(steps[1:] for steps in segments), recording=recording)
         if touched:
             # Go on pressing, slowly, along the same line (see _during_press).
             config = self._config
@@ -420,19 +426,25 @@ class ActionSequencer:
             return self._stop_closing(state, t, f"the closing stopped where a fingertip or an outer pad pushed "
                                       f"the object sideways ({pushing_n:.2f} N)")
         touching, squeezing = list(state.finger_touching), state.squeezing
+        plan, deadline = list(state.closing_plan), state.phase_deadline_s
         for i, finger in enumerate(FINGERS):
             if stopped[i]:
                 continue
             pad = (finger, "inner")
             if self._pad_reached(inputs.frame, pad, squeezing=squeezing):
-                fingers[i], stopped[i], touching[i] = fingers[i].stopped(t), True, True
+                fingers[i], stopped[i], touching[i], plan[i] = fingers[i].stopped(t), True, True, ()
                 # Keep this reading: the grasp may still shift while the other finger moves.
                 recording = replace(recording, stops=recording.stops + ((inputs.frame, (pad,)),),
                                     sweep_end_W={**recording.sweep_end_W, pad: self._taxels_W(inputs, pad)})
+            elif t >= fingers[i].end_time_s and plan[i] and not squeezing:
+                # The next segment of the closing (slower across the box, faster past it).
+                (q_m, speed), plan[i] = plan[i][0], plan[i][1:]
+                fingers[i] = fingers[i].towards(q_m, t, speed)
+                deadline = max(deadline, fingers[i].end_time_s + self._config.phase_overrun_limit_s)
             elif t >= fingers[i].end_time_s:
                 stopped[i] = True  # closed on nothing, or squeezed as far as the cap
-        state = replace(state, fingers=tuple(fingers), finger_stopped=tuple(stopped),
-                        finger_touching=tuple(touching), recording=recording)
+        state = replace(state, fingers=tuple(fingers), finger_stopped=tuple(stopped), closing_plan=tuple(plan),
+                        finger_touching=tuple(touching), recording=recording, phase_deadline_s=deadline)
         if not all(stopped):
             return state
         if not squeezing and all(touching):
