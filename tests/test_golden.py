@@ -1,5 +1,6 @@
 """Golden episodes: fixed actions on three objects and seeded NBT explore episodes, run on
-the default path, give the outcomes, point counts and points (within 1 mm) stored in
+the default path (and with its optional guarded-line shortcut), give the outcomes, point
+counts and points (within 1 mm) stored in
 tests/golden/, which were made on the full physics (first before any speed-up). Speed-ups and
 refactors must pass this unchanged; see tests/golden_episodes.py for the tolerances and for
 when (rarely) to regenerate."""
@@ -18,11 +19,17 @@ def regenerate(request):
     return request.config.getoption("--regenerate-golden")
 
 
-def test_fixed_actions_on_three_objects_match_the_golden_results(regenerate):
+SHORTCUTS = pytest.mark.parametrize("guarded_shortcut", [False, True], ids=["default", "guarded shortcut"])
+
+
+@SHORTCUTS
+def test_fixed_actions_on_three_objects_match_the_golden_results(regenerate, guarded_shortcut):
     if regenerate:
+        if guarded_shortcut:
+            pytest.skip("the golden files come from the full physics")
         golden.write(golden.ACTIONS_FILE, golden.run_action_lists(golden.full_physics_config()))
         pytest.skip(f"regenerated {golden.ACTIONS_FILE} on the full physics")
-    new = golden.run_action_lists()
+    new = golden.run_action_lists(golden.guarded_shortcut_config() if guarded_shortcut else None)
     stored = golden.read(golden.ACTIONS_FILE)
     assert set(new) == set(stored)
     problems = []
@@ -34,13 +41,16 @@ def test_fixed_actions_on_three_objects_match_the_golden_results(regenerate):
     assert not problems, "\n".join(problems)
 
 
+@SHORTCUTS
 @pytest.mark.parametrize("explore", golden.EXPLORES, ids=lambda e: e["object"])
-def test_seeded_explore_episode_matches_the_golden_episode(regenerate, explore):
+def test_seeded_explore_episode_matches_the_golden_episode(regenerate, explore, guarded_shortcut):
     path = golden.explore_file(explore)
     if regenerate:
+        if guarded_shortcut:
+            pytest.skip("the golden files come from the full physics")
         golden.write(path, golden.run_explore_episode(explore, full_physics=True))
         pytest.skip(f"regenerated {path} on the full physics")
-    new = golden.run_explore_episode(explore)
+    new = golden.run_explore_episode(explore, guarded_shortcut=guarded_shortcut)
     stored = golden.read(path)
     assert new["config"] == stored["config"]
     problems = golden.compare_results(stored["results"], new["results"], "explore")
