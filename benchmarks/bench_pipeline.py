@@ -1,9 +1,7 @@
 """The main job's cost: wall time of an NBT explore episode and of each stage, on the default
 path (free space driven kinematically and the object held while the robot is away,
-:mod:`actor_drake.actions.free_space`), with ``--guarded-shortcut`` also with the free part of
-guarded lines driven the same way (``ExploreConfig.executor.guarded_shortcut``), and, as the
-baseline measured in the same run, on the full physics (every step simulated:
-``ExploreConfig.executor.full_physics``). Target: a 20-action
+:mod:`actor_drake.actions.free_space`) and, as the baseline measured in the same run, on the
+full physics (every step simulated: ``ExploreConfig.executor.full_physics``). Target: a 20-action
 episode in 30 s or less, against 5 to 7 minutes per object on the paper's real robot. Both
 paths must make the same decisions and find the same points (within 1 mm): the table says
 whether they did, action by action. (A taxel at its threshold can read contact on one path
@@ -11,7 +9,6 @@ and not on the other, since the object, held still on the default path while the
 away, is micrometres from where the full physics lets it creep.)
 
     .venv/bin/python -m benchmarks pipeline                     # bottle_1, 20 actions
-    .venv/bin/python -m benchmarks pipeline --guarded-shortcut  # and the shortcut's path
     .venv/bin/python -m benchmarks.bench_pipeline --objects can cup_1 --actions 10 [--no-baseline]
 
 Stages: startup (loading the network, building the diagram), planning (the NbtPlanner's
@@ -56,8 +53,7 @@ def _timed(cls, name: str, totals: dict, key: str):
         setattr(cls, name, original)
 
 
-def run_episode(name: str, actions: int, seed: int, weights: str | None = None, full_physics: bool = False,
-                guarded_shortcut: bool = False) -> dict:
+def run_episode(name: str, actions: int, seed: int, weights: str | None = None, full_physics: bool = False) -> dict:
     from actor_drake.pipeline.explore import run_explore
     from actor_drake.pipeline.config import explore_config
     from actor_drake.planning.system import NbtPlanner
@@ -69,16 +65,14 @@ def run_episode(name: str, actions: int, seed: int, weights: str | None = None, 
             _timed(NbtPlanner, "_plan_first_action", totals, "planning"), \
             _timed(ReconstructionSystem, "_reconstruct", totals, "inference"):
         result = run_explore(explore_config(object=name, strategy="nbt", actions=actions, seed=seed,
-                                            html=False, weights=weights, full_physics=full_physics,
-                                            guarded_shortcut=guarded_shortcut))
+                                            html=False, weights=weights, full_physics=full_physics))
     cpu = time.process_time() - cpu
     stages = dict(result.stage_wall_s)
     simulation = stages.get("simulation", 0.0) - totals["planning"]
     final = stages.get("final_reconstruction", 0.0) + stages.get("pose_estimation", 0.0)
     # The reconstruction is computed when read: after an action (metrics) or at the end.
     metrics = max(0.0, stages.get("reconstruction_metrics", 0.0) - totals["inference"])
-    path = "full physics" if full_physics else "guarded" if guarded_shortcut else "default"
-    return {"object": name, "path": path, "result": result,
+    return {"object": name, "path": "full physics" if full_physics else "default", "result": result,
             "planning": totals["planning"], "inference": totals["inference"], "simulation": simulation,
             "metrics": metrics, "final": final, "total": result.wall_time_s, "cpu": cpu,
             "startup": result.wall_time_s - stages.get("simulation", 0.0) - metrics - totals["inference"] - final}
@@ -120,16 +114,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--weights", default=None, help="network weights (default: the shipped ones)")
     parser.add_argument("--no-baseline", action="store_true", help="skip the full-physics episode")
-    parser.add_argument("--guarded-shortcut", action="store_true",
-                        help="also run the default path with the free part of guarded lines driven kinematically "
-                             "(path 'guarded': ExploreConfig.executor.guarded_shortcut)")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
 
     rows = []
     for name in args.objects:
         rows.append(run_episode(name, args.actions, args.seed, args.weights))
-        if args.guarded_shortcut:
-            rows.append(run_episode(name, args.actions, args.seed, args.weights, guarded_shortcut=True))
         if not args.no_baseline:
             rows.append(run_episode(name, args.actions, args.seed, args.weights, full_physics=True))
 
@@ -145,10 +134,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
                                                      "inference", "metrics", "final"))
               + f"{result.sim_time_s:>11.1f}{rtf:>11.2f}")
     print("RTF: robot (simulated) seconds per wall second of the simulation stage")
-    for fast in (r for r in rows if r["path"] != "full physics"):
+    for fast in (r for r in rows if r["path"] == "default"):
         verdict = "MET" if fast["total"] <= TARGET_S else "MISSED"
-        line = (f"{fast['object']} ({fast['path']} path): {fast['total']:.1f} s wall ({fast['cpu']:.1f} s CPU), "
-                f"target <= {TARGET_S:.0f} s: {verdict}")
+        line = f"{fast['object']}: {fast['total']:.1f} s wall ({fast['cpu']:.1f} s CPU), target <= {TARGET_S:.0f} s: {verdict}"
         full = next((r for r in rows if r["path"] == "full physics" and r["object"] == fast["object"]), None)
         if full is not None:
             agreement = compare_episodes(full["result"], fast["result"])
@@ -157,8 +145,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                      f"the same points (within {1e3 * POINT_TOLERANCE_M:.0f} mm): {agreement['same_points']} of "
                      f"{agreement['actions']} actions (worst {1e3 * agreement['worst_m']:.2f} mm)")
             for index, kind, n_full, n_fast, distance in agreement["differences"]:
-                line += (f"\n  action {index} ({kind}): {n_full} points on the full physics, {n_fast} on the "
-                         f"{fast['path']} path, farthest {1e3 * distance:.1f} mm apart")
+                line += (f"\n  action {index} ({kind}): {n_full} points on the full physics, {n_fast} on the default "
+                         f"path, farthest {1e3 * distance:.1f} mm apart")
         print(line)
     low, high = PAPER_MINUTES_PER_OBJECT
     fast_rows = [r for r in rows if r["path"] == "default"]

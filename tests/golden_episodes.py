@@ -111,21 +111,11 @@ def full_physics_config():
     return EpisodeConfig(free_space=FreeSpaceConfig(enabled=False))
 
 
-def guarded_shortcut_config():
-    """The EpisodeConfig of the default path with the free part of guarded lines driven
-    kinematically too (``FreeSpaceConfig.guarded``)."""
-    from actor_drake.actions.episode import EpisodeConfig
-    from actor_drake.actions.free_space import FreeSpaceConfig
-
-    return EpisodeConfig(free_space=FreeSpaceConfig(guarded=True))
-
-
-def run_explore_episode(explore: dict, full_physics: bool = False, guarded_shortcut: bool = False) -> dict:
+def run_explore_episode(explore: dict, full_physics: bool = False) -> dict:
     from actor_drake.pipeline.config import explore_config
     from actor_drake.pipeline.explore import run_explore
 
-    result = run_explore(explore_config(**explore, html=False, full_physics=full_physics,
-                                        guarded_shortcut=guarded_shortcut))
+    result = run_explore(explore_config(**explore, html=False, full_physics=full_physics))
     metrics = result.metrics
     return {"config": explore,
             "results": [_result_entry(record.result) for record in result.records],

@@ -1,6 +1,5 @@
 """Golden episodes: fixed actions on three objects and seeded NBT explore episodes, run on
-the default path (and with its optional guarded-line shortcut), give the outcomes, point
-counts and points (within 1 mm) stored in
+the default path, give the outcomes, point counts and points (within 1 mm) stored in
 tests/golden/, which were made on the full physics (first before any speed-up). Speed-ups and
 refactors must pass this unchanged; see tests/golden_episodes.py for the tolerances and for
 when (rarely) to regenerate."""
@@ -19,17 +18,11 @@ def regenerate(request):
     return request.config.getoption("--regenerate-golden")
 
 
-SHORTCUTS = pytest.mark.parametrize("guarded_shortcut", [False, True], ids=["default", "guarded shortcut"])
-
-
-@SHORTCUTS
-def test_fixed_actions_on_three_objects_match_the_golden_results(regenerate, guarded_shortcut):
+def test_fixed_actions_on_three_objects_match_the_golden_results(regenerate):
     if regenerate:
-        if guarded_shortcut:
-            pytest.skip("the golden files come from the full physics")
         golden.write(golden.ACTIONS_FILE, golden.run_action_lists(golden.full_physics_config()))
         pytest.skip(f"regenerated {golden.ACTIONS_FILE} on the full physics")
-    new = golden.run_action_lists(golden.guarded_shortcut_config() if guarded_shortcut else None)
+    new = golden.run_action_lists()
     stored = golden.read(golden.ACTIONS_FILE)
     assert set(new) == set(stored)
     problems = []
@@ -41,16 +34,13 @@ def test_fixed_actions_on_three_objects_match_the_golden_results(regenerate, gua
     assert not problems, "\n".join(problems)
 
 
-@SHORTCUTS
 @pytest.mark.parametrize("explore", golden.EXPLORES, ids=lambda e: e["object"])
-def test_seeded_explore_episode_matches_the_golden_episode(regenerate, explore, guarded_shortcut):
+def test_seeded_explore_episode_matches_the_golden_episode(regenerate, explore):
     path = golden.explore_file(explore)
     if regenerate:
-        if guarded_shortcut:
-            pytest.skip("the golden files come from the full physics")
         golden.write(path, golden.run_explore_episode(explore, full_physics=True))
         pytest.skip(f"regenerated {path} on the full physics")
-    new = golden.run_explore_episode(explore, guarded_shortcut=guarded_shortcut)
+    new = golden.run_explore_episode(explore)
     stored = golden.read(path)
     assert new["config"] == stored["config"]
     problems = golden.compare_results(stored["results"], new["results"], "explore")

@@ -31,9 +31,8 @@ contact, as soon as the robot comes nearer. A touch leaves a tall object rocking
 stiff base for about a second (micrometres at 25 Hz); it is held only after that, since a
 rocking object held and released would rock again just as the next touch arrives.
 
-Guarded motions (but for their free part, with ``FreeSpaceConfig.guarded``, driven the same
-way up to a tail), pinches, settling and the first part of a retreat (while the pads are near
-the object) run on the full hydroelastic step with the object free. With a Meshcat
+Guarded motions, pinches, settling and the first part of a retreat (while the pads are near
+the object) always run on the full hydroelastic step with the object free. With a Meshcat
 recording, the skipped motion is published at the visualisers' rate, so the replay shows
 it; the object's support force is not drawn while it is held.
 """
@@ -63,12 +62,6 @@ class FreeSpaceConfig:
     margin_m: float = 0.01
     #: The last part of a transit that still runs on the full physics.
     transit_tail_s: float = 0.3
-    #: Drive the free part of a guarded line (a touch's approach, a pinch's descent) too,
-    #: up to ``guarded_tail_s`` before the robot would come within ``margin_m`` of the
-    #: object, so that the contact starts from the arm's own dynamics. It passes the golden
-    #: episodes (tests/test_golden.py); off until the paper's protocol is rerun with it.
-    guarded: bool = False
-    guarded_tail_s: float = 0.3
     #: A skip shorter than this is not worth its checks.
     min_skip_s: float = 0.1
     #: After a blocked try (the robot still near the object), the next try is this much later.
@@ -300,9 +293,7 @@ class FreeSpaceShortcut:
         root = simulator.get_mutable_context()
         executor = self._stack.executor
         state = executor.get_state(executor.GetMyContextFromRoot(root))
-        skippable = (Phase.TRANSIT, Phase.RETREAT, Phase.GUARDED) if self._config.guarded else (Phase.TRANSIT,
-                                                                                               Phase.RETREAT)
-        if state.phase not in skippable or state.plan is None:
+        if state.phase not in (Phase.TRANSIT, Phase.RETREAT) or state.plan is None:
             return 0.0
         t_now = root.get_time()
         key = (state.action_id, state.phase)
@@ -311,8 +302,6 @@ class FreeSpaceShortcut:
         if state.phase == Phase.TRANSIT:
             end = max([state.motion.end_time_s, *(ramp.end_time_s for ramp in state.fingers)])
             target = end - self._config.transit_tail_s
-        elif state.phase == Phase.GUARDED:
-            target = state.motion.end_time_s - self._config.guarded_tail_s
         else:
             target = state.motion.end_time_s
         if target - t_now < self._config.min_skip_s or not self._object_at_rest(root):
@@ -378,10 +367,9 @@ class FreeSpaceShortcut:
             free_until = tau + dt
         if free_until is None:
             return None, history
-        tail_s = {"transit": config.transit_tail_s, "guarded": config.guarded_tail_s}.get(state.phase.value)
-        if blocked and tail_s is not None:
+        if blocked and state.phase.value == "transit":
             # Blocked before the planned tail: keep the physics for a tail before it too.
-            free_until = (math.floor((free_until - tail_s) / dt + 1e-9)) * dt
+            free_until = (math.floor((free_until - config.transit_tail_s) / dt + 1e-9)) * dt
         return (free_until if free_until > t_now else None), history
 
     def _set_robot(self, q_plant: np.ndarray, q_arm: np.ndarray, state, t_s: float) -> None:

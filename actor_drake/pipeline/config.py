@@ -49,9 +49,6 @@ class ExecutorSettings:
     #: reference, about twice the wall time); by default free space is driven kinematically
     #: and the object held while the robot is away (actions.free_space), with the same result.
     full_physics: bool = False
-    #: Also drive the free part of each guarded line (a touch's approach, a pinch's
-    #: descent) kinematically (actions.free_space.FreeSpaceConfig.guarded).
-    guarded_shortcut: bool = False
 
 
 @dataclass
@@ -142,7 +139,6 @@ FLAT_NAMES = {
     "random_with_replacement": ("planner", "random_with_replacement"),
     "grid_height_m": ("planner", "grid_height_m"),
     "full_physics": ("executor", "full_physics"),
-    "guarded_shortcut": ("executor", "guarded_shortcut"),
     "reconstruction": ("reconstruction", "method"),
     "n_min_points": ("reconstruction", "n_min_points"),
     "reconstruct_from_action": ("reconstruction", "from_action"),

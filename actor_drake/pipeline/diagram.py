@@ -216,8 +216,7 @@ def build_for_explore(config: ExploreConfig, scenario, meshcat=None, *,
         estimator_config=EstimatorConfig(method=config.estimator.method, estimate_scale=True,
                                          support_z_m=TABLE_TOP_Z_M),
         model_seed=config.seed,
-        episode_config=EpisodeConfig(free_space=FreeSpaceConfig(enabled=not config.executor.full_physics,
-                                                                guarded=config.executor.guarded_shortcut)),
+        episode_config=EpisodeConfig(free_space=FreeSpaceConfig(enabled=not config.executor.full_physics)),
         meshcat=meshcat,
         grid_margin_above_m=GRID_MARGIN_ABOVE_M if p.grid_height_m is None else None)
 
