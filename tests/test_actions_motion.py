@@ -155,3 +155,12 @@ def test_a_pinch_off_the_box_closes_fast_where_its_fingers_cannot_meet_it():
     # Opened wider, it closes fast to the margin first.
     _, right = _closing((0.05, 0.0), q_m=(0.07, 0.1))
     np.testing.assert_allclose(right, [[0.083 + config.guard_margin_m, fast], [0.017, slow], [0.0, fast]])
+
+
+@pytest.mark.parametrize("name", ["guarded_closing_speed_m_per_s", "closing_speed_m_per_s", "press_speed_m_per_s"])
+@pytest.mark.parametrize("value", [0.0, -0.05, float("nan")])
+def test_a_motion_config_with_a_speed_that_is_not_positive_is_a_config_error(name, value):
+    from actor_drake.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=name):
+        MotionConfig(**{name: value})

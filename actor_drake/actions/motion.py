@@ -116,6 +116,17 @@ class MotionConfig:
     #: keeps one that cannot (a contact that never releases a finger) from stalling the run.
     phase_overrun_limit_s: float = 2.0
 
+    def __post_init__(self):
+        from dataclasses import fields
+
+        from actor_drake.errors import ConfigError
+
+        # A speed of zero would never end a ramp or a line (a division by zero in its duration).
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name.endswith("_m_per_s") and not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"MotionConfig.{f.name} must be a positive speed, got {value}")
+
     def touch_force_limit_n(self, height_m: float) -> float:
         """The force at which a touch's press stops, for a pad centre ``height_m`` above the
         table: ``touch_force_n``, less where ``touch_moment_nm`` binds."""
