@@ -164,3 +164,55 @@ def test_a_motion_config_with_a_speed_that_is_not_positive_is_a_config_error(nam
 
     with pytest.raises(ConfigError, match=name):
         MotionConfig(**{name: value})
+
+
+def _touch_lines_by_definition(starts, directions, travels, box, envelope, config):
+    """The touch rule written plainly, one touch at a time: the pad's entry by the box's own
+    ray test from its centre and corners, the body's box swept every 2 mm in 3-D."""
+    from actor_drake.actions.action_plan import _leading_pad_frame_G
+    from actor_drake.actions.motion import R_WG, box_corners
+    from actor_drake.tactile.layout import OUTER_PAD
+
+    X_GP = _leading_pad_frame_G(envelope.geometry, config.touch_opening_m)
+    hx, hy = OUTER_PAD.size_m[0] / 2.0, OUTER_PAD.size_m[1] / 2.0
+    offsets = np.array([[0, 0, 0], [hx, hy, 0], [hx, -hy, 0], [-hx, hy, 0], [-hx, -hy, 0]], dtype=float)
+    inflated = box.inflated(config.clearance_m)
+    entries, travel_out = [], []
+    for start, direction, travel in zip(starts, directions, travels):
+        R = R_WG(np.array([np.arctan2(direction[1], direction[0])]))
+        p_WG = start - R @ X_GP[:3, 3]
+        origins = start[None, :] + np.einsum("nij,kj->nki", R @ X_GP[:3, :3], offsets)
+        hits = box.ray_entries(origins, direction[None, None, :])
+        entries.append(np.nan if np.isnan(hits).all() else np.nanmin(hits))
+        corners = np.einsum("kj,nij->nki", box_corners(envelope.body_lower_G, envelope.body_upper_G), R)
+        steps = np.linspace(0.0, travel, max(2, int(np.ceil(travel / 0.002)) + 1))
+        p = p_WG[:, None, :] + steps[None, :, None] * direction[None, None, :]
+        inside = inflated.overlaps(corners.min(axis=1)[:, None, :] + p, corners.max(axis=1)[:, None, :] + p)[0]
+        first = int(np.argmax(inside))
+        travel_out.append((steps[first - 1] if first > 0 else 0.0) if inside.any() else travel)
+    return np.array(entries), np.array(travel_out)
+
+
+@pytest.mark.parametrize("axis_aligned", [False, True])
+def test_the_prepared_touch_rule_is_the_rule_by_definition_to_the_last_bit(axis_aligned):
+    """TouchLineRule (the sampler applies it many times per decision, with its horizontal
+    shortcuts) gives the entries and travels of the plain definition, bit for bit: along
+    random and axis-aligned directions, from starts below, level with and above the box."""
+    from actor_drake.actions.action_plan import TouchLineRule, touch_lines
+
+    rng = np.random.default_rng(5)
+    box = Aabb([-0.04, -0.03, 0.0], [0.04, 0.03, 0.16])
+    envelope, config = GripperEnvelope(*DEFAULT_GRIPPER.body_box_G(), DEFAULT_GRIPPER), MotionConfig()
+    n = 120
+    angle = rng.choice([0.0, np.pi / 2, np.pi, -np.pi / 2], n) if axis_aligned else rng.uniform(-np.pi, np.pi, n)
+    directions = np.column_stack([np.cos(angle), np.sin(angle), np.zeros(n)])
+    starts = np.column_stack([-0.12 * directions[:, :2] + rng.uniform(-0.05, 0.05, (n, 2)),
+                              rng.uniform(-0.02, 0.25, n)])
+    travels = rng.choice([0.24, 0.13], n) * rng.choice([1.0, rng.uniform(0.5, 1.0)], n)
+    lines = TouchLineRule(box, envelope, config).lines(starts, directions, travels)
+    entries, travel = _touch_lines_by_definition(starts, directions, travels, box, envelope, config)
+    assert np.array_equal(lines.entry_m, entries, equal_nan=True)
+    assert np.array_equal(lines.travel_m, travel)
+    assert 10 < lines.feasible.sum() < n and np.isfinite(entries).sum() > 10  # both kinds were met
+    again = touch_lines(starts, directions, travels, box, envelope, config)
+    assert again.reasons == lines.reasons and np.array_equal(again.travel_m, lines.travel_m)

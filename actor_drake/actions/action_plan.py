@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from actor_drake.actions.motion import (Aabb, CartesianPath, GripperEnvelope, GripperPose,
-                                        MotionConfig, MotionRejected, check_above_table,
+from actor_drake.actions.motion import (R_WG, Aabb, CartesianPath, GripperEnvelope, GripperPose,
+                                        MotionConfig, MotionRejected, box_corners, check_above_table,
                                         check_body_clear, guarded_waypoints, max_clear_travel,
                                         pinch_pose, plan_transit)
 from actor_drake.actions.types import PinchAction, TouchAction
@@ -153,62 +153,114 @@ def touch_lines(starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: n
     the pad's entry into the box (the nearest of the rays from its centre and corners)
     and the travel until the gripper body would come within ``clearance_m`` of the box
     (sampled every 2 mm); a touch whose body would get there before its pad reaches the
-    box, or at once, cannot be made."""
-    from actor_drake.actions.motion import R_WG, box_corners, wrap_angle
-    from actor_drake.tactile.layout import OUTER_PAD
+    box, or at once, cannot be made. (:class:`TouchLineRule` holds the same rule for one
+    box, to be applied many times.)"""
+    return TouchLineRule(obstacle, envelope, config).lines(starts_W, directions_W, max_travels_m)
 
-    geometry = envelope.geometry
-    starts = np.asarray(starts_W, dtype=float).reshape(-1, 3)
-    directions = np.asarray(directions_W, dtype=float).reshape(-1, 3)
-    max_travel = np.asarray(max_travels_m, dtype=float).reshape(-1)
-    n = len(starts)
-    X_GP = _leading_pad_frame_G(geometry, config.touch_opening_m)
-    yaw = np.arctan2(directions[:, 1], directions[:, 0])
-    R = R_WG(yaw)
-    p_WG = starts - R @ X_GP[:3, 3]
-    reasons = [""] * n
 
-    # The fingertips above the table (the one message, from the scalar check).
-    low = p_WG[:, 2] - geometry.tcp_z_m < config.table_clearance_m - 1e-9
-    for i in np.flatnonzero(low):
-        try:
-            check_above_table([GripperPose(p_WG[i], float(yaw[i]))], geometry, config, "the touch")
-        except MotionRejected as rejection:
-            reasons[i] = str(rejection)
+class TouchLineRule:
+    """:func:`touch_lines` for one box, gripper and config, with what does not depend on the
+    touches worked out once: the planner's sampler applies it a few draws at a time, several
+    times per decision, where the setting up would cost as much as the rule."""
 
-    # Where the leading pad's face enters the box: rays from its centre and corners.
-    half_x, half_y = OUTER_PAD.size_m[0] / 2.0, OUTER_PAD.size_m[1] / 2.0
-    offsets_P = np.array([[0, 0, 0], [half_x, half_y, 0], [half_x, -half_y, 0],
-                          [-half_x, half_y, 0], [-half_x, -half_y, 0]], dtype=float)
-    R_WP = R @ X_GP[:3, :3]
-    origins = starts[:, None, :] + np.einsum("nij,kj->nki", R_WP, offsets_P)
-    entries = obstacle.ray_entries(origins, directions[:, None, :])
-    with np.errstate(all="ignore"):
-        entry = np.where(np.isnan(entries).all(axis=1), np.nan, np.nanmin(np.where(
-            np.isnan(entries), np.inf, entries), axis=1))
+    def __init__(self, obstacle: Aabb, envelope: GripperEnvelope, config: MotionConfig):
+        from actor_drake.tactile.layout import OUTER_PAD
 
-    # How far the body may go: sampled every 2 mm up to max_travel_m, against the box
-    # inflated by the clearance.
-    inflated = obstacle.inflated(config.clearance_m)
-    corners = np.einsum("kj,nij->nki", box_corners(envelope.body_lower_G, envelope.body_upper_G), R)
-    c_min, c_max = corners.min(axis=1), corners.max(axis=1)
-    travel = max_travel.copy()
-    for value in np.unique(max_travel):  # one sampling per distinct travel (the planner's share one)
-        group = np.flatnonzero(max_travel == value)
-        steps = np.linspace(0.0, value, max(2, int(np.ceil(value / 0.002)) + 1))
-        p = p_WG[group][:, None, :] + steps[None, :, None] * directions[group][:, None, :]
-        hits = inflated.overlaps(c_min[group][:, None, :] + p, c_max[group][:, None, :] + p)
-        first = np.argmax(hits, axis=1)
-        hit = hits.any(axis=1)
-        travel[group] = np.where(hit, np.where(first > 0, steps[np.maximum(first - 1, 0)], 0.0), value)
-    with np.errstate(invalid="ignore"):
-        before_pad = ~np.isnan(entry) & (travel < entry)
-    at_once = ~before_pad & (travel <= 1e-4)
-    for i in np.flatnonzero(before_pad | at_once):
-        if not reasons[i]:
-            reasons[i] = ("the gripper body would hit the object's bounding box before the pad reaches it"
-                          if before_pad[i] else "the gripper body would hit the object's bounding box during the touch")
-    return TouchLines(p_WG, yaw, entry, travel, tuple(reasons))
+        self._obstacle, self._config, self._geometry = obstacle, config, envelope.geometry
+        X_GP = _leading_pad_frame_G(envelope.geometry, config.touch_opening_m)
+        self._p_GP, self._R_GP = X_GP[:3, 3], X_GP[:3, :3]
+        # The leading pad's face: its centre and corners.
+        half_x, half_y = OUTER_PAD.size_m[0] / 2.0, OUTER_PAD.size_m[1] / 2.0
+        self._offsets_P = np.array([[0, 0, 0], [half_x, half_y, 0], [half_x, -half_y, 0],
+                                    [-half_x, half_y, 0], [-half_x, -half_y, 0]], dtype=float)
+        self._inflated = obstacle.inflated(config.clearance_m)
+        self._body_corners_G = box_corners(envelope.body_lower_G, envelope.body_upper_G)
+        self._steps: dict[float, np.ndarray] = {}
+
+    def _steps_to(self, travel_m: float) -> np.ndarray:
+        """The body's samples along a line of ``travel_m``: every 2 mm, both ends included."""
+        steps = self._steps.get(travel_m)
+        if steps is None:
+            steps = np.linspace(0.0, travel_m, max(2, int(np.ceil(travel_m / 0.002)) + 1))
+            self._steps[travel_m] = steps
+        return steps
+
+    def _level_ray_entries(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """``Aabb.ray_entries`` of rays ``(N, K, 3)`` along horizontal ``(N, 3)`` directions, to
+        the bit: a vertical slab test per ray and the distances in x and y alone (the z axis,
+        parallel, adds -inf to the nearest and +inf to the farthest slab distance)."""
+        lower, upper = self._obstacle.lower, self._obstacle.upper
+        o, d = origins[..., :2], directions[:, None, :2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (lower[:2] - o) / d
+            t2 = (upper[:2] - o) / d
+        parallel = np.abs(d) < 1e-12
+        outside = (np.any(parallel & ~((o >= lower[:2]) & (o <= upper[:2])), axis=-1)
+                   | ~((origins[..., 2] >= lower[2]) & (origins[..., 2] <= upper[2])))
+        t_near = np.where(parallel, -np.inf, np.minimum(t1, t2)).max(axis=-1)
+        t_far = np.where(parallel, np.inf, np.maximum(t1, t2)).min(axis=-1)
+        t_enter = np.maximum(t_near, 0.0)
+        return np.where(outside | (t_far < t_enter), np.nan, t_enter)
+
+    def lines(self, starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: np.ndarray) -> TouchLines:
+        geometry, config = self._geometry, self._config
+        starts = np.asarray(starts_W, dtype=float).reshape(-1, 3)
+        directions = np.asarray(directions_W, dtype=float).reshape(-1, 3)
+        max_travel = np.asarray(max_travels_m, dtype=float).reshape(-1)
+        n = len(starts)
+        yaw = np.arctan2(directions[:, 1], directions[:, 0])
+        R = R_WG(yaw)
+        p_WG = starts - R @ self._p_GP
+        reasons = [""] * n
+
+        # The fingertips above the table (the one message, from the scalar check).
+        low = p_WG[:, 2] - geometry.tcp_z_m < config.table_clearance_m - 1e-9
+        if low.any():
+            for i in np.flatnonzero(low):
+                try:
+                    check_above_table([GripperPose(p_WG[i], float(yaw[i]))], geometry, config, "the touch")
+                except MotionRejected as rejection:
+                    reasons[i] = str(rejection)
+
+        # Where the leading pad's face enters the box: rays from its centre and corners.
+        origins = starts[:, None, :] + np.einsum("nij,kj->nki", R @ self._R_GP, self._offsets_P)
+        level = bool(np.all(directions[:, 2] == 0.0))
+        entries = (self._level_ray_entries(origins, directions) if level
+                   else self._obstacle.ray_entries(origins, directions[:, None, :]))
+        missed = np.isnan(entries)
+        entry = np.where(missed.all(axis=1), np.nan, np.where(missed, np.inf, entries).min(axis=1))
+
+        # How far the body may go: sampled every 2 mm up to max_travel_m, against the box
+        # inflated by the clearance.
+        inflated = self._inflated
+        corners = np.einsum("kj,nij->nki", self._body_corners_G, R)
+        c_min, c_max = corners.min(axis=1), corners.max(axis=1)
+        travel = max_travel.copy()
+        # A horizontal line keeps the body at one height: its vertical test is one per touch
+        # (the same sums as at every sample, as each adds 0 to the height).
+        axes = slice(0, 2) if level else slice(0, 3)
+        if level:
+            in_height = (c_min[:, 2] + p_WG[:, 2] <= inflated.upper[2]) & (c_max[:, 2] + p_WG[:, 2] >= inflated.lower[2])
+        distinct = max_travel[:1] if n and np.all(max_travel == max_travel[0]) else np.unique(max_travel)
+        for value in distinct:  # one sampling per distinct travel (the planner's share one)
+            group = np.flatnonzero(max_travel == value)
+            steps = self._steps_to(float(value))
+            p = p_WG[group, None, axes] + steps[None, :, None] * directions[group, None, axes]
+            hits = np.all((c_min[group, None, axes] + p <= inflated.upper[axes])
+                          & (c_max[group, None, axes] + p >= inflated.lower[axes]), axis=-1)
+            if level:
+                hits &= in_height[group, None]
+            first = np.argmax(hits, axis=1)
+            hit = hits.any(axis=1)
+            travel[group] = np.where(hit, np.where(first > 0, steps[np.maximum(first - 1, 0)], 0.0), value)
+        with np.errstate(invalid="ignore"):
+            before_pad = ~np.isnan(entry) & (travel < entry)
+        at_once = ~before_pad & (travel <= 1e-4)
+        for i in np.flatnonzero(before_pad | at_once):
+            if not reasons[i]:
+                reasons[i] = ("the gripper body would hit the object's bounding box before the pad reaches it"
+                              if before_pad[i] else "the gripper body would hit the object's bounding box during the touch")
+        return TouchLines(p_WG, yaw, entry, travel, tuple(reasons))
 
 
 def pinch_depth_m(action: PinchAction, obstacle: Aabb, envelope: GripperEnvelope, config: MotionConfig) -> float:

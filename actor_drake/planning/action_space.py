@@ -7,6 +7,7 @@ table, pinches starting at the grid's preset height.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,6 +128,15 @@ def _planner_world(bbox: BoundingBox2D, height_m: float, gripper: GripperGeometr
             MotionConfig())
 
 
+@functools.lru_cache(maxsize=16)
+def _touch_line_rule(min_xy_m: tuple[float, float], max_xy_m: tuple[float, float], height_m: float,
+                     gripper: GripperGeometry):
+    """The executor's touch rule against one box (a decision applies it several times)."""
+    from actor_drake.actions.action_plan import TouchLineRule
+
+    return TouchLineRule(*_planner_world(BoundingBox2D(min_xy_m, max_xy_m), height_m, gripper))
+
+
 def executable_touch_travel_m(starts_W: np.ndarray, directions_W: np.ndarray, travels_m: np.ndarray,
                               bbox: BoundingBox2D, height_m: float,
                               gripper: GripperGeometry = DEFAULT_GRIPPER) -> np.ndarray:
@@ -135,16 +145,14 @@ def executable_touch_travel_m(starts_W: np.ndarray, directions_W: np.ndarray, tr
     it would reject: the executor's own rule, :func:`actor_drake.actions.action_plan.touch_lines`
     (the line is cut where the gripper body would come within its clearance of the box), with
     the model's body box, for all touches at once."""
-    from actor_drake.actions.action_plan import touch_lines
-
-    box, envelope, config = _planner_world(bbox, height_m, gripper)
+    rule = _touch_line_rule(bbox.min_xy_m, bbox.max_xy_m, float(height_m), gripper)
     # Horizontal unit directions exactly as TouchAction makes them (to the last bit, so
     # that the executor later judges the very same numbers).
     directions = np.array(directions_W, dtype=np.float64).reshape(-1, 3)
     directions[:, 2] = 0.0
     directions /= np.linalg.norm(directions, axis=1)[:, None]
-    lines = touch_lines(np.asarray(starts_W, dtype=np.float64).reshape(-1, 3), directions,
-                        np.asarray(travels_m, dtype=np.float64).reshape(-1), box, envelope, config)
+    lines = rule.lines(np.asarray(starts_W, dtype=np.float64).reshape(-1, 3), directions,
+                       np.asarray(travels_m, dtype=np.float64).reshape(-1))
     return np.where(lines.feasible, lines.travel_m, np.nan)
 
 

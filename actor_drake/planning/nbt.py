@@ -135,11 +135,13 @@ def _sample_touch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
     diagonal line stops in the box's empty corner."""
     starts, directions, travel = _draw_touch_arrays(rng, bbox, n, height_m, space)
     box_height = space.box_height_m or height_m
+    center, half = bbox.center_xy_m, bbox.size_xy_m / 2.0
 
     def usable(starts, directions, travel):
         executable = executable_touch_travel_m(starts, directions, travel, bbox, box_height)
         if space.cut_to_executable:
-            executable = np.where(_segment_enters_ellipse(starts, directions, executable, bbox), executable, np.nan)
+            executable = np.where(_segment_enters_ellipse(starts, directions, executable, center, half),
+                                  executable, np.nan)
         return executable
 
     executable = usable(starts, directions, travel)
@@ -155,11 +157,11 @@ def _sample_touch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
     return starts, directions, travel
 
 
-def _segment_enters_ellipse(starts, directions, travel, bbox: BoundingBox2D) -> np.ndarray:
+def _segment_enters_ellipse(starts, directions, travel, center_xy_m: np.ndarray, half_xy_m: np.ndarray) -> np.ndarray:
     """Whether the pad centre's path (``travel`` along ``directions`` from ``starts``; NaN:
-    none) comes inside the ellipse inscribed in the footprint."""
-    half = bbox.size_xy_m / 2.0
-    u0 = (starts[:, :2] - bbox.center_xy_m) / half
+    none) comes inside the ellipse inscribed in the footprint (its centre and half sizes)."""
+    half = half_xy_m
+    u0 = (starts[:, :2] - center_xy_m) / half
     du = directions[:, :2] * np.nan_to_num(travel)[:, None] / half
     # The segment's point nearest the ellipse's centre, in coordinates where it is a unit circle.
     s = np.clip(-(u0 * du).sum(axis=1) / np.maximum((du * du).sum(axis=1), 1e-18), 0.0, 1.0)
