@@ -156,6 +156,36 @@ def test_a_pinch_whose_pads_push_the_object_sideways_stops_both_fingers(tip_W, s
     assert ("pushed the object sideways" in state.note) == stops
 
 
+@pytest.mark.parametrize("on_tip", [True, False], ids=["stopped on a fingertip", "stopped on an inner pad"])
+def test_a_pinch_whose_descent_stopped_on_a_fingertip_rises_off_it_before_closing(on_tip):
+    """A tip left pressed on the object would be dragged across it by the closing (random
+    cup_1 seed 1: on the rim, beside the foot, it tipped the cup 1.5 mm under a push below
+    the limit): the gripper first rises tip_lift_m at the descent speed, and the fingers
+    start closing when it is up. A descent stopped by an inner pad closes at once."""
+    from actor_drake.actions.types import PinchAction
+
+    sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm())
+    config = sequencer.motion_config
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    action = stamped(PinchAction(start_W=[0.0, 0.0, 0.2], yaw_rad=0.0, depth_m=0.1), 1)
+    state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.GUARDED,))
+    stopping = _pinch_frame(tip_W=(0.0, 0.0, -0.3)) if on_tip else _pinch_frame(inner_n={"left": 0.05})
+    state, t = run_until(sequencer, state, t, stopping, action, (Phase.CLOSING,))
+    stop, end = state.motion.pose_at(t), state.motion.end
+    lift = config.tip_lift_m if on_tip else 0.0
+    np.testing.assert_allclose(end.p_WG - stop.p_WG, [0.0, 0.0, lift], atol=1e-12)
+    t_up = t + lift / config.descent_speed_m_per_s
+    for ramp in state.fingers:
+        assert ramp.t0_s == pytest.approx(t_up if on_tip else t, abs=1e-9)
+        assert ramp.at(t_up)[0] == ramp.q0_m and ramp.at(t_up + 0.01)[0] < ramp.q0_m
+    # The inner pads' closing sweeps start where the lift ends.
+    start = state.recording.sweep_start_W[("left", "inner")]
+    lifted = sequencer._taxels_W(ExecutorInputs(t, action, stopping, np.array([*end.p_WG, end.yaw_rad, 0.0, 0.0]),
+                                                np.full(2, state.fingers[0].q0_m)), ("left", "inner"))
+    np.testing.assert_allclose(start, lifted, atol=1e-12)
+
+
 def test_a_pinch_closes_at_the_guarded_speed_from_the_box_margin_on():
     """Fast to guard_margin_m before the box, then slowly across it: a finger link that meets
     the object before the pads is stopped by the unsensed-force limit at the guarded speed,

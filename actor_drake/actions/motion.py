@@ -37,7 +37,7 @@ class MotionConfig:
     #: Speed of the guarded part of a touch or pinch descent, inside ``guard_margin_m``
     #: of the bounding box: slow enough that the stop after the first taxel contact
     #: (one sensor period plus the arm's braking) does not push the object.
-    guarded_speed_m_per_s: float = 0.05
+    guarded_speed_m_per_s: float = 0.04
     #: Speed of a pinch's descent inside the margin: only the small fingertip pads lead,
     #: and they press the object onto the table rather than push it sideways.
     descent_speed_m_per_s: float = 0.06
@@ -82,6 +82,10 @@ class MotionConfig:
     #: sides, the pushes balance.
     pinch_force_n: float = 1.0
     pinch_squeeze_cap_m: float = 0.0025
+    #: A pinch whose descent stopped on a fingertip rises this far (at the descent speed)
+    #: before it closes, so that the tip, unloaded, is not dragged across the object: past
+    #: the stop's overshoot after the first contact (under a millimetre at the descent speed).
+    tip_lift_m: float = 0.003
     #: After a touch's first taxel contact the gripper goes on pressing along the line, at
     #: ``press_speed_m_per_s``, so that the soft pad conforms to the surface and several
     #: taxels read it, until its pads push the object with ``touch_force_limit_n`` (the

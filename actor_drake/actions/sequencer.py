@@ -339,16 +339,27 @@ class ActionSequencer:
         if touched:
             recording = replace(recording, stops=recording.stops + ((inputs.frame, swept),))
         if isinstance(state.action, PinchAction):
-            # The descent's rays end here; the closing sweeps start here.
+            # A descent that stopped on a fingertip first rises off it: closing with the tip
+            # pressed on the object would drag it across (pressed down on a light cup's rim,
+            # beside its foot, that tips the cup under a sideways push too small to stop on).
+            hold = CartesianPath.hold(stop, t)
+            lift = np.zeros(3)
+            if touched and any(inputs.frame.contact[inputs.frame.pad(*pad)].any() for pad in TIP_PADS):
+                lift[2] = self._config.tip_lift_m
+                hold = CartesianPath.through(stop, [(stop.moved(lift), self._config.descent_speed_m_per_s)],
+                                             self._config).starting_at(t)
+            # The descent's rays end here; the closing sweeps start where the lift ends.
             ends = {pad: self._taxels_W(inputs, pad) for pad in TIP_PADS}
             starts = dict(recording.sweep_start_W)
-            starts.update({pad: self._taxels_W(inputs, pad) for pad in INNER_PADS})
+            starts.update({pad: self._taxels_W(inputs, pad) + lift for pad in INNER_PADS})
             recording = replace(recording, sweep_start_W=starts, sweep_end_W=ends)
             # Fast to the box's margin, at the guarded speed across the box.
             segments = closing_segments(stop.p_WG, stop.yaw_rad, tuple(ramp.at(t)[0] for ramp in state.fingers),
                                         self._obstacle, self._envelope.geometry, self._config)
-            fingers = tuple(ramp.towards(steps[0][0], t, steps[0][1]) for ramp, steps in zip(state.fingers, segments))
-            return replace(state, phase=Phase.CLOSING, motion=CartesianPath.hold(stop, t), fingers=fingers,
+            t_close = hold.end_time_s if lift[2] else t
+            fingers = tuple(replace(ramp.towards(steps[0][0], t, steps[0][1]), t0_s=t_close)
+                            for ramp, steps in zip(state.fingers, segments))
+            return replace(state, phase=Phase.CLOSING, motion=hold, fingers=fingers,
                            closing_plan=tuple(steps[1:] for steps in segments), recording=recording)
         if touched:
             # Go on pressing, slowly, along the same line (see _during_press).
