@@ -34,9 +34,11 @@ class MotionConfig:
 
     #: The paper's safety limit on the tool speed.
     max_speed_m_per_s: float = 0.25
-    #: Speed of the guarded part of a touch or pinch descent, inside ``guard_margin_m``
-    #: of the bounding box: slow enough that the stop after the first taxel contact
-    #: (one sensor period plus the arm's braking) does not push the object.
+    #: Speed of the guarded part of a touch, inside ``guard_margin_m`` of the bounding
+    #: box: slow enough that the stop after the first taxel contact (one sensor period
+    #: plus the arm's braking) does not push the object, and that a finger link without
+    #: taxels striking an overhang first (the wine glass's bowl, over a touch at its stem)
+    #: does not kick a light object: at 0.05 that strike rocked the glass by over 1 mm.
     guarded_speed_m_per_s: float = 0.04
     #: Speed of a pinch's descent inside the margin: only the small fingertip pads lead,
     #: and they press the object onto the table rather than push it sideways.
