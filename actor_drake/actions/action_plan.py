@@ -188,21 +188,25 @@ class TouchLineRule:
     def _level_ray_entries(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """``Aabb.ray_entries`` of rays ``(N, K, 3)`` along horizontal ``(N, 3)`` directions, to
         the bit: a vertical slab test per ray and the distances in x and y alone (the z axis,
-        parallel, adds -inf to the nearest and +inf to the farthest slab distance)."""
+        parallel, adds -inf to the nearest and +inf to the farthest slab distance). Call it
+        with division warnings off (a direction parallel to an axis divides by 0)."""
         lower, upper = self._obstacle.lower, self._obstacle.upper
         o, d = origins[..., :2], directions[:, None, :2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1 = (lower[:2] - o) / d
-            t2 = (upper[:2] - o) / d
+        t1 = (lower[:2] - o) / d
+        t2 = (upper[:2] - o) / d
         parallel = np.abs(d) < 1e-12
-        outside = (np.any(parallel & ~((o >= lower[:2]) & (o <= upper[:2])), axis=-1)
-                   | ~((origins[..., 2] >= lower[2]) & (origins[..., 2] <= upper[2])))
+        z = origins[..., 2]
+        outside = (parallel & ~((o >= lower[:2]) & (o <= upper[:2]))).any(axis=-1) | ~((z >= lower[2]) & (z <= upper[2]))
         t_near = np.where(parallel, -np.inf, np.minimum(t1, t2)).max(axis=-1)
         t_far = np.where(parallel, np.inf, np.maximum(t1, t2)).min(axis=-1)
         t_enter = np.maximum(t_near, 0.0)
         return np.where(outside | (t_far < t_enter), np.nan, t_enter)
 
     def lines(self, starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: np.ndarray) -> TouchLines:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return self._lines(starts_W, directions_W, max_travels_m)
+
+    def _lines(self, starts_W: np.ndarray, directions_W: np.ndarray, max_travels_m: np.ndarray) -> TouchLines:
         geometry, config = self._geometry, self._config
         starts = np.asarray(starts_W, dtype=float).reshape(-1, 3)
         directions = np.asarray(directions_W, dtype=float).reshape(-1, 3)
@@ -224,7 +228,7 @@ class TouchLineRule:
 
         # Where the leading pad's face enters the box: rays from its centre and corners.
         origins = starts[:, None, :] + np.einsum("nij,kj->nki", R @ self._R_GP, self._offsets_P)
-        level = bool(np.all(directions[:, 2] == 0.0))
+        level = not directions[:, 2].any()
         entries = (self._level_ray_entries(origins, directions) if level
                    else self._obstacle.ray_entries(origins, directions[:, None, :]))
         missed = np.isnan(entries)
@@ -241,20 +245,20 @@ class TouchLineRule:
         axes = slice(0, 2) if level else slice(0, 3)
         if level:
             in_height = (c_min[:, 2] + p_WG[:, 2] <= inflated.upper[2]) & (c_max[:, 2] + p_WG[:, 2] >= inflated.lower[2])
-        distinct = max_travel[:1] if n and np.all(max_travel == max_travel[0]) else np.unique(max_travel)
-        for value in distinct:  # one sampling per distinct travel (the planner's share one)
-            group = np.flatnonzero(max_travel == value)
+        if n and (max_travel == max_travel[0]).all():
+            groups = [(max_travel[0], slice(None))]  # the planner's touches share one travel
+        else:
+            groups = [(value, np.flatnonzero(max_travel == value)) for value in np.unique(max_travel)]
+        for value, group in groups:  # one sampling per distinct travel
             steps = self._steps_to(float(value))
             p = p_WG[group, None, axes] + steps[None, :, None] * directions[group, None, axes]
-            hits = np.all((c_min[group, None, axes] + p <= inflated.upper[axes])
-                          & (c_max[group, None, axes] + p >= inflated.lower[axes]), axis=-1)
+            hits = ((c_min[group, None, axes] + p <= inflated.upper[axes])
+                    & (c_max[group, None, axes] + p >= inflated.lower[axes])).all(axis=-1)
             if level:
                 hits &= in_height[group, None]
-            first = np.argmax(hits, axis=1)
-            hit = hits.any(axis=1)
-            travel[group] = np.where(hit, np.where(first > 0, steps[np.maximum(first - 1, 0)], 0.0), value)
-        with np.errstate(invalid="ignore"):
-            before_pad = ~np.isnan(entry) & (travel < entry)
+            first = hits.argmax(axis=1)
+            travel[group] = np.where(hits.any(axis=1), np.where(first > 0, steps[np.maximum(first - 1, 0)], 0.0), value)
+        before_pad = ~np.isnan(entry) & (travel < entry)
         at_once = ~before_pad & (travel <= 1e-4)
         for i in np.flatnonzero(before_pad | at_once):
             if not reasons[i]:
