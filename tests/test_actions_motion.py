@@ -166,6 +166,15 @@ def test_a_motion_config_with_a_speed_that_is_not_positive_is_a_config_error(nam
         MotionConfig(**{name: value})
 
 
+@pytest.mark.parametrize("value", [-0.001, float("nan"), float("inf")])
+def test_a_fingertip_lift_that_is_negative_or_not_finite_is_a_config_error(value):
+    from actor_drake.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="tip_lift_m"):
+        MotionConfig(tip_lift_m=value)
+    assert MotionConfig(tip_lift_m=0.0).tip_lift_m == 0.0  # no lift: close where the descent stopped
+
+
 def _touch_lines_by_definition(starts, directions, travels, box, envelope, config):
     """The touch rule written plainly, one touch at a time: the pad's entry by the box's own
     ray test from its centre and corners, the body's box swept every 2 mm in 3-D."""

@@ -182,7 +182,8 @@ class TouchLineRule:
         steps = self._steps.get(travel_m)
         if steps is None:
             steps = np.linspace(0.0, travel_m, max(2, int(np.ceil(travel_m / 0.002)) + 1))
-            self._steps[travel_m] = steps
+            if len(self._steps) < 8:  # the planner's touches share one travel; others are not kept
+                self._steps[travel_m] = steps
         return steps
 
     def _level_ray_entries(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:

@@ -38,7 +38,8 @@ class MotionConfig:
     #: box: slow enough that the stop after the first taxel contact (one sensor period
     #: plus the arm's braking) does not push the object, and that a finger link without
     #: taxels striking an overhang first (the wine glass's bowl, over a touch at its stem)
-    #: does not kick a light object: at 0.05 that strike rocked the glass by over 1 mm.
+    #: does not kick a light object (at 0.05, uniform's wine-glass touches moved the
+    #: glass 1.12 mm in the protocol at commit 6bc748e).
     guarded_speed_m_per_s: float = 0.04
     #: Speed of a pinch's descent inside the margin: only the small fingertip pads lead,
     #: and they press the object onto the table rather than push it sideways.
@@ -132,6 +133,9 @@ class MotionConfig:
             value = getattr(self, f.name)
             if f.name.endswith("_m_per_s") and not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"MotionConfig.{f.name} must be a positive speed, got {value}")
+        # A negative lift would drive the fingertips down into the object they stopped on.
+        if not (np.isfinite(self.tip_lift_m) and self.tip_lift_m >= 0):
+            raise ConfigError(f"MotionConfig.tip_lift_m must be a distance of 0 or more, got {self.tip_lift_m}")
 
     def touch_force_limit_n(self, height_m: float) -> float:
         """The force at which a touch's press stops, for a pad centre ``height_m`` above the

@@ -160,9 +160,8 @@ def _sample_touch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
 def _segment_enters_ellipse(starts, directions, travel, center_xy_m: np.ndarray, half_xy_m: np.ndarray) -> np.ndarray:
     """Whether the pad centre's path (``travel`` along ``directions`` from ``starts``; NaN:
     none) comes inside the ellipse inscribed in the footprint (its centre and half sizes)."""
-    half = half_xy_m
-    u0 = (starts[:, :2] - center_xy_m) / half
-    du = directions[:, :2] * np.nan_to_num(travel)[:, None] / half
+    u0 = (starts[:, :2] - center_xy_m) / half_xy_m
+    du = directions[:, :2] * np.nan_to_num(travel)[:, None] / half_xy_m
     # The segment's point nearest the ellipse's centre, in coordinates where it is a unit circle.
     s = np.clip(-(u0 * du).sum(axis=1) / np.maximum((du * du).sum(axis=1), 1e-18), 0.0, 1.0)
     return (np.linalg.norm(u0 + s[:, None] * du, axis=1) <= 1.0) & ~np.isnan(travel)
