@@ -275,6 +275,50 @@ def test_a_pinch_whose_finger_side_meets_the_object_ends_blocked_and_empty(stop_
     assert inward.all()
 
 
+@pytest.mark.parametrize("builds", [False, True], ids=["the closing's press, relieved", "a back catching"])
+def test_a_pinch_opening_stops_on_a_force_it_builds_not_on_the_press_the_closing_left(builds):
+    """A finger's side that stopped the closing still presses on the object when the
+    fingers begin to open (bottle_2 NBT seed 1: 3.7 N on the neck); leaving on it, with the
+    fingers closed, dragged the tall bottle 1.6 mm. The opening goes on while that press
+    falls, and stops (the gripper leaves at once) only on a force it builds itself, by more
+    than unsensed_force_n above the least since it began (a finger's back catching a wall)."""
+    from actor_drake.actions.types import PinchAction
+
+    sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm())
+    limit_n = sequencer.motion_config.unsensed_force_n
+    home = GripperPose(np.array([0.0, -0.3, 0.4]))
+    state = sequencer.initial_state(0.0, np.array([*home.p_WG, 0.0, 0.0, 0.0]), np.full(2, 0.07))
+    action = stamped(PinchAction(start_W=[0.0, 0.0, 0.2], yaw_rad=0.0, depth_m=0.1), 1)
+    state, t = run_until(sequencer, state, 0.0, frame(), action, (Phase.CLOSING,))
+    q_arm = np.array([*state.motion.pose_at(t).p_WG, 0.0, 0.0, 0.0])
+    period = sequencer.settings.period_s
+    while state.fingers[0].at(t)[0] > 0.03:  # the fingers close on nothing so far
+        t = round(t + period, 9)
+        state = sequencer.step(state, ExecutorInputs(t, action, frame(), q_arm,
+                                                     np.array([ramp.at(t)[0] for ramp in state.fingers])))
+    pressed_n = 3.7 * limit_n
+    state, t = run_until(sequencer, state, t, frame(), action, (Phase.OPENING,), unsensed_force_n=pressed_n)
+    assert state.blocked
+    closed_q = state.fingers[0].at(t)[0]
+    open_q = state.fingers[0].q1_m
+    while state.phase == Phase.OPENING:
+        t = round(t + period, 9)
+        q_fingers = np.array([ramp.at(t)[0] for ramp in state.fingers])
+        opened = (q_fingers[0] - closed_q) / (open_q - closed_q)
+        # The closing's press falls as the fingers part; a catching back pushes harder the
+        # wider they open, from a third of the way on.
+        force_n = max(0.0, pressed_n * (1.0 - 4.0 * opened)) + (2.0 * limit_n * max(0.0, opened - 1 / 3) * 3
+                                                                if builds else 0.0)
+        state = sequencer.step(state, ExecutorInputs(t, action, frame(), q_arm, q_fingers, unsensed_force_n=force_n))
+    assert state.phase == Phase.RETREAT
+    left_open = state.fingers[0].at(t)[0]
+    if builds:
+        assert closed_q < left_open < open_q - 1e-3  # stopped on the way
+        assert opened == pytest.approx(1 / 3 + 1 / 6, abs=0.05)
+    else:
+        assert left_open == pytest.approx(open_q)  # opened fully before leaving
+
+
 def test_a_touch_that_meets_its_object_is_not_blocked():
     sequencer = ActionSequencer(CAN, ENVELOPE, PoseArm())
     home = GripperPose(np.array([0.0, -0.3, 0.4]))

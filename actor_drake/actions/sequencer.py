@@ -166,6 +166,9 @@ class ExecutorState(SharedOnCopy):
     #: after its current ramp (see ``actions.motion.closing_segments``).
     closing_plan: tuple = ((), ())
     squeezing: bool = False
+    #: The least unsensed force since the fingers began to open (newtons; see
+    #: ``ActionSequencer._after_opening``).
+    opening_least_unsensed_n: float = math.inf
     recording: Recording = field(default_factory=Recording)
     #: Why a guarded move stopped without a taxel contact (reported as the result's reason).
     note: str = ""
@@ -496,18 +499,24 @@ class ActionSequencer:
             open_q = self._geometry.stroke_m / 2.0
             speed = self._config.finger_speed_m_per_s / 2.0
             fingers = tuple(ramp.towards(open_q, t, speed) for ramp in state.fingers)
-            return replace(state, phase=Phase.OPENING, fingers=fingers, pending=result)
+            return replace(state, phase=Phase.OPENING, fingers=fingers, pending=result,
+                           opening_least_unsensed_n=math.inf)
         return self._begin_retreat(replace(state, pending=result), t)
 
     def _after_opening(self, state: ExecutorState, inputs: ExecutorInputs) -> ExecutorState:
         t = inputs.t_s
-        if inputs.unsensed_force_n > self._config.unsensed_force_n:
+        least_n = min(state.opening_least_unsensed_n, inputs.unsensed_force_n)
+        if inputs.unsensed_force_n - least_n > self._config.unsensed_force_n:
             # A finger's back catches the object as it opens (a finger that went down
             # inside a cup, or past a rim): stop opening before it drags the object, and leave.
+            # Only a force the opening builds counts: a finger's side that stopped the
+            # closing still presses when the opening begins, and the opening relieves it
+            # (leaving on that press would drag the object up with the closed fingers).
             stopped = replace(state, fingers=tuple(ramp.stopped(t) for ramp in state.fingers))
             return self._begin_retreat(stopped, t)
         if t < max(ramp.end_time_s for ramp in state.fingers):
-            return state
+            return state if least_n == state.opening_least_unsensed_n else \
+                replace(state, opening_least_unsensed_n=least_n)
         return self._begin_retreat(state, t)
 
     def _begin_retreat(self, state: ExecutorState, t_s: float) -> ExecutorState:
@@ -545,7 +554,7 @@ class ActionSequencer:
             speed = self._config.finger_speed_m_per_s / 2.0
             return replace(state, phase=Phase.OPENING, motion=CartesianPath.hold(here, t),
                            fingers=tuple(ramp.towards(open_q, t, speed) for ramp in fingers),
-                           pending=result)
+                           pending=result, opening_least_unsensed_n=math.inf)
         if state.plan is not None and state.phase in (Phase.GUARDED, Phase.PRESS, Phase.CLOSING,
                                                       Phase.SETTLE, Phase.OPENING):
             retreat = state.plan.retreat_from(here, self._config).starting_at(t)
