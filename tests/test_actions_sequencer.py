@@ -305,16 +305,18 @@ def test_a_pinch_opening_stops_on_a_force_it_builds_not_on_the_press_the_closing
         t = round(t + period, 9)
         q_fingers = np.array([ramp.at(t)[0] for ramp in state.fingers])
         opened = (q_fingers[0] - closed_q) / (open_q - closed_q)
-        # The closing's press falls as the fingers part; a catching back pushes harder the
-        # wider they open, from a third of the way on.
-        force_n = max(0.0, pressed_n * (1.0 - 4.0 * opened)) + (2.0 * limit_n * max(0.0, opened - 1 / 3) * 3
-                                                                if builds else 0.0)
+        # The closing's press falls to zero a quarter of the way open; a catching back
+        # pushes from a third of the way on, harder the wider they open, and passes the
+        # limit halfway.
+        relieved_n = max(0.0, pressed_n * (1.0 - 4.0 * opened))
+        caught_n = 6.0 * limit_n * max(0.0, opened - 1 / 3) if builds else 0.0
+        force_n = relieved_n + caught_n
         state = sequencer.step(state, ExecutorInputs(t, action, frame(), q_arm, q_fingers, unsensed_force_n=force_n))
     assert state.phase == Phase.RETREAT
     left_open = state.fingers[0].at(t)[0]
     if builds:
         assert closed_q < left_open < open_q - 1e-3  # stopped on the way
-        assert opened == pytest.approx(1 / 3 + 1 / 6, abs=0.05)
+        assert opened == pytest.approx(0.5, abs=0.05)
     else:
         assert left_open == pytest.approx(open_q)  # opened fully before leaving
 

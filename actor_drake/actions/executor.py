@@ -37,8 +37,9 @@ carries ``pinch_force_n``; both stop at once when a finger's side pushes with mo
 ``unsensed_force_n``, or the fingertips and outer pads push the object sideways harder
 than ``touch_force_limit_n`` at their height; the opening stops when a finger's back
 catches the object, i.e. when the unsensed force grows by ``unsensed_force_n`` as the
-fingers open; a finger's side left pressing by the closing does not count) -> ``settle`` (hold still, then record every taxel in contact, each with its
-own point and normal, and the swept taxel rays) -> for a pinch ``opening`` ->
+fingers open; a finger's side left pressing by the closing does not count) -> ``settle``
+(hold still, then record every taxel in contact, each with its own point and normal, and
+the swept taxel rays) -> for a pinch ``opening`` ->
 ``retreat`` (back to the start pose) -> ``done``. Actions that fail the
 checks of :func:`~actor_drake.actions.action_plan.plan_action` finish at once as
 ``rejected`` with the reason. A phase still running ``MotionConfig.phase_overrun_limit_s``
