@@ -7,6 +7,8 @@ and training throughput.
                                                    # took 33 min on the busy 2-core machine)
     python -m benchmarks.bench_reconstruction --quick [--json out.json] [--weights PATH]
     python -m benchmarks.bench_reconstruction --latency     # the inference time alone
+    python -m benchmarks.bench_reconstruction --canonical-aspect [--family-instances 4]
+        # ACTOR with and without the aspect canonicalisation, beside the hull (no GPIS)
 
 Clouds (100 to 120 points, at a random yaw each) are tactile-like: voxel-grid subsampling of
 the surface a gripper reaches (not facing down, visible from outside) above a height:
@@ -140,6 +142,77 @@ def evaluate(n_clouds: int = 5, exact_emd: bool = True, weights=None, seed: int 
             _score(records, {"object": name, "set": "explored", "reach": "robot"}, sparse, truth, category, weights,
                    0, exact_emd)
     return records
+
+
+#: The A/B of the aspect canonicalisation: ACTOR as shipped, ACTOR with it and four yaw
+#: hypotheses, and the hull.
+ASPECT_METHODS = ("actor+input", "canonical", "hull")
+ASPECT_YAW_HYPOTHESES = 4
+
+
+def aspect_records(n_clouds: int, weights=None, seed: int = 0, sets=("test", "families"),
+                   reaches=tuple(REACH_FLOORS_M), family_instances: int = 1, exact_emd: bool = False) -> list[dict]:
+    """One record per (object, reach, cloud, method of :data:`ASPECT_METHODS`), on the same
+    clouds as :func:`evaluate`; both ACTOR runs merge the input, as ``reconstruct`` does."""
+    from actor_drake.metrics import chamfer, emd
+    from actor_drake.reconstruction.baselines import hull_reconstruct
+    from actor_drake.reconstruction.inference import reconstruct
+
+    records = []
+    for name, category, subset, mesh in benchmark_objects(sets, family_instances):
+        for reach in reaches:
+            for index, (truth, sparse) in enumerate(tactile_clouds(mesh, name, n_clouds, seed,
+                                                                   reach_floor_m(reach, mesh))):
+                runs = {"actor+input": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0,
+                                                           merge=True, canonical_aspect=False, yaw_hypotheses=1),
+                        "canonical": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, merge=True,
+                                                         canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES),
+                        "hull": lambda: hull_reconstruct(sparse, seed=index)}
+                for method, run in runs.items():
+                    start = time.perf_counter()
+                    cloud = run()
+                    seconds = time.perf_counter() - start
+                    records.append({"object": name, "set": subset, "reach": reach, "cloud": index,
+                                    "method": method, "chamfer": chamfer(cloud, truth),
+                                    "emd": emd(cloud, truth, exact=exact_emd), "seconds": seconds})
+    return records
+
+
+def print_aspect_tables(records: list[dict]) -> dict:
+    """Per (set, reach): each object's mean Chamfer and EMD per method, the means, and how
+    many objects each ACTOR variant loses to the hull on (Chamfer); returns the means."""
+    means = {}
+    groups = sorted({(r["set"], r["reach"]) for r in records}, key=lambda g: (g[0] != "test", g))
+    for subset, reach in groups:
+        rows = [r for r in records if r["set"] == subset and r["reach"] == reach]
+        objects = list(dict.fromkeys(r["object"] for r in rows))
+        table = {o: {m: {k: float(np.mean([r[k] for r in rows if r["object"] == o and r["method"] == m]))
+                         for k in ("chamfer", "emd")} for m in ASPECT_METHODS} for o in objects}
+        print(f"\n== {subset}/{reach}: ACTOR (+input) as shipped and with the aspect canonicalisation and "
+              f"{ASPECT_YAW_HYPOTHESES} yaw hypotheses (canonical); mm ==")
+        print(f"{'object':<26}" + "".join(f"{'CD ' + m:>15}" for m in ASPECT_METHODS)
+              + "".join(f"{'EMD ' + m:>16}" for m in ASPECT_METHODS))
+        for o in objects:
+            print(f"{o:<26}" + "".join(f"{1e3 * table[o][m]['chamfer']:>15.2f}" for m in ASPECT_METHODS)
+                  + "".join(f"{1e3 * table[o][m]['emd']:>16.2f}" for m in ASPECT_METHODS))
+        mean = {m: {k: float(np.mean([table[o][m][k] for o in objects])) for k in ("chamfer", "emd")}
+                for m in ASPECT_METHODS}
+        print(f"{'mean':<26}" + "".join(f"{1e3 * mean[m]['chamfer']:>15.2f}" for m in ASPECT_METHODS)
+              + "".join(f"{1e3 * mean[m]['emd']:>16.2f}" for m in ASPECT_METHODS))
+        for m in ASPECT_METHODS[:2]:
+            losing = sum(table[o][m]["chamfer"] > table[o]["hull"]["chamfer"] for o in objects)
+            worst = min(_reduction(table[o][m]["chamfer"], table[o]["hull"]["chamfer"]) for o in objects)
+            print(f"  {m:>11}: CD {_reduction(mean[m]['chamfer'], mean['hull']['chamfer']):.1f} % below the hull "
+                  f"on average, worst object {worst:.1f} %; loses to the hull on {losing} of {len(objects)} objects")
+        change = _reduction(mean["canonical"]["chamfer"], mean["actor+input"]["chamfer"])
+        print(f"  canonical against as shipped: CD {change:.1f} % lower, EMD "
+              f"{_reduction(mean['canonical']['emd'], mean['actor+input']['emd']):.1f} % lower (mean of objects)")
+        means[f"{subset}/{reach}"] = mean
+    seconds = {m: float(np.median([r["seconds"] for r in records if r["method"] == m])) for m in ASPECT_METHODS[:2]}
+    print(f"\ntime per reconstruction (median over the clouds, merging included): as shipped "
+          f"{1e3 * seconds['actor+input']:.1f} ms, canonical {1e3 * seconds['canonical']:.1f} ms")
+    means["seconds"] = seconds
+    return means
 
 
 def _reduction(value: float, baseline: float) -> float:
@@ -298,9 +371,24 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--weights", default=None)
     parser.add_argument("--json", default=None, metavar="PATH", help="also write all records and the summary")
     parser.add_argument("--latency", action="store_true", help="only the inference latency")
+    parser.add_argument("--canonical-aspect", action="store_true",
+                        help="only ACTOR as shipped and with the aspect canonicalisation and yaw hypotheses, "
+                             "beside the hull "
+                             "(3 clouds per object and reach unless --clouds; approximate EMD)")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
     n_clouds = args.clouds or (2 if args.quick else 5)
     exact_emd = not args.quick
+    if args.canonical_aspect:
+        start = time.perf_counter()
+        records = aspect_records(args.clouds or 3, args.weights, sets=tuple(args.sets), reaches=tuple(args.reaches),
+                                 family_instances=args.family_instances)
+        print(f"{len(records) // len(ASPECT_METHODS)} tactile clouds in {time.perf_counter() - start:.0f} s "
+              "(EMD approximate: block assignment)")
+        means = print_aspect_tables(records)
+        if args.json:
+            with open(args.json, "w") as stream:
+                json.dump({"records": records, "means": means}, stream, indent=1)
+        return {"aspect": means}
     if args.latency:
         latency = inference_latency_s(args.weights)
         _print_latency(latency)

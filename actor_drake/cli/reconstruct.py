@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from actor_drake.cli._args import finite_float
+from actor_drake.cli._args import finite_float, positive_int
 from actor_drake.names import RECONSTRUCTION_METHODS
 
 
@@ -26,6 +26,13 @@ def register(subparsers) -> None:
                         help="height (m) of the table the object rests on, in the cloud's frame; give it "
                              "for tactile clouds that do not reach the object's bottom (default: the "
                              "lowest input point)")
+    parser.add_argument("--canonical-aspect", action="store_true",
+                        help="stretch the cloud into its category's trained proportions before the network and "
+                             "back after (needs --category; without one the cloud is only turned to its "
+                             "principal axes)")
+    parser.add_argument("--yaw-hypotheses", type=positive_int, default=None, metavar="K",
+                        help="ask the network about K turns of the cloud about z and keep the answer closest "
+                             "to the input (default 1)")
     parser.set_defaults(func=run)
 
 
@@ -48,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
         from actor_drake.reconstruction.gpis import gpis_surface
 
         ignored = [name for name, value in (("--floor-z", args.floor_z), ("--category", args.category),
-                                            ("--weights", args.weights)) if value is not None]
+                                            ("--weights", args.weights), ("--yaw-hypotheses", args.yaw_hypotheses),
+                                            ("--canonical-aspect", args.canonical_aspect or None))
+                   if value is not None]
         if ignored:
             raise ConfigError(f"{', '.join(ignored)} apply to --method actor only")
         mesh = gpis_surface(points, normals)  # normals from the file where it has them
@@ -58,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
 
         if args.floor_z is not None:
             check_floor_height(points, args.floor_z)
-        dense = reconstruct(points, category=args.category, weights=args.weights, floor_z_m=args.floor_z)
+        dense = reconstruct(points, category=args.category, weights=args.weights, floor_z_m=args.floor_z,
+                            canonical_aspect=args.canonical_aspect or None, yaw_hypotheses=args.yaw_hypotheses)
         mesh = surface_from_points(dense) if args.surface else None
     with atomic_paths(*outputs) as temporaries:  # both files or neither
         write_ply(temporaries[0], dense)

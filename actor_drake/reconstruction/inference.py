@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from actor_drake.errors import MeshError, PointCloudError, UnknownCategoryError, WeightsError
+from actor_drake.errors import ConfigError, MeshError, PointCloudError, UnknownCategoryError, WeightsError
 from actor_drake.pointcloud import (N_IN, UnitCubeNormalization, as_points, check_spread, limit_point_count,
                                     farthest_point_indices)
 
@@ -95,10 +95,19 @@ MERGE_INPUT = True
 #: At most this share of the output is replaced by input points: a dense input (a scan) is
 #: merged through an evenly spread subset of it, so the output stays a completion.
 MAX_MERGED_FRACTION = 0.25
+#: Bring the cloud's proportions into its category's training range before the network and
+#: back after, and ask the network about this many turns of the cloud about z, keeping the
+#: answer closest to the input (:mod:`reconstruction.canonical`). Off (False, 1) by default:
+#: the shipped weights' model card and the protocol were measured without them, and four
+#: turns cost about three forward passes (``benchmarks.bench_reconstruction
+#: --canonical-aspect`` measures both ways).
+CANONICAL_ASPECT = False
+YAW_HYPOTHESES = 1
 
 
 def reconstruct(points, category: str | None = None, weights=None, floor_z_m: float | None = None,
-                merge: bool | None = None) -> np.ndarray:
+                merge: bool | None = None, canonical_aspect: bool | None = None,
+                yaw_hypotheses: int | None = None) -> np.ndarray:
     """The network's dense reconstruction ``(2048, 3)`` of a sparse cloud ``(N, 3)`` (metres).
 
     The cloud is normalised into the unit cube by its own bounding box (as in training),
@@ -111,22 +120,47 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     :data:`MAX_INPUT_POINTS` is voxel-grid subsampled (with an InputWarning). ``merge``
     (default :data:`MERGE_INPUT`): the measured input points replace the output points they
     are matched to (:func:`merge_input`; the cloud keeps 2048 points; an input of more than
-    :data:`MAX_MERGED_FRACTION` of them is merged through an evenly spread subset). Raises
+    :data:`MAX_MERGED_FRACTION` of them is merged through an evenly spread subset).
+    ``canonical_aspect`` (default :data:`CANONICAL_ASPECT`): the cloud is turned to its
+    section's principal axes and, with a known ``category``, stretched into the proportions
+    the category was trained on, and the output mapped back (:class:`AspectCanonicalization`).
+    ``yaw_hypotheses`` (default :data:`YAW_HYPOTHESES`): the network sees that many turns of
+    the cloud about z in one batch, and the answer with the smallest mean distance from the
+    input points to it is kept (:func:`canonical.input_fit_m`). Raises
     PointCloudError for empty, non-finite, degenerate (collinear) or too small clouds and
-    WeightsError for missing or unreadable weights."""
+    WeightsError for missing or unreadable weights, ConfigError for a ``yaw_hypotheses`` that
+    is not a positive integer."""
     import torch
 
+    from actor_drake.reconstruction.canonical import AspectCanonicalization, input_fit_m, yaw_turns
+
+    turns = YAW_HYPOTHESES if yaw_hypotheses is None else yaw_hypotheses
+    if isinstance(turns, bool) or not isinstance(turns, (int, np.integer)) or turns < 1:
+        raise ConfigError(f"yaw_hypotheses must be a positive integer, got {turns!r}")
     p = check_spread(as_points(points, "input point cloud", min_points=MIN_INPUT_POINTS), "input point cloud")
     p = p[limit_point_count(p, MAX_INPUT_POINTS, "input point cloud", "the most the network takes")]
     model = load_model(weights)
     _check_category(category, model)
-    normalization = UnitCubeNormalization.fit(p, floor_z_m=floor_z_m if model.floor_normalization else None)
-    x = torch.as_tensor(normalization.apply(p), dtype=torch.float32)[None]
+    floor = floor_z_m if model.floor_normalization else None
+    canonical = None
+    if CANONICAL_ASPECT if canonical_aspect is None else canonical_aspect:
+        canonical = AspectCanonicalization.fit(p, category=category, floor_z_m=floor_z_m)
+    seen = p if canonical is None else canonical.apply(p)
+    axis = np.array([*seen[:, :2].mean(axis=0), 0.0])  # turns about the cloud's vertical axis
+    rotations = yaw_turns(int(turns))
+    turned = [seen] if turns == 1 else [(seen - axis) @ rotation.T + axis for rotation in rotations]
+    normalizations = [UnitCubeNormalization.fit(q, floor_z_m=floor) for q in turned]
+    x = torch.as_tensor(np.stack([n.apply(q) for n, q in zip(normalizations, turned)]), dtype=torch.float32)
     with torch.no_grad():
-        y = model.net(x)[0].double().numpy()
+        y = model.net(x).double().numpy()
     if not np.all(np.isfinite(y)):
         raise WeightsError(f"weights {model.path} produced non-finite points")
-    dense = normalization.invert(y)
+    answers = [n.invert(answer) for n, answer in zip(normalizations, y)]
+    if turns > 1:
+        answers = [(answer - axis) @ rotation + axis for answer, rotation in zip(answers, rotations)]
+    if canonical is not None:
+        answers = [canonical.invert(answer) for answer in answers]
+    dense = answers[0] if len(answers) == 1 else answers[int(np.argmin([input_fit_m(a, p) for a in answers]))]
     if MERGE_INPUT if merge is None else merge:
         most = int(MAX_MERGED_FRACTION * len(dense))
         dense = merge_input(dense, p[farthest_point_indices(p, most)])
@@ -235,5 +269,5 @@ def surface_from_points(points, normals=None, radius_factors=(1.0, 2.0, 4.0)):
     return trimesh.Trimesh(np.asarray(mesh.vertices), faces, process=False)
 
 
-__all__ = ["SHIPPED_WEIGHTS", "default_weights", "MAX_INPUT_POINTS", "MERGE_INPUT", "MIN_INPUT_POINTS", "LoadedModel", "check_floor_height",
+__all__ = ["SHIPPED_WEIGHTS", "default_weights", "CANONICAL_ASPECT", "YAW_HYPOTHESES", "MAX_INPUT_POINTS", "MERGE_INPUT", "MIN_INPUT_POINTS", "LoadedModel", "check_floor_height",
            "estimate_outward_normals", "load_model", "merge_input", "reconstruct", "surface_from_points"]

@@ -36,6 +36,9 @@ class ReconstructionSystemConfig:
     #: Height of the table top in W, the plane the object rests on (metres); the network
     #: normalises down to it (see reconstruction.inference.reconstruct). None: unknown.
     floor_z_m: float | None = 0.0
+    #: See reconstruction.inference.reconstruct (None: the module defaults, which are off).
+    canonical_aspect: bool | None = None
+    yaw_hypotheses: int | None = None
 
 
 class ReconstructionSystem(LeafSystem):
@@ -61,7 +64,8 @@ class ReconstructionSystem(LeafSystem):
         from actor_drake.reconstruction.inference import reconstruct
 
         return reconstruct(cloud, category=self._config.category, weights=self._config.weights,
-                           floor_z_m=self._config.floor_z_m)
+                           floor_z_m=self._config.floor_z_m, canonical_aspect=self._config.canonical_aspect,
+                           yaw_hypotheses=self._config.yaw_hypotheses)
 
     def _calc_reconstruction(self, context, output) -> None:
         cloud = np.asarray(self._input.Eval(context), dtype=np.float64).reshape(-1, 3)

@@ -1,0 +1,108 @@
+"""The aspect canonicalisation and the yaw hypotheses: pure functions, the ranges they rest on,
+and what they do for the shipped weights on a shape outside the training proportions."""
+
+import numpy as np
+import pytest
+
+from actor_drake.errors import ConfigError
+from actor_drake.metrics import chamfer
+from actor_drake.reconstruction.canonical import (TRAINING_ASPECT_RANGES, AspectCanonicalization, cloud_proportions,
+                                                  input_fit_m, measure_training_aspect_ranges, section_frame,
+                                                  yaw_turns)
+from actor_drake.reconstruction.inference import reconstruct
+
+
+def _box_cloud(extents_m, yaw_rad=0.0, count=400, seed=0):
+    """Points on the surface of a box standing on z = 0, turned about z."""
+    rng = np.random.default_rng(seed)
+    half = np.asarray(extents_m) / 2.0
+    points = rng.uniform(-half, half, size=(count, 3))
+    faces = rng.integers(0, 3, size=count)
+    points[np.arange(count), faces] = np.where(rng.random(count) < 0.5, -1.0, 1.0) * half[faces]
+    points[:, 2] += half[2]
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return points @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]).T + [0.3, -0.2, 0.0]
+
+
+def test_the_section_frame_finds_the_widest_axis_whatever_the_yaw():
+    points = _box_cloud([0.10, 0.04, 0.08], yaw_rad=0.7)
+    rotation, centre = section_frame(points)
+    assert np.isclose(np.linalg.det(rotation), 1.0)
+    assert abs(abs(rotation[:, 0] @ [np.cos(0.7), np.sin(0.7)]) - 1.0) < 1e-2  # widest axis first
+    np.testing.assert_allclose(centre, [0.3, -0.2], atol=5e-3)
+    height_to_width, section_ratio = cloud_proportions(points, floor_z_m=0.0)
+    assert height_to_width == pytest.approx(0.8, abs=0.02) and section_ratio == pytest.approx(0.4, abs=0.02)
+
+
+def test_a_squat_flat_tin_is_stretched_into_the_trained_proportions_and_mapped_back_exactly():
+    points = _box_cloud([0.10, 0.05, 0.04], yaw_rad=-0.4)  # section 0.5, height 0.4: both below a can's
+    canonical = AspectCanonicalization.fit(points, category="can", floor_z_m=0.0)
+    stretched = canonical.apply(points)
+    height_to_width, section_ratio = cloud_proportions(stretched, floor_z_m=0.0)
+    bounds = TRAINING_ASPECT_RANGES["can"]
+    assert section_ratio == pytest.approx(bounds.section_ratio[0], abs=0.01)
+    assert height_to_width == pytest.approx(bounds.height_to_width[0], abs=0.01)
+    assert stretched[:, 2].min() == pytest.approx(points[:, 2].min())  # stretched about the floor
+    np.testing.assert_allclose(canonical.invert(stretched), points, atol=1e-12)
+
+
+def test_a_cloud_within_the_range_or_of_unknown_category_is_only_turned():
+    bottle_like = _box_cloud([0.06, 0.055, 0.20], yaw_rad=1.1)
+    for category in ("bottle", None):
+        canonical = AspectCanonicalization.fit(bottle_like, category=category, floor_z_m=0.0)
+        np.testing.assert_array_equal(canonical.scale, np.ones(3))
+        np.testing.assert_allclose(canonical.invert(canonical.apply(bottle_like)), bottle_like, atol=1e-12)
+
+
+def test_no_axis_is_stretched_more_than_the_cap():
+    sheet = _box_cloud([0.10, 0.002, 0.30])
+    canonical = AspectCanonicalization.fit(sheet, category="can", floor_z_m=0.0)
+    assert np.all(canonical.scale <= 4.0) and np.all(canonical.scale >= 0.25)
+
+
+def test_the_ranges_are_those_of_the_training_generator():
+    assert measure_training_aspect_ranges() == TRAINING_ASPECT_RANGES
+
+
+def test_yaw_turns_and_the_input_fit():
+    turns = yaw_turns(4)
+    assert len(turns) == 4 and np.allclose(turns[0], np.eye(3))
+    np.testing.assert_allclose(turns[1] @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-12)
+    cloud = _box_cloud([0.05, 0.05, 0.05])
+    assert input_fit_m(cloud, cloud[:50]) == 0.0
+    assert input_fit_m(cloud, cloud[:50] + [0.0, 0.0, 0.01]) > 0.0
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True, "4"])
+def test_bad_yaw_hypotheses_raise_a_config_error(tiny_weights, bad):
+    cloud = _box_cloud([0.05, 0.05, 0.10], count=60)
+    with pytest.raises(ConfigError, match="yaw_hypotheses must be a positive integer"):
+        reconstruct(cloud, weights=tiny_weights, yaw_hypotheses=bad)
+
+
+def test_the_options_follow_a_shift_of_the_cloud(tiny_weights):
+    cloud = _box_cloud([0.09, 0.05, 0.04], yaw_rad=0.3, count=100)
+    dense = reconstruct(cloud, category="can", weights=tiny_weights, canonical_aspect=True, yaw_hypotheses=3)
+    moved = reconstruct(cloud + [0.5, 0.25, 0.1], category="can", weights=tiny_weights, canonical_aspect=True,
+                        yaw_hypotheses=3)
+    np.testing.assert_allclose(moved, dense + [0.5, 0.25, 0.1], atol=1e-5)
+
+
+def test_the_shipped_weights_keep_an_oval_tin_to_its_height_only_with_the_canonicalisation():
+    """The held-out oval tin (44 mm tall, 97 mm long) is squatter than any training can; as
+    shipped the network spreads a fifth of its points more than 5 mm above or below it."""
+    from benchmarks.bench_reconstruction import FAMILY_SEED_START, tactile_clouds
+    from actor_drake.objects.families import make_family_object
+
+    mesh = make_family_object("can", FAMILY_SEED_START, "oval")
+    truth, sparse = next(tactile_clouds(mesh, "can/oval#0", 1, 0, 0.005))
+    low, high = truth[:, 2].min() - 0.005, truth[:, 2].max() + 0.005
+
+    def share_outside_the_height(dense):
+        return float(np.mean((dense[:, 2] < low) | (dense[:, 2] > high)))
+
+    shipped = reconstruct(sparse, "can", floor_z_m=0.0, merge=False)
+    canonical = reconstruct(sparse, "can", floor_z_m=0.0, merge=False, canonical_aspect=True, yaw_hypotheses=4)
+    assert share_outside_the_height(shipped) > 0.15
+    assert share_outside_the_height(canonical) < 0.5 * share_outside_the_height(shipped)
+    assert chamfer(canonical, truth) < 0.8 * chamfer(shipped, truth)
