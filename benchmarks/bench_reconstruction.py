@@ -150,31 +150,44 @@ ASPECT_METHODS = ("actor+input", "canonical", "hull")
 ASPECT_YAW_HYPOTHESES = 4
 
 
+def _aspect_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: int, explored):
+    """``(name, category, set, reach, index, truth, sparse)`` of every cloud :func:`evaluate` scores."""
+    for name, category, subset, mesh in benchmark_objects(sets, family_instances):
+        for reach in reaches:
+            for index, (truth, sparse) in enumerate(tactile_clouds(mesh, name, n_clouds, seed,
+                                                                   reach_floor_m(reach, mesh))):
+                yield name, category, subset, reach, index, truth, sparse
+    if explored is not None:
+        for name, category, truth, sparse in explored_clouds(explored, seed):
+            if len(sparse) >= 10:
+                yield name, category, "explored", "robot", 0, truth, sparse
+
+
 def aspect_records(n_clouds: int, weights=None, seed: int = 0, sets=("test", "families"),
-                   reaches=tuple(REACH_FLOORS_M), family_instances: int = 1, exact_emd: bool = False) -> list[dict]:
+                   reaches=tuple(REACH_FLOORS_M), family_instances: int = 1, exact_emd: bool = False,
+                   explored=None) -> list[dict]:
     """One record per (object, reach, cloud, method of :data:`ASPECT_METHODS`), on the same
-    clouds as :func:`evaluate`; both ACTOR runs merge the input, as ``reconstruct`` does."""
+    clouds as :func:`evaluate` (and the explore job's, with ``explored``); both ACTOR runs
+    merge the input, as ``reconstruct`` does."""
     from actor_drake.metrics import chamfer, emd
     from actor_drake.reconstruction.baselines import hull_reconstruct
     from actor_drake.reconstruction.inference import reconstruct
 
     records = []
-    for name, category, subset, mesh in benchmark_objects(sets, family_instances):
-        for reach in reaches:
-            for index, (truth, sparse) in enumerate(tactile_clouds(mesh, name, n_clouds, seed,
-                                                                   reach_floor_m(reach, mesh))):
-                runs = {"actor+input": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0,
-                                                           merge=True, canonical_aspect=False, yaw_hypotheses=1),
-                        "canonical": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, merge=True,
-                                                         canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES),
-                        "hull": lambda: hull_reconstruct(sparse, seed=index)}
-                for method, run in runs.items():
-                    start = time.perf_counter()
-                    cloud = run()
-                    seconds = time.perf_counter() - start
-                    records.append({"object": name, "set": subset, "reach": reach, "cloud": index,
-                                    "method": method, "chamfer": chamfer(cloud, truth),
-                                    "emd": emd(cloud, truth, exact=exact_emd), "seconds": seconds})
+    for name, category, subset, reach, index, truth, sparse in _aspect_clouds(n_clouds, seed, sets, reaches,
+                                                                              family_instances, explored):
+        runs = {"actor+input": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0,
+                                                   merge=True, canonical_aspect=False, yaw_hypotheses=1),
+                "canonical": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, merge=True,
+                                                 canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES),
+                "hull": lambda: hull_reconstruct(sparse, seed=index)}
+        for method, run in runs.items():
+            start = time.perf_counter()
+            cloud = run()
+            seconds = time.perf_counter() - start
+            records.append({"object": name, "set": subset, "reach": reach, "cloud": index,
+                            "method": method, "chamfer": chamfer(cloud, truth),
+                            "emd": emd(cloud, truth, exact=exact_emd), "seconds": seconds})
     return records
 
 
@@ -381,7 +394,7 @@ def main(argv: list[str] | None = None) -> dict:
     if args.canonical_aspect:
         start = time.perf_counter()
         records = aspect_records(args.clouds or 3, args.weights, sets=tuple(args.sets), reaches=tuple(args.reaches),
-                                 family_instances=args.family_instances)
+                                 family_instances=args.family_instances, explored=args.explored)
         print(f"{len(records) // len(ASPECT_METHODS)} tactile clouds in {time.perf_counter() - start:.0f} s "
               "(EMD approximate: block assignment)")
         means = print_aspect_tables(records)

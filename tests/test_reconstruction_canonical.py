@@ -106,3 +106,18 @@ def test_the_shipped_weights_keep_an_oval_tin_to_its_height_only_with_the_canoni
     assert share_outside_the_height(shipped) > 0.15
     assert share_outside_the_height(canonical) < 0.5 * share_outside_the_height(shipped)
     assert chamfer(canonical, truth) < 0.8 * chamfer(shipped, truth)
+
+
+def test_the_aspect_benchmark_counts_the_objects_lost_to_the_hull(capsys):
+    from benchmarks.bench_reconstruction import print_aspect_tables
+
+    cd = {"a": {"actor+input": 0.008, "canonical": 0.006, "hull": 0.007},
+          "b": {"actor+input": 0.004, "canonical": 0.005, "hull": 0.010}}
+    records = [{"object": o, "set": "families", "reach": "base", "cloud": 0, "method": m, "chamfer": v,
+                "emd": 2 * v, "seconds": 0.01} for o, methods in cd.items() for m, v in methods.items()]
+    means = print_aspect_tables(records)
+    printed = capsys.readouterr().out
+    assert "actor+input: CD 29.4 % below the hull on average, worst object -14.3 %; loses to the hull on 1 of 2" in printed
+    assert "canonical: CD 35.3 % below the hull on average, worst object 14.3 %; loses to the hull on 0 of 2" in printed
+    assert "canonical against as shipped: CD 8.3 % lower" in printed
+    assert means["families/base"]["canonical"]["chamfer"] == pytest.approx(0.0055)
