@@ -33,7 +33,8 @@ class AspectRange:
 
 
 #: The training generator's ranges (``objects.families.make_family_object(category, seed)``,
-#: seeds 0 to 99, 1024 surface samples each), printed by
+#: seeds 0 to 99, 1024 surface samples each; before training's scale augmentation of 0.9 to
+#: 1.1 per axis, so the bounds err inwards), printed by
 #: ``python -m actor_drake.reconstruction.canonical``; a test checks that they still match.
 TRAINING_ASPECT_RANGES: dict[str, AspectRange] = {
     "bottle": AspectRange(height_to_width=(1.96, 4.61), section_ratio=(0.58, 1.00)),
