@@ -7,8 +7,10 @@ and training throughput.
                                                    # took 33 min on the busy 2-core machine)
     python -m benchmarks.bench_reconstruction --quick [--json out.json] [--weights PATH]
     python -m benchmarks.bench_reconstruction --latency     # the inference time alone
-    python -m benchmarks.bench_reconstruction --canonical-aspect [--family-instances 4]
+    python -m benchmarks.bench_reconstruction --aspect-ab [--family-instances 4] [--explored DIR]
         # ACTOR with and without the aspect canonicalisation, beside the hull (no GPIS)
+    python -m benchmarks.bench_reconstruction --quick --canonical-aspect
+        # every table with ACTOR run with the canonicalisation and four yaw hypotheses
 
 Clouds (100 to 120 points, at a random yaw each) are tactile-like: voxel-grid subsampling of
 the surface a gripper reaches (not facing down, visible from outside) above a height:
@@ -91,13 +93,16 @@ def tactile_clouds(mesh, key: str, n_clouds: int, seed: int, reach_floor_m: floa
         yield points @ rotation.T, sparse @ rotation.T
 
 
-def reconstructions(sparse: np.ndarray, category: str, weights, index: int) -> dict[str, np.ndarray]:
-    """Every method's dense cloud of one sparse cloud (metres)."""
+def reconstructions(sparse: np.ndarray, category: str, weights, index: int,
+                    canonical_aspect: bool = False) -> dict[str, np.ndarray]:
+    """Every method's dense cloud of one sparse cloud (metres); with ``canonical_aspect`` ACTOR
+    runs with the aspect canonicalisation and :data:`ASPECT_YAW_HYPOTHESES` yaw hypotheses."""
     from actor_drake.reconstruction.baselines import hull_reconstruct, input_reconstruct
     from actor_drake.reconstruction.gpis import gpis_reconstruct
     from actor_drake.reconstruction.inference import merge_input, reconstruct
 
-    actor = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, merge=False)
+    options = dict(canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES) if canonical_aspect else {}
+    actor = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, merge=False, **options)
     return {"actor": actor, "actor+input": merge_input(actor, sparse), "gpis": gpis_reconstruct(sparse, seed=index),
             "hull": hull_reconstruct(sparse, seed=index), "input": input_reconstruct(sparse)}
 
@@ -115,32 +120,26 @@ def explored_clouds(directory, seed: int = 0):
         yield name, category, truth, sparse
 
 
-def _score(records: list, base: dict, sparse, truth, category, weights, index, exact_emd) -> None:
+def _score(records: list, base: dict, sparse, truth, category, weights, index, exact_emd,
+           canonical_aspect: bool = False) -> None:
     from actor_drake.metrics import chamfer, emd, hausdorff
 
-    for method, dense in reconstructions(sparse, category, weights, index).items():
+    for method, dense in reconstructions(sparse, category, weights, index, canonical_aspect).items():
         records.append({**base, "category": category, "cloud": index, "method": method, "n_points": len(sparse),
                         "chamfer": chamfer(dense, truth), "hausdorff": hausdorff(dense, truth),
                         "emd": emd(dense, truth, exact=exact_emd)})
 
 
 def evaluate(n_clouds: int = 5, exact_emd: bool = True, weights=None, seed: int = 0, sets=("test", "families"),
-             reaches=tuple(REACH_FLOORS_M), family_instances: int = 1, explored=None) -> list[dict]:
+             reaches=tuple(REACH_FLOORS_M), family_instances: int = 1, explored=None,
+             canonical_aspect: bool = False) -> list[dict]:
     """One record per (object, reach, cloud, method) with the three metrics in metres; with
     ``explored`` (a directory of recorded episodes) also set ``explored``, reach ``robot``."""
     records = []
-    for name, category, subset, mesh in benchmark_objects(sets, family_instances):
-        for reach in reaches:
-            clouds = tactile_clouds(mesh, name, n_clouds, seed, reach_floor_m(reach, mesh))
-            for index, (truth, sparse) in enumerate(clouds):
-                _score(records, {"object": name, "set": subset, "reach": reach}, sparse, truth, category, weights,
-                       index, exact_emd)
-    if explored is not None:
-        for index, (name, category, truth, sparse) in enumerate(explored_clouds(explored, seed)):
-            if len(sparse) < 10:  # too few for any method
-                continue
-            _score(records, {"object": name, "set": "explored", "reach": "robot"}, sparse, truth, category, weights,
-                   0, exact_emd)
+    for name, category, subset, reach, index, truth, sparse in benchmark_clouds(n_clouds, seed, sets, reaches,
+                                                                                family_instances, explored):
+        _score(records, {"object": name, "set": subset, "reach": reach}, sparse, truth, category, weights, index,
+               exact_emd, canonical_aspect)
     return records
 
 
@@ -150,8 +149,10 @@ ASPECT_METHODS = ("actor+input", "canonical", "hull")
 ASPECT_YAW_HYPOTHESES = 4
 
 
-def _aspect_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: int, explored):
-    """``(name, category, set, reach, index, truth, sparse)`` of every cloud :func:`evaluate` scores."""
+def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: int, explored=None):
+    """``(name, category, set, reach, index, truth, sparse)`` of every cloud scored: each
+    object's tactile clouds per reach, then the explore job's recorded clouds (set
+    ``explored``, reach ``robot``) with ``explored``, those of fewer than 10 points left out."""
     for name, category, subset, mesh in benchmark_objects(sets, family_instances):
         for reach in reaches:
             for index, (truth, sparse) in enumerate(tactile_clouds(mesh, name, n_clouds, seed,
@@ -159,7 +160,7 @@ def _aspect_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: in
                 yield name, category, subset, reach, index, truth, sparse
     if explored is not None:
         for name, category, truth, sparse in explored_clouds(explored, seed):
-            if len(sparse) >= 10:
+            if len(sparse) >= 10:  # fewer are too few for any method
                 yield name, category, "explored", "robot", 0, truth, sparse
 
 
@@ -174,8 +175,8 @@ def aspect_records(n_clouds: int, weights=None, seed: int = 0, sets=("test", "fa
     from actor_drake.reconstruction.inference import reconstruct
 
     records = []
-    for name, category, subset, reach, index, truth, sparse in _aspect_clouds(n_clouds, seed, sets, reaches,
-                                                                              family_instances, explored):
+    for name, category, subset, reach, index, truth, sparse in benchmark_clouds(n_clouds, seed, sets, reaches,
+                                                                                family_instances, explored):
         runs = {"actor+input": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0,
                                                    merge=True, canonical_aspect=False, yaw_hypotheses=1),
                 "canonical": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, merge=True,
@@ -384,14 +385,16 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--weights", default=None)
     parser.add_argument("--json", default=None, metavar="PATH", help="also write all records and the summary")
     parser.add_argument("--latency", action="store_true", help="only the inference latency")
-    parser.add_argument("--canonical-aspect", action="store_true",
+    parser.add_argument("--aspect-ab", action="store_true",
                         help="only ACTOR as shipped and with the aspect canonicalisation and yaw hypotheses, "
-                             "beside the hull "
-                             "(3 clouds per object and reach unless --clouds; approximate EMD)")
+                             "beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
+    parser.add_argument("--canonical-aspect", action="store_true",
+                        help=f"run ACTOR with the aspect canonicalisation and {ASPECT_YAW_HYPOTHESES} yaw hypotheses "
+                             "in every table (default: as reconstruct runs by default)")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
     n_clouds = args.clouds or (2 if args.quick else 5)
     exact_emd = not args.quick
-    if args.canonical_aspect:
+    if args.aspect_ab:
         start = time.perf_counter()
         records = aspect_records(args.clouds or 3, args.weights, sets=tuple(args.sets), reaches=tuple(args.reaches),
                                  family_instances=args.family_instances, explored=args.explored)
@@ -408,11 +411,13 @@ def main(argv: list[str] | None = None) -> dict:
         return {"latency": latency}
     start = time.perf_counter()
     records = evaluate(n_clouds, exact_emd, args.weights, sets=tuple(args.sets), reaches=tuple(args.reaches),
-                       family_instances=args.family_instances, explored=args.explored)
+                       family_instances=args.family_instances, explored=args.explored,
+                       canonical_aspect=args.canonical_aspect)
     summary = summarize(records)
     n = len({(r["object"], r["reach"], r["cloud"]) for r in records})
     print(f"{n} tactile clouds ({n_clouds} per object and reach, 100-120 points) in "
-          f"{time.perf_counter() - start:.0f} s")
+          f"{time.perf_counter() - start:.0f} s" + (f"; ACTOR with the aspect canonicalisation and "
+                                                    f"{ASPECT_YAW_HYPOTHESES} yaw hypotheses" if args.canonical_aspect else ""))
     print_tables(summary, exact_emd)
     from actor_drake.reconstruction.inference import MERGE_INPUT
 
@@ -431,7 +436,8 @@ def main(argv: list[str] | None = None) -> dict:
     if args.json:
         with open(args.json, "w") as stream:
             json.dump({"records": records, "summary": result, "n_clouds": n_clouds, "exact_emd": exact_emd,
-                       "targets": targets, "targets_method": shipped}, stream, indent=1)
+                       "targets": targets, "targets_method": shipped,
+                       "canonical_aspect": args.canonical_aspect}, stream, indent=1)
     return result
 
 

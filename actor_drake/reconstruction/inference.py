@@ -99,8 +99,8 @@ MAX_MERGED_FRACTION = 0.25
 #: back after, and ask the network about this many turns of the cloud about z, keeping the
 #: answer closest to the input (:mod:`reconstruction.canonical`). Off (False, 1) by default:
 #: the shipped weights' model card and the protocol were measured without them, and four
-#: turns cost about three forward passes (``benchmarks.bench_reconstruction
-#: --canonical-aspect`` measures both ways).
+#: turns put four clouds through the network (``benchmarks.bench_reconstruction --aspect-ab``
+#: measures both ways).
 CANONICAL_ASPECT = False
 YAW_HYPOTHESES = 1
 
