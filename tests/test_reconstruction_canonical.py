@@ -7,8 +7,8 @@ import pytest
 from actor_drake.errors import ConfigError
 from actor_drake.metrics import chamfer
 from actor_drake.reconstruction.canonical import (TRAINING_ASPECT_RANGES, AspectCanonicalization, cloud_proportions,
-                                                  input_fit_m, measure_training_aspect_ranges, section_frame,
-                                                  yaw_turns)
+                                                  input_fit_m, measure_training_aspect_ranges, section_coverage,
+                                                  section_frame, yaw_turns)
 from actor_drake.reconstruction.inference import reconstruct
 
 
@@ -52,6 +52,18 @@ def test_a_cloud_within_the_range_or_of_unknown_category_is_only_turned():
         canonical = AspectCanonicalization.fit(bottle_like, category=category, floor_z_m=0.0)
         np.testing.assert_array_equal(canonical.scale, np.ones(3))
         np.testing.assert_allclose(canonical.invert(canonical.apply(bottle_like)), bottle_like, atol=1e-12)
+
+
+def test_a_cloud_from_one_side_is_left_as_it_is():
+    rng = np.random.default_rng(0)
+    azimuth, z = rng.uniform(-np.pi, np.pi, 200), rng.uniform(0.035, 0.2, 200)
+    around = np.column_stack([0.03 * np.cos(azimuth), 0.015 * np.sin(azimuth), z])  # a flat bottle's wall
+    assert section_coverage(around) == 12
+    one_side = around[np.abs(azimuth) < 1.0]  # touches on one flank
+    assert section_coverage(one_side) < 12
+    canonical = AspectCanonicalization.fit(one_side, category="can", floor_z_m=0.0)
+    np.testing.assert_array_equal(canonical.scale, np.ones(3))
+    np.testing.assert_array_equal(canonical.apply(one_side), one_side)
 
 
 def test_no_axis_is_stretched_more_than_the_cap():

@@ -8,7 +8,8 @@ about z so that its horizontal section's principal axes lie along x and y (the b
 is then the section's own, not that of its yaw), and stretched along those axes and z, about
 the floor, until its height-to-width and section ratios lie within the category's training
 range; the network's output is mapped back by the inverse. A cloud already within the range is
-only turned, not stretched. The network is not equivariant to yaw either, so it can also be
+only turned, not stretched, and one that does not surround its section (touches from one side)
+is left alone. The network is not equivariant to yaw either, so it can also be
 asked about several turns of the cloud at once (one batch) and the answer that lies closest
 to the measured points kept. Pure functions; no I/O.
 """
@@ -49,6 +50,11 @@ ASPECT_RANGE_SAMPLES = 1024
 #: No axis is stretched or shrunk by more than this factor (a cloud flat as a sheet is not
 #: blown up into a can).
 MAX_STRETCH = 4.0
+#: A cloud is canonicalised only if it surrounds its section: a point in each of this many
+#: equal sectors of azimuth about the section's centroid. A cloud from one side (a few
+#: touches on a bottle's flank) shows neither the section's axes nor its proportions, and
+#: turning or stretching it made the explore job's reconstructions worse.
+SURROUNDING_SECTORS = 12
 
 
 def section_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -64,6 +70,14 @@ def section_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if np.linalg.det(rotation) < 0:
         rotation[:, 1] *= -1.0
     return rotation, centre
+
+
+def section_coverage(points: np.ndarray, sectors: int = SURROUNDING_SECTORS) -> int:
+    """How many of ``sectors`` equal sectors of azimuth about the horizontal section's
+    centroid hold a point of the cloud."""
+    offsets = points[:, :2] - points[:, :2].mean(axis=0)
+    azimuth = np.arctan2(offsets[:, 1], offsets[:, 0]) + np.pi
+    return int(len(np.unique(np.floor(azimuth / (2.0 * np.pi / sectors)).astype(int) % sectors)))
 
 
 def cloud_proportions(points, floor_z_m: float | None = None) -> tuple[float, float]:
@@ -116,11 +130,14 @@ class AspectCanonicalization:
     @classmethod
     def fit(cls, points, category: str | None = None, floor_z_m: float | None = None) -> "AspectCanonicalization":
         """The canonicalisation of ``points``; with an unknown ``category`` (None or one
-        without a training range) the cloud is only turned."""
+        without a training range) the cloud is only turned, and a cloud that does not
+        surround its section (:data:`SURROUNDING_SECTORS`) is left as it is."""
         p = as_points(points, min_points=3)
-        rotation, centre = section_frame(p)
         floor = float(p[:, 2].min()) if floor_z_m is None else min(float(floor_z_m), float(p[:, 2].min()))
         scale = np.ones(3)
+        if section_coverage(p) < SURROUNDING_SECTORS:
+            return cls(rotation_xy=np.eye(2), centre_xy=np.zeros(2), floor_z_m=floor, scale=scale)  # the identity
+        rotation, centre = section_frame(p)
         bounds = TRAINING_ASPECT_RANGES.get(category) if category is not None else None
         if bounds is not None:
             extents = np.ptp((p[:, :2] - centre) @ rotation, axis=0)
@@ -173,5 +190,5 @@ if __name__ == "__main__":
 
 
 __all__ = ["ASPECT_RANGE_SAMPLES", "ASPECT_RANGE_SEEDS", "AspectCanonicalization", "AspectRange", "MAX_STRETCH",
-           "TRAINING_ASPECT_RANGES", "cloud_proportions", "input_fit_m", "measure_training_aspect_ranges",
+           "SURROUNDING_SECTORS", "TRAINING_ASPECT_RANGES", "cloud_proportions", "section_coverage", "input_fit_m", "measure_training_aspect_ranges",
            "section_frame", "yaw_turns"]
