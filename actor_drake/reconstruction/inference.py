@@ -121,9 +121,10 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     (default :data:`MERGE_INPUT`): the measured input points replace the output points they
     are matched to (:func:`merge_input`; the cloud keeps 2048 points; an input of more than
     :data:`MAX_MERGED_FRACTION` of them is merged through an evenly spread subset).
-    ``canonical_aspect`` (default :data:`CANONICAL_ASPECT`): the cloud is turned to its
-    section's principal axes and, with a known ``category``, stretched into the proportions
-    the category was trained on, and the output mapped back (:class:`AspectCanonicalization`).
+    ``canonical_aspect`` (default :data:`CANONICAL_ASPECT`): a cloud that surrounds its
+    horizontal section is turned to the section's principal axes and, with a known
+    ``category``, stretched into the proportions the category was trained on, and the output
+    mapped back (:class:`canonical.AspectCanonicalization`; a cloud from one side is left as it is).
     ``yaw_hypotheses`` (default :data:`YAW_HYPOTHESES`): the network sees that many turns of
     the cloud about z in one batch, and the answer with the smallest mean distance from the
     input points to it is kept (:func:`canonical.input_fit_m`). Raises
