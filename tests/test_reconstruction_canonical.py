@@ -85,6 +85,17 @@ def test_yaw_turns_and_the_input_fit():
     assert input_fit_m(cloud, cloud[:50] + [0.0, 0.0, 0.01]) > 0.0
 
 
+def test_a_floor_that_is_not_finite_is_a_point_cloud_error(tiny_weights):
+    from actor_drake.errors import PointCloudError
+
+    cloud = _box_cloud([0.05, 0.05, 0.10], count=60)
+    for floor in (float("nan"), float("inf")):
+        with pytest.raises(PointCloudError, match="floor height must be finite"):
+            AspectCanonicalization.fit(cloud, category="can", floor_z_m=floor)
+        with pytest.raises(PointCloudError, match="floor height must be finite"):
+            reconstruct(cloud, category="can", weights=tiny_weights, floor_z_m=floor, canonical_aspect=True)
+
+
 @pytest.mark.parametrize("bad", [0, -1, 2.5, True, "4"])
 def test_bad_yaw_hypotheses_raise_a_config_error(tiny_weights, bad):
     cloud = _box_cloud([0.05, 0.05, 0.10], count=60)

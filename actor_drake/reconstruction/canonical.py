@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from actor_drake.errors import PointCloudError
 from actor_drake.pointcloud import as_points
 
 
@@ -80,13 +81,22 @@ def section_coverage(points: np.ndarray, sectors: int = SURROUNDING_SECTORS) -> 
     return int(len(np.unique(np.floor(azimuth / (2.0 * np.pi / sectors)).astype(int) % sectors)))
 
 
+def _floor_height(p: np.ndarray, floor_z_m: float | None) -> float:
+    """The plane the cloud stands on: ``floor_z_m``, or the lowest point where that is lower or None."""
+    if floor_z_m is None:
+        return float(p[:, 2].min())
+    if not np.isfinite(floor_z_m):
+        raise PointCloudError(f"floor height must be finite, got {floor_z_m!r}")
+    return min(float(floor_z_m), float(p[:, 2].min()))
+
+
 def cloud_proportions(points, floor_z_m: float | None = None) -> tuple[float, float]:
     """``(height_to_width, section_ratio)`` of a cloud (see :class:`AspectRange`); the height is
     measured from ``floor_z_m`` (None: the lowest point)."""
     p = as_points(points, min_points=3)
     rotation, centre = section_frame(p)
     extents = np.ptp((p[:, :2] - centre) @ rotation, axis=0)
-    floor = p[:, 2].min() if floor_z_m is None else min(float(floor_z_m), p[:, 2].min())
+    floor = _floor_height(p, floor_z_m)
     width = float(extents.max())
     if width <= 0:
         return float("inf"), 1.0
@@ -133,7 +143,7 @@ class AspectCanonicalization:
         without a training range) the cloud is only turned, and a cloud that does not
         surround its section (:data:`SURROUNDING_SECTORS`) is left as it is."""
         p = as_points(points, min_points=3)
-        floor = float(p[:, 2].min()) if floor_z_m is None else min(float(floor_z_m), float(p[:, 2].min()))
+        floor = _floor_height(p, floor_z_m)
         scale = np.ones(3)
         if section_coverage(p) < SURROUNDING_SECTORS:
             return cls(rotation_xy=np.eye(2), centre_xy=np.zeros(2), floor_z_m=floor, scale=scale)  # the identity
@@ -166,8 +176,9 @@ class AspectCanonicalization:
 def yaw_turns(hypotheses: int) -> list[np.ndarray]:
     """``hypotheses`` rotations about z, evenly spaced from 0 (the network's answer depends on
     the cloud's yaw; :func:`input_fit_m` picks among the answers to each turn)."""
-    angles = 2.0 * np.pi * np.arange(hypotheses) / hypotheses
-    return [np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]]) for a in angles]
+    from actor_drake.reconstruction.dataset import yaw_rotation
+
+    return [yaw_rotation(2.0 * np.pi * k / hypotheses) for k in range(hypotheses)]
 
 
 def input_fit_m(dense: np.ndarray, points: np.ndarray) -> float:
@@ -190,5 +201,5 @@ if __name__ == "__main__":
 
 
 __all__ = ["ASPECT_RANGE_SAMPLES", "ASPECT_RANGE_SEEDS", "AspectCanonicalization", "AspectRange", "MAX_STRETCH",
-           "SURROUNDING_SECTORS", "TRAINING_ASPECT_RANGES", "cloud_proportions", "section_coverage", "input_fit_m", "measure_training_aspect_ranges",
-           "section_frame", "yaw_turns"]
+           "SURROUNDING_SECTORS", "TRAINING_ASPECT_RANGES", "cloud_proportions", "input_fit_m",
+           "measure_training_aspect_ranges", "section_coverage", "section_frame", "yaw_turns"]
