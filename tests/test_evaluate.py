@@ -345,7 +345,7 @@ def test_a_failed_episode_is_reported_not_fatal(monkeypatch):
 
     monkeypatch.setattr(explore, "run_explore", stuck)
     monkeypatch.setattr("actor_drake.pipeline.evaluate.default_reconstructors",
-                        lambda weights: fake_reconstructors(synthetic_result("can", "nbt", 0).truth_points_W))
+                        lambda weights, **options: fake_reconstructors(synthetic_result("can", "nbt", 0).truth_points_W))
     config = _small_config(seeds=1, strategies=("nbt", "random"), workers=1)
     lines = []
     evaluation = run_evaluation(config, progress=lines.append)  # the real episode task, one process
@@ -368,6 +368,8 @@ def test_a_failed_episode_is_reported_not_fatal(monkeypatch):
     ({"workers": 0}, "workers"),
     ({"strategies": ("uniform",)}, "nbt"),
     ({"pose_methods": ("ndt",)}, "pose methods"),
+    ({"yaw_hypotheses": 0}, "yaw_hypotheses"),
+    ({"canonical_aspect": "yes"}, "canonical_aspect"),
 ])
 def test_bad_settings_raise_config_errors(overrides, message):
     with pytest.raises(ConfigError, match=message):
@@ -417,6 +419,24 @@ def test_default_reconstructors_run_the_network_gpis_and_the_baselines(tmp_path)
     assert table[0]["clouds"] == 1 and table[0]["hull_chamfer_m"] == pytest.approx(by_method["hull"]["chamfer_m"])
     assert table[0]["chamfer_improvement_vs_hull"] == pytest.approx(
         1 - by_method["actor"]["chamfer_m"] / by_method["hull"]["chamfer_m"])
+
+
+def test_the_networks_test_time_options_reach_the_episodes_experiment_1_and_the_summary(monkeypatch):
+    from actor_drake.pipeline.evaluate import default_reconstructors
+    from actor_drake.pipeline.evaluation_report import _test_time_options
+
+    config = _small_config(canonical_aspect=True, yaw_hypotheses=4)
+    assert all(e.reconstruction.canonical_aspect and e.reconstruction.yaw_hypotheses == 4
+               for e in config.episode_configs())
+    assert all(not e.reconstruction.canonical_aspect and e.reconstruction.yaw_hypotheses == 1
+               for e in _small_config().episode_configs())
+    seen = {}
+    monkeypatch.setattr("actor_drake.reconstruction.inference.reconstruct",
+                        lambda points, category, **options: seen.update(options) or points)
+    default_reconstructors(canonical_aspect=True, yaw_hypotheses=4)["actor"](np.zeros((5, 3)), None, "can")
+    assert seen["canonical_aspect"] is True and seen["yaw_hypotheses"] == 4 and seen["floor_z_m"] == 0.0
+    assert _test_time_options(config) == " (canonical aspect, 4 yaw hypotheses)"
+    assert _test_time_options(_small_config()) == ""
 
 
 def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows():
@@ -509,6 +529,24 @@ def test_finished_episodes_are_kept_and_a_rerun_reuses_them(tmp_path):
     second = run_evaluation(config, progress=lines.append, episode_task=counting_task, out_dir=tmp_path)
     assert _CALLS == [("uniform", "cup_1", 0)] and "3 reused" in lines[0]
     assert [_numbers(a) for a in first.outcomes] == [_numbers(b) for b in second.outcomes]
+    # Keys stored before a setting existed (here the network's test-time options, removed
+    # from the files) count it at its default: the episodes are reused, not run again.
+    for path in (tmp_path / "episodes").glob("*.json"):
+        data = json.loads(path.read_text())
+        for section in (data["key"]["episode"]["reconstruction"], data["key"]["analysis"]):
+            del section["canonical_aspect"], section["yaw_hypotheses"]
+        path.write_text(json.dumps(data))
+    _CALLS.clear()
+    run_evaluation(config, progress=None, episode_task=counting_task, out_dir=tmp_path)
+    assert _CALLS == []
+    # ... but a stored setting away from its default is compared: the option on reruns them.
+    _CALLS.clear()
+    run_evaluation(_small_config(seeds=1, canonical_aspect=True), progress=None, episode_task=counting_task,
+                   out_dir=tmp_path)
+    assert len(_CALLS) == 4
+    _CALLS.clear()
+    run_evaluation(config, progress=None, episode_task=counting_task, out_dir=tmp_path)
+    assert len(_CALLS) == 4  # the files now hold the option's episodes
     # Other settings (another analysis seed) make other numbers: nothing is reused.
     _CALLS.clear()
     run_evaluation(EvaluationConfig(**{**config.__dict__, "seed": 1}), progress=None, episode_task=counting_task,

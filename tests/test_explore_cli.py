@@ -30,6 +30,10 @@ def test_explore_rejects_bad_input_with_one_line(capsys, tmp_path):
                     "not found")
     _one_line_error(capsys, ["explore", "--object", "can", "--strategy", "greedy", "--out", out],
                     "invalid choice: 'greedy'")
+    _one_line_error(capsys, ["explore", "--object", "can", "--reconstruction", "gpis", "--yaw-hypotheses", "4",
+                             "--out", out], "actor method only")
+    _one_line_error(capsys, ["explore", "--object", "can", "--yaw-hypotheses", "0", "--out", out],
+                    "--yaw-hypotheses")
 
 
 def test_actor_scenario_reads_world_and_explore_settings(tmp_path):

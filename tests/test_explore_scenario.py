@@ -29,9 +29,23 @@ def test_flat_names_set_the_nested_settings_and_leave_the_original_alone():
     for values, path in (({"actions": 0}, "explore.actions"), ({"strategy": "greedy"}, "explore.planner.strategy"),
                          ({"grid_height_m": float("nan")}, "explore.planner.grid_height_m"),
                          ({"pose_method": "svd"}, "explore.estimator.method"),
-                         ({"reconstruction": "mesh"}, "explore.reconstruction.method")):
+                         ({"reconstruction": "mesh"}, "explore.reconstruction.method"),
+                         ({"yaw_hypotheses": 0}, "explore.reconstruction.yaw_hypotheses"),
+                         ({"canonical_aspect": 1}, "explore.reconstruction.canonical_aspect"),
+                         ({"reconstruction": "gpis", "yaw_hypotheses": 4}, "actor method only")):
         with pytest.raises(ConfigError, match=path):
             validate_explore(explore_config(**values))
+
+
+def test_the_networks_test_time_options_reach_the_reconstruction_system():
+    from actor_drake.pipeline.diagram import build_for_explore
+    from actor_drake.world.scenario import Scenario
+
+    shipped = build_for_explore(explore_config(object="can"), Scenario()).reconstruction.config
+    assert (shipped.canonical_aspect, shipped.yaw_hypotheses) in ((None, None), (False, 1))
+    chosen = build_for_explore(explore_config(object="can", category="can", canonical_aspect=True,
+                                              yaw_hypotheses=4), Scenario()).reconstruction.config
+    assert (chosen.canonical_aspect, chosen.yaw_hypotheses, chosen.category) == (True, 4, "can")
 
 
 def test_a_written_scenario_reads_back_to_the_same_tree(tmp_path):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from actor_drake.cli._args import seed
+from actor_drake.cli._args import positive_int, seed
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -42,6 +42,12 @@ def register(subparsers) -> None:
                         help="run them on the running Ray cluster at ADDR (HOST:PORT, or 'auto'); "
                              "every node needs actor-drake installed")
     parser.add_argument("--weights", default=None, metavar="FILE", help="network weights (default: the shipped ones)")
+    parser.add_argument("--canonical-aspect", action="store_true", default=None,
+                        help="the network's clouds stretched into their category's trained proportions, in "
+                             "the episodes and experiment 1 (default: off)")
+    parser.add_argument("--yaw-hypotheses", type=positive_int, default=None, metavar="K",
+                        help="the network sees K turns of each cloud and keeps the answer closest to it "
+                             "(default 1)")
     parser.add_argument("--seed", type=seed, default=None, help="seed of the analysis draws (default: 0)")
     parser.set_defaults(func=run)
 
@@ -56,7 +62,8 @@ def run(args) -> int:
     overrides = {key: value for key, value in (
         ("objects", args.objects), ("strategies", args.strategies), ("seeds", args.seeds), ("actions", args.actions),
         ("pose_trials", args.pose_trials), ("workers", args.workers), ("weights", args.weights),
-        ("seed", args.seed)) if value is not None}
+        ("seed", args.seed), ("canonical_aspect", args.canonical_aspect),
+        ("yaw_hypotheses", args.yaw_hypotheses)) if value is not None}
     config = EvaluationConfig.quick_mode(**overrides) if args.quick else EvaluationConfig(**overrides)
     check_output_dir(args.out, "--out")  # now, not after hours of episodes
     from actor_drake.reconstruction.inference import load_model

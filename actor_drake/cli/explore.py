@@ -37,6 +37,12 @@ def register(subparsers) -> None:
                         help="pose estimator (default: tiqf)")
     parser.add_argument("--weights", default=None, metavar="PATH",
                         help="network weights (default: the shipped ones)")
+    parser.add_argument("--canonical-aspect", action="store_true", default=None,
+                        help="the network sees a cloud that surrounds its section stretched into its "
+                             "category's trained proportions (default: as the cloud is)")
+    parser.add_argument("--yaw-hypotheses", type=positive_int, default=None, metavar="K",
+                        help="the network sees K turns of the cloud about z; the answer closest to the "
+                             "input is kept (default 1)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.add_argument("--no-html", action="store_true", help="skip the Meshcat replay")
     parser.set_defaults(func=run)
@@ -63,6 +69,7 @@ def run(args) -> int:
     config = with_settings(config, category=args.category, strategy=args.strategy, actions=args.actions,
                            seed=args.seed, reconstruction=args.reconstruction, pose_method=args.pose_method,
                            weights=args.weights, random_with_replacement=args.random_with_replacement,
+                           canonical_aspect=args.canonical_aspect, yaw_hypotheses=args.yaw_hypotheses,
                            html=False if args.no_html else None)
     try:
         result = run_explore(config, args.out, scenario=world,

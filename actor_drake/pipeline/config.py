@@ -63,6 +63,11 @@ class ReconstructionSettings:
     from_action: int = 4
     #: Network weights (None: the shipped ones).
     weights: str | None = None
+    #: Stretch a cloud that surrounds its section into its category's trained proportions
+    #: before the network and back after (:mod:`reconstruction.canonical`; off as shipped).
+    canonical_aspect: bool = False
+    #: Turns of the cloud about z the network sees; the answer closest to the input is kept.
+    yaw_hypotheses: int = 1
 
 
 @dataclass
@@ -121,6 +126,13 @@ def validate_explore(config: ExploreConfig, where: str = "explore") -> ExploreCo
            f"{where}.reconstruction.n_min_points must be a non-negative integer, got {r.n_min_points!r}")
     _check(_is_int(r.from_action) and r.from_action >= 1,
            f"{where}.reconstruction.from_action must be a positive integer, got {r.from_action!r}")
+    _check(isinstance(r.canonical_aspect, bool),
+           f"{where}.reconstruction.canonical_aspect must be true or false, got {r.canonical_aspect!r}")
+    _check(_is_int(r.yaw_hypotheses) and r.yaw_hypotheses >= 1,
+           f"{where}.reconstruction.yaw_hypotheses must be a positive integer, got {r.yaw_hypotheses!r}")
+    _check(r.method == "actor" or (not r.canonical_aspect and r.yaw_hypotheses == 1),
+           f"{where}.reconstruction.canonical_aspect and yaw_hypotheses apply to the actor method only, "
+           f"not {r.method!r}")
     _check(config.estimator.method in POSE_METHODS,
            f"{where}.estimator.method: unknown pose method {config.estimator.method!r}; "
            f"choose one of {', '.join(POSE_METHODS)}")
@@ -143,6 +155,8 @@ FLAT_NAMES = {
     "n_min_points": ("reconstruction", "n_min_points"),
     "reconstruct_from_action": ("reconstruction", "from_action"),
     "weights": ("reconstruction", "weights"),
+    "canonical_aspect": ("reconstruction", "canonical_aspect"),
+    "yaw_hypotheses": ("reconstruction", "yaw_hypotheses"),
     "pose_method": ("estimator", "method"),
 }
 

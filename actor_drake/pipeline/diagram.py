@@ -211,8 +211,9 @@ def build_for_explore(config: ExploreConfig, scenario, meshcat=None, *,
         planner = replace(planner, grid_height_m=p.grid_height_m)
     return build_actor_diagram(
         scenario, planner_config=planner,
-        reconstruction_config=ReconstructionSystemConfig(n_min=r.n_min_points, method=r.method,
-                                                         category=config.category, weights=r.weights),
+        reconstruction_config=ReconstructionSystemConfig(
+            n_min=r.n_min_points, method=r.method, category=config.category, weights=r.weights,
+            canonical_aspect=r.canonical_aspect, yaw_hypotheses=r.yaw_hypotheses),
         estimator_config=EstimatorConfig(method=config.estimator.method, estimate_scale=True,
                                          support_z_m=TABLE_TOP_Z_M),
         model_seed=config.seed,

@@ -111,6 +111,9 @@ class EvaluationConfig:
     reconstruct_from_action: int = 4
     #: Network weights (None: the shipped ones).
     weights: str | None = None
+    #: The network's test-time options (ReconstructionSettings'), in the episodes and experiment 1.
+    canonical_aspect: bool = False
+    yaw_hypotheses: int = 1
     #: Seed of the analysis draws (cloud cuts, scene subsets, initial poses).
     seed: int = 0
     #: Recorded in the summary: whether this is the reduced CI protocol.
@@ -147,6 +150,10 @@ class EvaluationConfig:
             raise ConfigError(f"pose point counts must be at least 3, got {self.pose_point_counts}")
         if self.max_initial_rotation_rad < 0 or self.max_initial_translation_m < 0:
             raise ConfigError("initial-pose error bounds must be non-negative")
+        if not isinstance(self.canonical_aspect, (bool, np.bool_)):
+            raise ConfigError(f"canonical_aspect must be true or false, got {self.canonical_aspect!r}")
+        if not (isinstance(self.yaw_hypotheses, (int, np.integer)) and self.yaw_hypotheses >= 1):
+            raise ConfigError(f"yaw_hypotheses must be a positive integer, got {self.yaw_hypotheses!r}")
 
     @classmethod
     def quick_mode(cls, **overrides) -> "EvaluationConfig":
@@ -160,7 +167,8 @@ class EvaluationConfig:
         order = sorted(self.strategies, key=lambda s: s != "nbt")
         return [explore_config(object=name, category=TEST_OBJECTS[name], strategy=strategy, actions=self.actions,
                                seed=seed, reconstruct_from_action=self.reconstruct_from_action, html=False,
-                               weights=self.weights)
+                               weights=self.weights, canonical_aspect=self.canonical_aspect,
+                               yaw_hypotheses=self.yaw_hypotheses)
                 for seed in range(self.seeds) for name in self.objects for strategy in order]
 
     def num_workers(self) -> int:
@@ -190,14 +198,16 @@ def reconstruction_cloud(points, normals, rng: np.random.Generator, *, min_point
     return points, normals, len(points) < min_points
 
 
-def default_reconstructors(weights: str | None = None) -> dict[str, Reconstructor]:
-    """ACTOR (the network) and the baselines (GPIS, the input's convex hull, the input), by
-    the names of :data:`RECONSTRUCTION_METHODS`."""
+def default_reconstructors(weights: str | None = None, *, canonical_aspect: bool = False,
+                           yaw_hypotheses: int = 1) -> dict[str, Reconstructor]:
+    """ACTOR (the network, with ``reconstruct``'s test-time options) and the baselines (GPIS,
+    the input's convex hull, the input), by the names of :data:`RECONSTRUCTION_METHODS`."""
 
     def actor(points, normals, category):
         from actor_drake.reconstruction.inference import reconstruct
 
-        return reconstruct(points, category, weights=weights, floor_z_m=0.0)  # the table top in W
+        return reconstruct(points, category, weights=weights, floor_z_m=0.0,  # the table top in W
+                           canonical_aspect=canonical_aspect, yaw_hypotheses=yaw_hypotheses)
 
     def gpis(points, normals, category):
         from actor_drake.reconstruction.gpis import gpis_reconstruct
@@ -401,7 +411,8 @@ def run_episode(episode: ExploreConfig, config: EvaluationConfig) -> EpisodeOutc
     from actor_drake.pipeline.explore import run_explore
 
     result = run_explore(replace(episode, html=False), out_dir=None)
-    return analyse_episode(result, config, default_reconstructors(config.weights))
+    return analyse_episode(result, config, default_reconstructors(
+        config.weights, canonical_aspect=config.canonical_aspect, yaw_hypotheses=config.yaw_hypotheses))
 
 
 @dataclass

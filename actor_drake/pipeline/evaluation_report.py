@@ -209,7 +209,7 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
               f"- wall time: {evaluation.wall_time_s / 60:.1f} min for this run; the episodes' own wall time "
               f"(simulation and analyses, episodes reused from an earlier run included) sums to "
               f"{_episode_hours(evaluation):.2f} worker-hours; analysis seed {config.seed}; weights: "
-              f"{config.weights or 'shipped'}",
+              f"{config.weights or 'shipped'}{_test_time_options(config)}",
               f"- pose: {config.pose_trials} trials per episode and point count, initial error up to "
               f"{settings['max_initial_rotation_deg']:.0f} deg and {100 * config.max_initial_translation_m:.0f} cm",
               ""]
@@ -403,3 +403,10 @@ def _json_default(value):
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _test_time_options(config) -> str:
+    """The network's test-time options where they are not the default (for the summary)."""
+    options = [name for name, on in (("canonical aspect", config.canonical_aspect),
+                                     (f"{config.yaw_hypotheses} yaw hypotheses", config.yaw_hypotheses != 1)) if on]
+    return f" ({', '.join(options)})" if options else ""

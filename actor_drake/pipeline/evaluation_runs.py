@@ -73,6 +73,7 @@ class EpisodeStore:
             raise ConfigError(f"--out {out_dir}: cannot create {self.directory} "
                               f"({error.strerror or error})") from None
         self._settings = episode_settings(config)
+        self._default_settings = episode_settings(type(config)())
 
     def path(self, episode) -> Path:
         return self.directory / f"{episode.planner.strategy}-{episode.object}-seed{episode.seed}.json"
@@ -80,16 +81,20 @@ class EpisodeStore:
     def _key(self, episode) -> dict:
         from actor_drake import __version__
 
-        return {"episode": asdict(episode), "analysis": self._settings, "version": __version__}
+        return _as_json({"episode": asdict(episode), "analysis": self._settings, "version": __version__})
 
     def load(self, episode):
-        """The stored outcome of ``episode`` if it finished under the same settings, else None."""
+        """The stored outcome of ``episode`` if it finished under the same settings, else None.
+        A setting missing from the stored key counts as at its current default, so adding a
+        setting (default: the behaviour before it) keeps the stored episodes."""
         path = self.path(episode)
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError):
             return None
-        if data.get("key") != json.loads(json.dumps(self._key(episode), default=_json_default)):
+        defaults = {"episode": _as_json(asdict(type(episode)())), "analysis": self._default_settings}
+        if not isinstance(data.get("key"), dict) or (
+                _without_defaults(data["key"], defaults) != _without_defaults(self._key(episode), defaults)):
             return None
         outcome = _outcome_from_dict(data["outcome"])
         return None if outcome.failed else outcome
@@ -101,6 +106,27 @@ class EpisodeStore:
                                         default=_json_default))
         temporary.replace(path)
         return path
+
+
+def _as_json(value):
+    return json.loads(json.dumps(value, default=_json_default))
+
+
+def _without_defaults(values: dict, defaults: dict) -> dict:
+    """``values`` without the entries equal to ``defaults``' (nested dicts compared entry by entry)."""
+    kept = {}
+    for name, value in values.items():
+        default = defaults.get(name, _MISSING)
+        if isinstance(value, dict) and isinstance(default, dict):
+            value = _without_defaults(value, default)
+            if value:
+                kept[name] = value
+        elif value != default:
+            kept[name] = value
+    return kept
+
+
+_MISSING = object()
 
 
 def episode_settings(config) -> dict:

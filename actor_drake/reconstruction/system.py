@@ -56,6 +56,10 @@ class ReconstructionSystem(LeafSystem):
             "reconstruction", lambda: AbstractValue.Make(empty), self._calc_reconstruction,
             prerequisites_of_calc={self.input_port_ticket(self._input.get_index())})
 
+    @property
+    def config(self) -> ReconstructionSystemConfig:
+        return self._config
+
     def _reconstruct(self, cloud: np.ndarray) -> np.ndarray:
         if self._config.method == "gpis":
             from actor_drake.reconstruction.gpis import gpis_reconstruct
