@@ -9,6 +9,8 @@ and training throughput.
     python -m benchmarks.bench_reconstruction --latency     # the inference time alone
     python -m benchmarks.bench_reconstruction --aspect-ab [--family-instances 4] [--explored DIR]
         # ACTOR with and without the aspect canonicalisation, beside the hull (no GPIS)
+    python -m benchmarks.bench_reconstruction --weights-ab CANDIDATE.pt [--family-instances 4] [--explored DIR]
+        # the shipped weights against a candidate file on the same clouds, beside the hull
     python -m benchmarks.bench_reconstruction --quick --canonical-aspect
         # every table with ACTOR run with the canonicalisation and four yaw hypotheses
 
@@ -143,12 +145,6 @@ def evaluate(n_clouds: int = 5, exact_emd: bool = True, weights=None, seed: int 
     return records
 
 
-#: The A/B of the aspect canonicalisation: ACTOR as shipped, ACTOR with it and four yaw
-#: hypotheses, and the hull.
-ASPECT_METHODS = ("actor+input", "canonical", "hull")
-ASPECT_YAW_HYPOTHESES = 4
-
-
 def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: int, explored=None):
     """``(name, category, set, reach, index, truth, sparse)`` of every cloud scored: each
     object's tactile clouds per reach, then the explore job's recorded clouds (set
@@ -164,25 +160,48 @@ def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: 
                 yield name, category, "explored", "robot", 0, truth, sparse
 
 
-def aspect_records(n_clouds: int, weights=None, seed: int = 0, sets=("test", "families"),
-                   reaches=tuple(REACH_FLOORS_M), family_instances: int = 1, exact_emd: bool = False,
-                   explored=None) -> list[dict]:
-    """One record per (object, reach, cloud, method of :data:`ASPECT_METHODS`), on the same
-    clouds as :func:`evaluate` (and the explore job's, with ``explored``); both ACTOR runs
-    merge the input, as ``reconstruct`` does."""
+#: The A/B tables: two runs of ACTOR (as ``reconstruct`` returns, the input merged) on the same
+#: clouds beside the hull. ``--aspect-ab``: as shipped against the aspect canonicalisation with
+#: ``ASPECT_YAW_HYPOTHESES`` yaw hypotheses; ``--weights-ab FILE``: the weights against FILE's.
+ASPECT_YAW_HYPOTHESES = 4
+
+
+def aspect_runs(weights=None) -> dict:
+    """The runs of ``--aspect-ab``: ``as shipped`` and ``canonical``, functions of (sparse, category)."""
+    from actor_drake.reconstruction.inference import reconstruct
+
+    def run(**options):
+        return lambda sparse, category: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, merge=True,
+                                                    **options)
+
+    return {"as shipped": run(canonical_aspect=False, yaw_hypotheses=1),
+            "canonical": run(canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES)}
+
+
+def weights_runs(weights, candidate) -> dict:
+    """The runs of ``--weights-ab``: ``weights`` (None: the shipped file) and ``candidate``,
+    both as ``reconstruct`` runs by default."""
+    from actor_drake.reconstruction.inference import reconstruct
+
+    def run(path):
+        return lambda sparse, category: reconstruct(sparse, category, weights=path, floor_z_m=0.0)
+
+    return {"reference": run(weights), "candidate": run(candidate)}
+
+
+def ab_records(n_clouds: int, runs: dict, seed: int = 0, sets=("test", "families"), reaches=tuple(REACH_FLOORS_M),
+               family_instances: int = 1, exact_emd: bool = False, explored=None) -> list[dict]:
+    """One record per (object, reach, cloud, method: each of ``runs``, then ``hull``), on the
+    same clouds as :func:`evaluate` (and the explore job's, with ``explored``)."""
     from actor_drake.metrics import chamfer, emd
     from actor_drake.reconstruction.baselines import hull_reconstruct
-    from actor_drake.reconstruction.inference import reconstruct
 
     records = []
     for name, category, subset, reach, index, truth, sparse in benchmark_clouds(n_clouds, seed, sets, reaches,
                                                                                 family_instances, explored):
-        runs = {"actor+input": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0,
-                                                   merge=True, canonical_aspect=False, yaw_hypotheses=1),
-                "canonical": lambda: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, merge=True,
-                                                 canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES),
-                "hull": lambda: hull_reconstruct(sparse, seed=index)}
-        for method, run in runs.items():
+        methods = {**{m: (lambda run=run: run(sparse, category)) for m, run in runs.items()},
+                   "hull": lambda: hull_reconstruct(sparse, seed=index)}
+        for method, run in methods.items():
             start = time.perf_counter()
             cloud = run()
             seconds = time.perf_counter() - start
@@ -192,39 +211,41 @@ def aspect_records(n_clouds: int, weights=None, seed: int = 0, sets=("test", "fa
     return records
 
 
-def print_aspect_tables(records: list[dict]) -> dict:
+def print_ab_tables(records: list[dict], description: str) -> dict:
     """Per (set, reach): each object's mean Chamfer and EMD per method, the means, and how
-    many objects each ACTOR variant loses to the hull on (Chamfer); returns the means."""
+    many objects each ACTOR run loses to the hull on (Chamfer); returns the means."""
+    methods = list(dict.fromkeys(r["method"] for r in records))
+    first, second = [m for m in methods if m != "hull"]
     means = {}
     groups = sorted({(r["set"], r["reach"]) for r in records}, key=lambda g: (g[0] != "test", g))
     for subset, reach in groups:
         rows = [r for r in records if r["set"] == subset and r["reach"] == reach]
         objects = list(dict.fromkeys(r["object"] for r in rows))
         table = {o: {m: {k: float(np.mean([r[k] for r in rows if r["object"] == o and r["method"] == m]))
-                         for k in ("chamfer", "emd")} for m in ASPECT_METHODS} for o in objects}
-        print(f"\n== {subset}/{reach}: ACTOR (+input) as shipped and with the aspect canonicalisation and "
-              f"{ASPECT_YAW_HYPOTHESES} yaw hypotheses (canonical); mm ==")
-        print(f"{'object':<26}" + "".join(f"{'CD ' + m:>15}" for m in ASPECT_METHODS)
-              + "".join(f"{'EMD ' + m:>16}" for m in ASPECT_METHODS))
+                         for k in ("chamfer", "emd")} for m in methods} for o in objects}
+        print(f"\n== {subset}/{reach}: {description}; mm ==")
+        print(f"{'object':<26}" + "".join(f"{'CD ' + m:>15}" for m in methods)
+              + "".join(f"{'EMD ' + m:>16}" for m in methods))
         for o in objects:
-            print(f"{o:<26}" + "".join(f"{1e3 * table[o][m]['chamfer']:>15.2f}" for m in ASPECT_METHODS)
-                  + "".join(f"{1e3 * table[o][m]['emd']:>16.2f}" for m in ASPECT_METHODS))
+            print(f"{o:<26}" + "".join(f"{1e3 * table[o][m]['chamfer']:>15.2f}" for m in methods)
+                  + "".join(f"{1e3 * table[o][m]['emd']:>16.2f}" for m in methods))
         mean = {m: {k: float(np.mean([table[o][m][k] for o in objects])) for k in ("chamfer", "emd")}
-                for m in ASPECT_METHODS}
-        print(f"{'mean':<26}" + "".join(f"{1e3 * mean[m]['chamfer']:>15.2f}" for m in ASPECT_METHODS)
-              + "".join(f"{1e3 * mean[m]['emd']:>16.2f}" for m in ASPECT_METHODS))
-        for m in ASPECT_METHODS[:2]:
+                for m in methods}
+        print(f"{'mean':<26}" + "".join(f"{1e3 * mean[m]['chamfer']:>15.2f}" for m in methods)
+              + "".join(f"{1e3 * mean[m]['emd']:>16.2f}" for m in methods))
+        for m in (first, second):
             losing = sum(table[o][m]["chamfer"] > table[o]["hull"]["chamfer"] for o in objects)
             worst = min(_reduction(table[o][m]["chamfer"], table[o]["hull"]["chamfer"]) for o in objects)
             print(f"  {m:>11}: CD {_reduction(mean[m]['chamfer'], mean['hull']['chamfer']):.1f} % below the hull "
                   f"on average, worst object {worst:.1f} %; loses to the hull on {losing} of {len(objects)} objects")
-        change = _reduction(mean["canonical"]["chamfer"], mean["actor+input"]["chamfer"])
-        print(f"  canonical against as shipped: CD {change:.1f} % lower, EMD "
-              f"{_reduction(mean['canonical']['emd'], mean['actor+input']['emd']):.1f} % lower (mean of objects)")
+        better = sum(table[o][second]["chamfer"] < table[o][first]["chamfer"] for o in objects)
+        print(f"  {second} against {first}: CD {_reduction(mean[second]['chamfer'], mean[first]['chamfer']):.1f} % "
+              f"lower, EMD {_reduction(mean[second]['emd'], mean[first]['emd']):.1f} % lower (mean of objects); "
+              f"lower CD on {better} of {len(objects)} objects")
         means[f"{subset}/{reach}"] = mean
-    seconds = {m: float(np.median([r["seconds"] for r in records if r["method"] == m])) for m in ASPECT_METHODS[:2]}
-    print(f"\ntime per reconstruction (median over the clouds, merging included): as shipped "
-          f"{1e3 * seconds['actor+input']:.1f} ms, canonical {1e3 * seconds['canonical']:.1f} ms")
+    seconds = {m: float(np.median([r["seconds"] for r in records if r["method"] == m])) for m in (first, second)}
+    print(f"\ntime per reconstruction (median over the clouds, merging included): {first} "
+          f"{1e3 * seconds[first]:.1f} ms, {second} {1e3 * seconds[second]:.1f} ms")
     means["seconds"] = seconds
     return means
 
@@ -388,23 +409,34 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--aspect-ab", action="store_true",
                         help="only ACTOR as shipped and with the aspect canonicalisation and yaw hypotheses, "
                              "beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
+    parser.add_argument("--weights-ab", default=None, metavar="FILE",
+                        help="only ACTOR with --weights (default: shipped) against FILE's weights, beside the hull "
+                             "(3 clouds per object and reach unless --clouds; approximate EMD)")
     parser.add_argument("--canonical-aspect", action="store_true",
                         help=f"run ACTOR with the aspect canonicalisation and {ASPECT_YAW_HYPOTHESES} yaw hypotheses "
                              "in every table (default: as reconstruct runs by default)")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
     n_clouds = args.clouds or (2 if args.quick else 5)
     exact_emd = not args.quick
-    if args.aspect_ab:
+    if args.aspect_ab or args.weights_ab:
+        if args.aspect_ab:
+            runs = aspect_runs(args.weights)
+            description = (f"ACTOR (+input) as shipped and with the aspect canonicalisation and "
+                           f"{ASPECT_YAW_HYPOTHESES} yaw hypotheses (canonical)")
+        else:
+            runs = weights_runs(args.weights, args.weights_ab)
+            description = (f"ACTOR (+input) with {args.weights or 'the shipped weights'} (reference) and "
+                           f"{args.weights_ab} (candidate)")
         start = time.perf_counter()
-        records = aspect_records(args.clouds or 3, args.weights, sets=tuple(args.sets), reaches=tuple(args.reaches),
-                                 family_instances=args.family_instances, explored=args.explored)
-        print(f"{len(records) // len(ASPECT_METHODS)} tactile clouds in {time.perf_counter() - start:.0f} s "
+        records = ab_records(args.clouds or 3, runs, sets=tuple(args.sets), reaches=tuple(args.reaches),
+                             family_instances=args.family_instances, explored=args.explored)
+        print(f"{len(records) // (len(runs) + 1)} tactile clouds in {time.perf_counter() - start:.0f} s "
               "(EMD approximate: block assignment)")
-        means = print_aspect_tables(records)
+        means = print_ab_tables(records, description)
         if args.json:
             with open(args.json, "w") as stream:
                 json.dump({"records": records, "means": means}, stream, indent=1)
-        return {"aspect": means}
+        return {"ab": means}
     if args.latency:
         latency = inference_latency_s(args.weights)
         _print_latency(latency)

@@ -131,16 +131,41 @@ def test_the_shipped_weights_keep_an_oval_tin_to_its_height_only_with_the_canoni
     assert chamfer(canonical, truth) < 0.8 * chamfer(shipped, truth)
 
 
-def test_the_aspect_benchmark_counts_the_objects_lost_to_the_hull(capsys):
-    from benchmarks.bench_reconstruction import print_aspect_tables
+def test_the_ab_benchmark_counts_the_objects_lost_to_the_hull(capsys):
+    from benchmarks.bench_reconstruction import print_ab_tables
 
-    cd = {"a": {"actor+input": 0.008, "canonical": 0.006, "hull": 0.007},
-          "b": {"actor+input": 0.004, "canonical": 0.005, "hull": 0.010}}
+    cd = {"a": {"as shipped": 0.008, "canonical": 0.006, "hull": 0.007},
+          "b": {"as shipped": 0.004, "canonical": 0.005, "hull": 0.010}}
     records = [{"object": o, "set": "families", "reach": "base", "cloud": 0, "method": m, "chamfer": v,
                 "emd": 2 * v, "seconds": 0.01} for o, methods in cd.items() for m, v in methods.items()]
-    means = print_aspect_tables(records)
+    means = print_ab_tables(records, "the test's runs")
     printed = capsys.readouterr().out
-    assert "actor+input: CD 29.4 % below the hull on average, worst object -14.3 %; loses to the hull on 1 of 2" in printed
+    assert "== families/base: the test's runs; mm ==" in printed
+    assert "as shipped: CD 29.4 % below the hull on average, worst object -14.3 %; loses to the hull on 1 of 2" in printed
     assert "canonical: CD 35.3 % below the hull on average, worst object 14.3 %; loses to the hull on 0 of 2" in printed
-    assert "canonical against as shipped: CD 8.3 % lower" in printed
+    assert "canonical against as shipped: CD 8.3 % lower, EMD 8.3 % lower (mean of objects); lower CD on 1 of 2" in printed
     assert means["families/base"]["canonical"]["chamfer"] == pytest.approx(0.0055)
+
+
+def test_the_weights_ab_runs_both_files_on_the_same_clouds(tmp_path):
+    import torch
+
+    from actor_drake.reconstruction.network import ActorNet, NetworkConfig
+    from actor_drake.reconstruction.train import save_weights
+    from benchmarks.bench_reconstruction import ab_records, weights_runs
+
+    paths = []
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        net = ActorNet(NetworkConfig.tiny())
+        with torch.no_grad():
+            net(torch.rand(8, 50, 3))
+        paths.append(tmp_path / f"tiny{seed}.pt")
+        save_weights(net.eval(), paths[-1], categories=("bottle", "can", "cup", "wineglass", "spray", "detergent"))
+    records = ab_records(1, weights_runs(*map(str, paths)), sets=("test",), reaches=("robot",))
+    assert [r["method"] for r in records[:3]] == ["reference", "candidate", "hull"] and len(records) == 27
+    by = {(r["object"], r["method"]): r["chamfer"] for r in records}
+    assert all(np.isfinite(v) and v > 0 for v in by.values())
+    assert any(by[(o, "reference")] != by[(o, "candidate")] for o, _ in by)  # two different networks
+    same = ab_records(1, weights_runs(str(paths[0]), str(paths[0])), sets=("test",), reaches=("robot",))
+    assert all(a["chamfer"] == b["chamfer"] for a, b in zip(same[::3], same[1::3]))  # same file, same clouds
