@@ -103,11 +103,14 @@ MAX_MERGED_FRACTION = 0.25
 #: measures both ways).
 CANONICAL_ASPECT = False
 YAW_HYPOTHESES = 1
+#: Whether :func:`reconstruct` moves the output points near the measured ones onto the planes
+#: through their nearest measured points by default (:func:`refine.snap_to_measured`).
+SNAP_TO_MEASURED = True
 
 
 def reconstruct(points, category: str | None = None, weights=None, floor_z_m: float | None = None,
                 merge: bool | None = None, canonical_aspect: bool | None = None,
-                yaw_hypotheses: int | None = None) -> np.ndarray:
+                yaw_hypotheses: int | None = None, snap: bool | None = None) -> np.ndarray:
     """The network's dense reconstruction ``(2048, 3)`` of a sparse cloud ``(N, 3)`` (metres).
 
     The cloud is normalised into the unit cube by its own bounding box (as in training),
@@ -127,7 +130,9 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     mapped back (:class:`canonical.AspectCanonicalization`; a cloud from one side is left as it is).
     ``yaw_hypotheses`` (default :data:`YAW_HYPOTHESES`): the network sees that many turns of
     the cloud about z in one batch, and the answer with the smallest mean distance from the
-    input points to it is kept (:func:`canonical.input_fit_m`). Raises
+    input points to it is kept (:func:`canonical.input_fit_m`). ``snap`` (default
+    :data:`SNAP_TO_MEASURED`): output points near the measured ones are moved onto the plane
+    through their nearest measured points, before the merge (:func:`refine.snap_to_measured`). Raises
     PointCloudError for empty, non-finite, degenerate (collinear) or too small clouds and
     WeightsError for missing or unreadable weights, ConfigError for a ``yaw_hypotheses`` that
     is not a positive integer."""
@@ -162,6 +167,10 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     if canonical is not None:
         answers = [canonical.invert(answer) for answer in answers]
     dense = answers[0] if len(answers) == 1 else answers[int(np.argmin([input_fit_m(a, p) for a in answers]))]
+    if SNAP_TO_MEASURED if snap is None else snap:
+        from actor_drake.reconstruction.refine import snap_to_measured
+
+        dense = snap_to_measured(dense, p)
     if MERGE_INPUT if merge is None else merge:
         most = int(MAX_MERGED_FRACTION * len(dense))
         dense = merge_input(dense, p[farthest_point_indices(p, most)])
@@ -270,5 +279,5 @@ def surface_from_points(points, normals=None, radius_factors=(1.0, 2.0, 4.0)):
     return trimesh.Trimesh(np.asarray(mesh.vertices), faces, process=False)
 
 
-__all__ = ["SHIPPED_WEIGHTS", "default_weights", "CANONICAL_ASPECT", "YAW_HYPOTHESES", "MAX_INPUT_POINTS", "MERGE_INPUT", "MIN_INPUT_POINTS", "LoadedModel", "check_floor_height",
+__all__ = ["SHIPPED_WEIGHTS", "default_weights", "CANONICAL_ASPECT", "YAW_HYPOTHESES", "MAX_INPUT_POINTS", "MERGE_INPUT", "SNAP_TO_MEASURED", "MIN_INPUT_POINTS", "LoadedModel", "check_floor_height",
            "estimate_outward_normals", "load_model", "merge_input", "reconstruct", "surface_from_points"]
