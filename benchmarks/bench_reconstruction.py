@@ -22,9 +22,10 @@ the surface a gripper reaches (not facing down, visible from outside) above a he
 height up, as NBT's clouds of the wine glass are (its stem is out of the gripper's reach).
 ACTOR is told the table's height (z = 0, as in a scene); GPIS gets the points (and estimates
 normals), as in the paper; the hull is sampled uniformly on its surface (2048 points); the
-input is scored as it is. ``actor`` is the network's output alone, ``actor+input`` the same
-with the input points swapped in for the output points they are matched to (what
-``reconstruct`` returns by default, ``inference.MERGE_INPUT``).
+input is scored as it is. ``actor`` is the network's output alone, ``actor+input`` what
+``reconstruct`` returns by default: the same output with its points near the measured ones
+snapped onto their planes (``inference.SNAP_TO_MEASURED``) and the input points swapped in
+for the output points they are matched to (``inference.MERGE_INPUT``).
 The paper reports 45 %, 23.5 % and 28 % lower CD, HD and EMD for ACTOR than for GPIS.
 """
 
@@ -101,11 +102,12 @@ def reconstructions(sparse: np.ndarray, category: str, weights, index: int,
     runs with the aspect canonicalisation and :data:`ASPECT_YAW_HYPOTHESES` yaw hypotheses."""
     from actor_drake.reconstruction.baselines import hull_reconstruct, input_reconstruct
     from actor_drake.reconstruction.gpis import gpis_reconstruct
-    from actor_drake.reconstruction.inference import merge_input, reconstruct
+    from actor_drake.reconstruction.inference import reconstruct
 
     options = dict(canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES) if canonical_aspect else {}
-    actor = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, merge=False, **options)
-    return {"actor": actor, "actor+input": merge_input(actor, sparse), "gpis": gpis_reconstruct(sparse, seed=index),
+    actor = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, merge=False, snap=False, **options)
+    shipped = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, **options)
+    return {"actor": actor, "actor+input": shipped, "gpis": gpis_reconstruct(sparse, seed=index),
             "hull": hull_reconstruct(sparse, seed=index), "input": input_reconstruct(sparse)}
 
 

@@ -312,8 +312,9 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         "100-120 points per object and reach)",
         "`python -m benchmarks.bench_reconstruction --json ...`: tactile-like clouds (reachable surface above the "
         "given height, at random yaw); ACTOR is given the table's height, GPIS the points; the hull is sampled "
-        "with 2048 points on its surface; `actor+input` is ACTOR with its input points swapped in for the output "
-        "points they are matched to; metrics against 2048 surface points. CD floor = Chamfer between two "
+        "with 2048 points on its surface; `actor` is the network's output alone, `actor+input` what `reconstruct` "
+        "returns by default: that output with its points near the measured ones snapped onto their planes and the "
+        "input points swapped in for the output points they are matched to; metrics against 2048 surface points. CD floor = Chamfer between two "
         "independent 2048-point samples of the true surface (a perfect reconstruction's score). Held-out family "
         "objects: one instance per category of the family no training draw comes from.",
         *_bench_tables(bench, floor),
@@ -334,7 +335,8 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
                          f"{PAPER_IMPROVEMENT_PERCENT[metric]:.1f} % |")
     merge = {group: (1 - e["overall"]["actor+input"]["chamfer"] / e["overall"]["actor"]["chamfer"],
                      1 - e["overall"]["actor+input"]["emd"] / e["overall"]["actor"]["emd"]) for group, e in groups.items()}
-    lines += ["", "**Merging the input into the output** (`actor+input` against `actor`; CD, EMD lower by): "
+    lines += ["", "**Refining the output with the input (the snap and the merge)** (`actor+input` against `actor`; "
+              "CD, EMD lower by): "
               + "; ".join(f"{g} {100 * cd:.1f} %, {100 * em:.1f} %" for g, (cd, em) in merge.items()) + "."]
     latency, training = bench["summary"].get("latency", {}), bench["summary"].get("training", {})
     if latency:
