@@ -296,8 +296,8 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     assert [o.episode["strategy"] for o in evaluation.outcomes[:4]] == ["nbt", "uniform"] * 2
     # only NBT clouds are analysed
     assert all(bool(o.reconstruction) == (o.episode["strategy"] == "nbt") for o in evaluation.outcomes)
-    for outcome in evaluation.outcomes:  # as if each episode had simulated for 15 min
-        outcome.episode["episode_wall_s"] = 900.0
+    for outcome in evaluation.outcomes:  # as if each episode had simulated for 15 min, analyses at once
+        outcome.episode["episode_wall_s"], outcome.episode["analysis_wall_s"] = 900.0, 0.0
     paths, summary = write_report(evaluation, tmp_path)
     expected = {"reconstruction.csv", "exploration.csv", "pose.csv", "final.csv", "final_by_object.csv", "episodes.csv",
                 "reconstruction_raw.csv",
