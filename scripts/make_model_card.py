@@ -145,6 +145,73 @@ def _bench_tables(bench: dict, floor: dict) -> list[str]:
     return lines
 
 
+def benchmark_section(bench: dict, floor: dict, total_steps: int) -> list[str]:
+    """The card's lines from its benchmark on: the tables, the issue's targets, the refinement's
+    gain, the timings and the known limits (``total_steps``: the weights' training steps)."""
+    from actor_drake import __version__
+
+    groups = bench["summary"]["groups"]
+    shipped = bench.get("targets_method", "actor")
+    lines = [
+        "",
+        f"## Benchmark: ACTOR vs GPIS, the convex hull of the input and the input ({bench['n_clouds']} clouds of "
+        "100-120 points per object and reach)",
+        f"`python -m benchmarks.bench_reconstruction --json ...` (actor-drake {__version__}): tactile-like clouds (reachable surface above the "
+        "given height, at random yaw); ACTOR is given the table's height, GPIS the points; the hull is sampled "
+        "with 2048 points on its surface; `actor` is the network's output alone, `actor+input` what `reconstruct` "
+        "returns by default: that output with its points near the measured ones snapped onto their planes and the "
+        "input points swapped in for the output points they are matched to; metrics against 2048 surface points. CD floor = Chamfer between two "
+        "independent 2048-point samples of the true surface (a perfect reconstruction's score). Held-out family "
+        "objects: one instance per category of the family no training draw comes from.",
+        *_bench_tables(bench, floor),
+        "",
+        f"## The issue's targets (`{bench.get('targets_method', 'actor')}`: what `reconstruct` returns by default)",
+        "",
+        "| target | measured | needed | |",
+        "|---|---:|---:|---|",
+    ]
+    for label, measured, required, met in bench["targets"]:
+        lines.append(f"| {label} | {measured:.1f} % | >= {required:.0f} % | {'met' if met else '**missed**'} |")
+    test_robot = groups.get("test/robot")
+    if test_robot:
+        lines += ["", f"Against the paper (test objects, robot reach, `{shipped}`; the paper gives only mean "
+                      "reductions):", "",
+                  "| reduction vs GPIS | measured here | paper |", "|---|---:|---:|"]
+        for metric, label in (("chamfer", "Chamfer (CD)"), ("hausdorff", "Hausdorff (HD)"), ("emd", "EMD")):
+            lines.append(f"| {label} | {test_robot[f'{shipped}_vs_gpis_percent'][metric]:.1f} % | "
+                         f"{PAPER_IMPROVEMENT_PERCENT[metric]:.1f} % |")
+    merge = {group: (1 - e["overall"]["actor+input"]["chamfer"] / e["overall"]["actor"]["chamfer"],
+                     1 - e["overall"]["actor+input"]["emd"] / e["overall"]["actor"]["emd"]) for group, e in groups.items()}
+    lines += ["", "**Refining the output with the input (the snap and the merge)** (`actor+input` against `actor`; "
+              "CD, EMD lower by): "
+              + "; ".join(f"{g} {100 * cd:.1f} %, {100 * em:.1f} %" for g, (cd, em) in merge.items()) + "."]
+    latency, training = bench["summary"].get("latency", {}), bench["summary"].get("training", {})
+    if latency:
+        lines += ["", f"CPU inference, 120 points: ACTOR {1e3 * latency['actor_median_s']:.0f} ms per cloud (median "
+                      f"of 50, {latency.get('threads', 1)} torch thread(s), shared machine), GPIS {1e3 * latency['gpis_s']:.0f} ms. Training throughput "
+                      f"(benchmark, batch 8, one thread): {training.get('kdtree_steps_per_s', float('nan')):.2f} "
+                      f"steps/s with the KD-tree Chamfer, {training.get('kdtree+sliced_steps_per_s', float('nan')):.2f} "
+                      "with the sliced-Wasserstein term."]
+    per_object = test_robot["per_object"] if test_robot else {}
+    losses = [o for o, v in per_object.items() if v[shipped]["chamfer"] >= v["gpis"]["chamfer"]]
+    lines += [
+        "",
+        "## Known limits",
+        "- Trained on procedural synthetic shapes only. The held-out families measure generalisation to styles "
+        "the generator makes but training never saw; real objects (scans, CAD models from other sources) were not "
+        "used for training, tuning or selection, and this card reports no number on them.",
+        "- Tactile-like inputs are sampled from the true surface (reachable part, voxel grid, 0.5 mm noise), "
+        "not from simulated contacts; clouds from the explore job are clustered along the actions and can hold "
+        "outliers, which widen the input's bounding box and so shift the normalisation the network sees.",
+        f"- {total_steps} steps in all, a small fraction of the paper's schedule; the loss was still falling.",
+        f"- Test objects (robot reach) where GPIS has the lower Chamfer: {', '.join(losses) if losses else 'none'}.",
+        "- Inputs far outside 40-120 points, or objects not standing upright on the table (z up), are outside "
+        "the training distribution.",
+        "",
+    ]
+    return lines
+
+
 def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, notes=(), init_weights=None,
          earlier: tuple[int, float, str] | None = None) -> str:
     """``earlier``: ``(steps, minutes, what)`` of the training before this run, where the
@@ -305,64 +372,25 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
                       f"{last.get('terms', {}).get('chamfer', last['loss']):.2f} at step {last['step']}. Full "
                       f"curve: `{run}/metrics.jsonl` (not committed)."]
 
-    groups = bench["summary"]["groups"]
-    lines += [
-        "",
-        f"## Benchmark: ACTOR vs GPIS, the convex hull of the input and the input ({bench['n_clouds']} clouds of "
-        "100-120 points per object and reach)",
-        "`python -m benchmarks.bench_reconstruction --json ...`: tactile-like clouds (reachable surface above the "
-        "given height, at random yaw); ACTOR is given the table's height, GPIS the points; the hull is sampled "
-        "with 2048 points on its surface; `actor` is the network's output alone, `actor+input` what `reconstruct` "
-        "returns by default: that output with its points near the measured ones snapped onto their planes and the "
-        "input points swapped in for the output points they are matched to; metrics against 2048 surface points. CD floor = Chamfer between two "
-        "independent 2048-point samples of the true surface (a perfect reconstruction's score). Held-out family "
-        "objects: one instance per category of the family no training draw comes from.",
-        *_bench_tables(bench, floor),
-        "",
-        f"## The issue's targets (`{bench.get('targets_method', 'actor')}`: what `reconstruct` returns by default)",
-        "",
-        "| target | measured | needed | |",
-        "|---|---:|---:|---|",
-    ]
-    for label, measured, required, met in bench["targets"]:
-        lines.append(f"| {label} | {measured:.1f} % | >= {required:.0f} % | {'met' if met else '**missed**'} |")
-    test_robot = groups.get("test/robot")
-    if test_robot:
-        lines += ["", "Against the paper (test objects, robot reach; the paper gives only mean reductions):", "",
-                  "| reduction vs GPIS | measured here | paper |", "|---|---:|---:|"]
-        for metric, label in (("chamfer", "Chamfer (CD)"), ("hausdorff", "Hausdorff (HD)"), ("emd", "EMD")):
-            lines.append(f"| {label} | {test_robot['actor_vs_gpis_percent'][metric]:.1f} % | "
-                         f"{PAPER_IMPROVEMENT_PERCENT[metric]:.1f} % |")
-    merge = {group: (1 - e["overall"]["actor+input"]["chamfer"] / e["overall"]["actor"]["chamfer"],
-                     1 - e["overall"]["actor+input"]["emd"] / e["overall"]["actor"]["emd"]) for group, e in groups.items()}
-    lines += ["", "**Refining the output with the input (the snap and the merge)** (`actor+input` against `actor`; "
-              "CD, EMD lower by): "
-              + "; ".join(f"{g} {100 * cd:.1f} %, {100 * em:.1f} %" for g, (cd, em) in merge.items()) + "."]
-    latency, training = bench["summary"].get("latency", {}), bench["summary"].get("training", {})
-    if latency:
-        lines += ["", f"CPU inference, 120 points: ACTOR {1e3 * latency['actor_median_s']:.0f} ms per cloud (median "
-                      f"of 50, one thread, shared machine), GPIS {1e3 * latency['gpis_s']:.0f} ms. Training throughput "
-                      f"(benchmark, batch 8, one thread): {training.get('kdtree_steps_per_s', float('nan')):.2f} "
-                      f"steps/s with the KD-tree Chamfer, {training.get('kdtree+sliced_steps_per_s', float('nan')):.2f} "
-                      "with the sliced-Wasserstein term."]
-    per_object = test_robot["per_object"] if test_robot else {}
-    losses = [o for o, v in per_object.items() if v["actor"]["chamfer"] >= v["gpis"]["chamfer"]]
-    lines += [
-        "",
-        "## Known limits",
-        "- Trained on procedural synthetic shapes only. The held-out families measure generalisation to styles "
-        "the generator makes but training never saw; real objects (scans, CAD models from other sources) were not "
-        "used for training, tuning or selection, and this card reports no number on them.",
-        "- Tactile-like inputs are sampled from the true surface (reachable part, voxel grid, 0.5 mm noise), "
-        "not from simulated contacts; clouds from the explore job are clustered along the actions and can hold "
-        "outliers, which widen the input's bounding box and so shift the normalisation the network sees.",
-        f"- {total_steps} steps in all, a small fraction of the paper's schedule; the loss was still falling.",
-        f"- Test objects (robot reach) where GPIS has the lower Chamfer: {', '.join(losses) if losses else 'none'}.",
-        "- Inputs far outside 40-120 points, or objects not standing upright on the table (z up), are outside "
-        "the training distribution.",
-        "",
-    ]
+    lines += benchmark_section(bench, floor, total_steps)
     return "\n".join(lines)
+
+
+BENCHMARK_HEADING = "## Benchmark:"
+
+
+def refresh_benchmark(card_path: Path, bench: dict, floor: dict) -> None:
+    """Rewrite ``card_path`` from its benchmark heading on with :func:`benchmark_section` of
+    ``bench`` (the training steps read from the card's own training section)."""
+    import re
+
+    text = card_path.read_text()
+    head, found, _ = text.partition(BENCHMARK_HEADING)
+    steps = re.search(r"\*\*(\d+) steps of batch", head)
+    if not found or steps is None:
+        raise SystemExit(f"{card_path}: no benchmark heading or training steps to refresh")
+    card_path.write_text(head.rstrip("\n") + "\n\n" + "\n".join(benchmark_section(bench, floor, int(steps.group(1))))
+                         .lstrip("\n"))
 
 
 def readme_table(bench: dict) -> str:
@@ -382,8 +410,11 @@ def readme_table(bench: dict) -> str:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--run", required=True, type=Path)
-    parser.add_argument("--weights", required=True, type=Path)
+    parser.add_argument("--refresh-benchmark", action="store_true",
+                        help="replace only the benchmark part of the card at --out (from its benchmark on) with "
+                             "--bench's, keeping the training part (when the training run is not at hand)")
+    parser.add_argument("--run", type=Path)
+    parser.add_argument("--weights", type=Path)
     parser.add_argument("--bench", required=True, type=Path)
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument("--note", action="append", default=[], help="a remark added under the deviations")
@@ -392,6 +423,12 @@ def main(argv=None) -> None:
     parser.add_argument("--earlier", nargs=3, default=None, metavar=("STEPS", "MINUTES", "WHAT"),
                         help="the training before this run (when the weights it started from do not record it)")
     args = parser.parse_args(argv)
+    if args.refresh_benchmark:
+        refresh_benchmark(args.out, json.loads(args.bench.read_text()), sampling_floor())
+        print(f"refreshed the benchmark of {args.out}\n\nREADME table:\n{readme_table(json.loads(args.bench.read_text()))}")
+        return
+    if args.run is None or args.weights is None:
+        parser.error("--run and --weights are needed unless --refresh-benchmark")
     import torch
 
     from actor_drake.reconstruction.train import TrainConfig

@@ -1,0 +1,50 @@
+"""The model card generator's refresh of its benchmark part (no training run needed)."""
+
+import importlib.util
+from pathlib import Path
+
+from benchmarks.bench_reconstruction import METHODS, done_when, summarize
+
+SCRIPT = Path(__file__).parents[1] / "scripts" / "make_model_card.py"
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location("make_model_card", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _bench():
+    scale = {"actor": 1.0, "actor+input": 0.8, "gpis": 1.6, "hull": 2.0, "input": 2.2}
+    records = [{"object": name, "category": "can", "set": "test", "reach": "robot", "cloud": 0, "method": method,
+                "chamfer": 0.005 * scale[method] * factor, "hausdorff": 0.01 * scale[method],
+                "emd": 0.006 * scale[method]}
+               for name, factor in (("can", 1.0), ("bottle_1", 1.2)) for method in METHODS]
+    summary = summarize(records)
+    return {"summary": {"groups": summary, "latency": {"actor_median_s": 0.015, "gpis_s": 0.9, "threads": 2},
+                        "training": {}},
+            "n_clouds": 1, "exact_emd": False, "targets": done_when(summary, "actor+input"),
+            "targets_method": "actor+input"}
+
+
+def test_refreshing_the_benchmark_keeps_the_training_part_and_replaces_the_rest(tmp_path):
+    card = tmp_path / "MODEL_CARD.md"
+    card.write_text("# Card\n\n## Training\n- **1234 steps of batch 8 in all**\n\n"
+                    "## Benchmark: the old one\n| stale | 9.99 |\n\n## Known limits\n- old\n")
+    _generator().refresh_benchmark(card, _bench(), {"can": 0.001, "bottle_1": 0.001})
+    text = card.read_text()
+    assert text.startswith("# Card\n\n## Training\n- **1234 steps of batch 8 in all**\n\n## Benchmark: ACTOR vs GPIS")
+    assert "stale" not in text and "- old" not in text and text.count("## Benchmark:") == 1
+    assert "1234 steps in all" in text and "| test/robot: CD below GPIS on average | 50.0 % | >= 45 % | met |" in text
+    assert "(`actor+input` against `actor`; CD, EMD lower by): test/robot 20.0 %, 20.0 %" in text
+
+
+def test_a_card_without_a_benchmark_is_not_refreshed(tmp_path):
+    import pytest
+
+    card = tmp_path / "MODEL_CARD.md"
+    card.write_text("# Card\n\nno training here\n")
+    with pytest.raises(SystemExit, match="no benchmark heading"):
+        _generator().refresh_benchmark(card, _bench(), {})
+    assert card.read_text() == "# Card\n\nno training here\n"
