@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from actor_drake.cli._args import positive_int, seed
+from actor_drake.cli._args import add_test_time_options, seed
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -42,12 +42,7 @@ def register(subparsers) -> None:
                         help="run them on the running Ray cluster at ADDR (HOST:PORT, or 'auto'); "
                              "every node needs actor-drake installed")
     parser.add_argument("--weights", default=None, metavar="FILE", help="network weights (default: the shipped ones)")
-    parser.add_argument("--canonical-aspect", action="store_true", default=None,
-                        help="the network's clouds stretched into their category's trained proportions, in "
-                             "the episodes and experiment 1 (default: off)")
-    parser.add_argument("--yaw-hypotheses", type=positive_int, default=None, metavar="K",
-                        help="the network sees K turns of each cloud and keeps the answer closest to it "
-                             "(default 1)")
+    add_test_time_options(parser)
     parser.add_argument("--seed", type=seed, default=None, help="seed of the analysis draws (default: 0)")
     parser.set_defaults(func=run)
 

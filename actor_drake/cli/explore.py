@@ -3,7 +3,7 @@ reconstruct it, estimate its pose and scale, and write the results and a Meshcat
 
 from __future__ import annotations
 
-from actor_drake.cli._args import positive_int, seed
+from actor_drake.cli._args import add_test_time_options, positive_int, seed
 
 
 def register(subparsers) -> None:
@@ -37,12 +37,7 @@ def register(subparsers) -> None:
                         help="pose estimator (default: tiqf)")
     parser.add_argument("--weights", default=None, metavar="PATH",
                         help="network weights (default: the shipped ones)")
-    parser.add_argument("--canonical-aspect", action="store_true", default=None,
-                        help="the network sees a cloud that surrounds its section stretched into its "
-                             "category's trained proportions (default: as the cloud is)")
-    parser.add_argument("--yaw-hypotheses", type=positive_int, default=None, metavar="K",
-                        help="the network sees K turns of the cloud about z; the answer closest to the "
-                             "input is kept (default 1)")
+    add_test_time_options(parser)
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.add_argument("--no-html", action="store_true", help="skip the Meshcat replay")
     parser.set_defaults(func=run)
