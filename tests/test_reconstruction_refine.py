@@ -81,3 +81,16 @@ def test_reconstruct_snaps_before_it_merges_by_default(tiny_weights):
                                snap_to_measured(plain, sparse), atol=1e-12)
     np.testing.assert_allclose(reconstruct(sparse, weights=tiny_weights),
                                merge_input(snap_to_measured(plain, sparse), sparse), atol=1e-12)
+
+
+@pytest.mark.parametrize("dense, measured, message", [
+    (np.full((4, 3), np.nan), _grid(), "reconstruction has 4 point"),
+    (np.zeros((4, 3)), np.vstack([_grid(), [np.inf, 0.0, 0.0]]), "measured points has 1 point"),
+    (np.zeros((4, 3)), np.zeros((0, 3)), "measured points is empty"),
+    (np.zeros((4, 2)), _grid(), "shape"),
+])
+def test_bad_clouds_are_named_errors_not_nans(dense, measured, message):
+    from actor_drake.errors import PointCloudError
+
+    with pytest.raises(PointCloudError, match=message):
+        snap_to_measured(dense, measured)

@@ -63,4 +63,3 @@ def add_test_time_options(parser) -> None:
     parser.add_argument("--yaw-hypotheses", type=positive_int, default=None, metavar="K",
                         help="the network sees K turns of each cloud about z; the answer closest to the "
                              "input is kept (default 1)")
-

@@ -40,11 +40,14 @@ def snap_to_measured(dense, measured, *, neighbours: int = SNAP_NEIGHBOURS,
     weight ``exp(-(d / r)^2)`` (``d``: its distance to the nearest measured point; ``r``:
     ``radius_spacings`` times :func:`median_spacing_m` of the measured points). A new array;
     ``dense`` unchanged where fewer than three distinct points were measured or a
-    neighbourhood spans no plane (:data:`MIN_PLANE_SPREAD`)."""
+    neighbourhood spans no plane (:data:`MIN_PLANE_SPREAD`). Raises PointCloudError for a
+    cloud that is empty, not ``(N, 3)`` or not finite."""
     from scipy.spatial import cKDTree
 
-    dense = np.asarray(dense, dtype=np.float64)
-    measured = np.unique(np.asarray(measured, dtype=np.float64), axis=0)
+    from actor_drake.pointcloud import as_points
+
+    dense = as_points(dense, "reconstruction")
+    measured = np.unique(as_points(measured, "measured points"), axis=0)
     radius = radius_spacings * median_spacing_m(measured)
     k = min(int(neighbours), len(measured))
     if k < 3 or radius <= 0.0:
