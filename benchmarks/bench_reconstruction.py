@@ -11,6 +11,8 @@ and training throughput.
         # ACTOR with and without the aspect canonicalisation, beside the hull (no GPIS)
     python -m benchmarks.bench_reconstruction --weights-ab CANDIDATE.pt [--family-instances 4] [--explored DIR]
         # the shipped weights against a candidate file on the same clouds, beside the hull
+    python -m benchmarks.bench_reconstruction --snap-ab [--family-instances 4] [--explored DIR]
+        # reconstruct without and with its snap onto the measured points, beside the hull
     python -m benchmarks.bench_reconstruction --quick --canonical-aspect
         # every table with ACTOR run with the canonicalisation and four yaw hypotheses
 
@@ -178,6 +180,16 @@ def aspect_runs(weights=None) -> dict:
 
     return {"as shipped": run(canonical_aspect=False, yaw_hypotheses=1),
             "canonical": run(canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES)}
+
+
+def snap_runs(weights=None) -> dict:
+    """The runs of ``--snap-ab``: ``no snap`` and ``snap`` (as shipped), both merging the input."""
+    from actor_drake.reconstruction.inference import reconstruct
+
+    def run(snap):
+        return lambda sparse, category: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, snap=snap)
+
+    return {"no snap": run(False), "snap": run(True)}
 
 
 def weights_runs(weights, candidate) -> dict:
@@ -411,6 +423,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--aspect-ab", action="store_true",
                         help="only ACTOR as shipped and with the aspect canonicalisation and yaw hypotheses, "
                              "beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
+    parser.add_argument("--snap-ab", action="store_true",
+                        help="only ACTOR without and with the snap onto the measured points' planes (both merge), "
+                             "beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
     parser.add_argument("--weights-ab", default=None, metavar="FILE",
                         help="only ACTOR with --weights (default: shipped) against FILE's weights, beside the hull "
                              "(3 clouds per object and reach unless --clouds; approximate EMD)")
@@ -420,8 +435,11 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
     n_clouds = args.clouds or (2 if args.quick else 5)
     exact_emd = not args.quick
-    if args.aspect_ab or args.weights_ab:
-        if args.aspect_ab:
+    if args.aspect_ab or args.weights_ab or args.snap_ab:
+        if args.snap_ab:
+            runs = snap_runs(args.weights)
+            description = "ACTOR (+input) without and with the snap onto the measured points' planes"
+        elif args.aspect_ab:
             runs = aspect_runs(args.weights)
             description = (f"ACTOR (+input) as shipped and with the aspect canonicalisation and "
                            f"{ASPECT_YAW_HYPOTHESES} yaw hypotheses (canonical)")

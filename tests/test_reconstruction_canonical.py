@@ -169,3 +169,18 @@ def test_the_weights_ab_runs_both_files_on_the_same_clouds(tmp_path):
     assert any(by[(o, "reference")] != by[(o, "candidate")] for o, _ in by)  # two different networks
     same = ab_records(1, weights_runs(str(paths[0]), str(paths[0])), sets=("test",), reaches=("robot",))
     assert all(a["chamfer"] == b["chamfer"] for a, b in zip(same[::3], same[1::3]))  # same file, same clouds
+
+
+def test_the_snap_ab_runs_reconstruct_without_and_with_the_snap(tiny_weights):
+    from actor_drake.metrics import chamfer
+    from actor_drake.reconstruction.inference import reconstruct
+    from benchmarks.bench_reconstruction import benchmark_clouds, snap_runs
+
+    runs = snap_runs(tiny_weights)
+    assert list(runs) == ["no snap", "snap"]
+    name, category, _, _, _, truth, sparse = next(benchmark_clouds(1, 0, ("test",), ("robot",), 1))
+    assert chamfer(runs["snap"](sparse, category), truth) == chamfer(
+        reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0), truth)
+    assert chamfer(runs["no snap"](sparse, category), truth) == chamfer(
+        reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0, snap=False), truth)
+    assert chamfer(runs["no snap"](sparse, category), truth) != chamfer(runs["snap"](sparse, category), truth)
