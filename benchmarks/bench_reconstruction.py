@@ -166,7 +166,8 @@ def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: 
 
 #: The A/B tables: two runs of ACTOR (as ``reconstruct`` returns, the input merged) on the same
 #: clouds beside the hull. ``--aspect-ab``: as shipped against the aspect canonicalisation with
-#: ``ASPECT_YAW_HYPOTHESES`` yaw hypotheses; ``--weights-ab FILE``: the weights against FILE's.
+#: ``ASPECT_YAW_HYPOTHESES`` yaw hypotheses; ``--snap-ab``: without and with the snap;
+#: ``--weights-ab FILE``: the weights against FILE's.
 ASPECT_YAW_HYPOTHESES = 4
 
 
@@ -433,6 +434,19 @@ def main(argv: list[str] | None = None) -> dict:
                         help=f"run ACTOR with the aspect canonicalisation and {ASPECT_YAW_HYPOTHESES} yaw hypotheses "
                              "in every table (default: as reconstruct runs by default)")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
+    if sum(map(bool, (args.aspect_ab, args.weights_ab, args.snap_ab))) > 1:
+        parser.error("give one of --aspect-ab, --weights-ab, --snap-ab")
+    from actor_drake.errors import ActorError
+    from actor_drake.reconstruction.inference import load_model
+
+    for path in (args.weights, args.weights_ab):
+        try:
+            load_model(path)  # a missing or unreadable file is named now, not after minutes of clouds
+        except ActorError as error:
+            import sys
+
+            print(f"bench_reconstruction: error: {error}", file=sys.stderr)
+            raise SystemExit(2) from None
     n_clouds = args.clouds or (2 if args.quick else 5)
     exact_emd = not args.quick
     if args.aspect_ab or args.weights_ab or args.snap_ab:

@@ -184,3 +184,13 @@ def test_the_snap_ab_runs_reconstruct_without_and_with_the_snap(tiny_weights):
     assert chamfer(runs["no snap"](sparse, category), truth) == chamfer(
         reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0, snap=False), truth)
     assert chamfer(runs["no snap"](sparse, category), truth) != chamfer(runs["snap"](sparse, category), truth)
+
+
+def test_the_benchmark_names_a_missing_weights_file_in_one_line(capsys):
+    from benchmarks.bench_reconstruction import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--weights-ab", "/no/such/weights.pt"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "/no/such/weights.pt" in err
