@@ -376,6 +376,24 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
     return "\n".join(lines)
 
 
+def _fail(message: str):
+    """Exit with a one-line error (status 2), the project's rule for bad input."""
+    import sys
+
+    print(f"make_model_card: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _read_bench(path: Path) -> dict:
+    """``bench_reconstruction --json``'s file, or a one-line error."""
+    try:
+        bench = json.loads(path.read_text())
+        bench["summary"]["groups"]
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        _fail(f"--bench {path}: not a reconstruction benchmark's JSON ({type(error).__name__}: {error})")
+    return bench
+
+
 BENCHMARK_HEADING = "## Benchmark:"
 
 
@@ -384,11 +402,14 @@ def refresh_benchmark(card_path: Path, bench: dict, floor: dict) -> None:
     ``bench`` (the training steps read from the card's own training section)."""
     import re
 
-    text = card_path.read_text()
+    try:
+        text = card_path.read_text()
+    except OSError as error:
+        _fail(f"--out {card_path}: cannot read the card to refresh ({error.strerror or error})")
     head, found, _ = text.partition(BENCHMARK_HEADING)
     steps = re.search(r"\*\*(\d+) steps of batch", head)
     if not found or steps is None:
-        raise SystemExit(f"{card_path}: no benchmark heading or training steps to refresh")
+        _fail(f"{card_path}: no benchmark heading or training steps to refresh")
     card_path.write_text(head.rstrip("\n") + "\n\n" + "\n".join(benchmark_section(bench, floor, int(steps.group(1))))
                          .lstrip("\n"))
 
@@ -423,9 +444,10 @@ def main(argv=None) -> None:
     parser.add_argument("--earlier", nargs=3, default=None, metavar=("STEPS", "MINUTES", "WHAT"),
                         help="the training before this run (when the weights it started from do not record it)")
     args = parser.parse_args(argv)
+    bench = _read_bench(args.bench)
     if args.refresh_benchmark:
-        refresh_benchmark(args.out, json.loads(args.bench.read_text()), sampling_floor())
-        print(f"refreshed the benchmark of {args.out}\n\nREADME table:\n{readme_table(json.loads(args.bench.read_text()))}")
+        refresh_benchmark(args.out, bench, sampling_floor())
+        print(f"refreshed the benchmark of {args.out}\n\nREADME table:\n{readme_table(bench)}")
         return
     if args.run is None or args.weights is None:
         parser.error("--run and --weights are needed unless --refresh-benchmark")
@@ -435,11 +457,11 @@ def main(argv=None) -> None:
 
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     config = TrainConfig.from_dict(torch.load(args.weights, map_location="cpu", weights_only=False)["train_config"])
-    text = card(args.run, args.weights, json.loads(args.bench.read_text()),
+    text = card(args.run, args.weights, bench,
                 shipped_validation(args.weights, config), sampling_floor(), args.note, args.init_weights,
                 None if args.earlier is None else (int(args.earlier[0]), float(args.earlier[1]), args.earlier[2]))
     args.out.write_text(text)
-    print(f"wrote {args.out}\n\nREADME table:\n{readme_table(json.loads(args.bench.read_text()))}")
+    print(f"wrote {args.out}\n\nREADME table:\n{readme_table(bench)}")
 
 
 if __name__ == "__main__":

@@ -40,11 +40,18 @@ def test_refreshing_the_benchmark_keeps_the_training_part_and_replaces_the_rest(
     assert "(`actor+input` against `actor`; CD, EMD lower by): test/robot 20.0 %, 20.0 %" in text
 
 
-def test_a_card_without_a_benchmark_is_not_refreshed(tmp_path):
+def test_a_card_without_a_benchmark_or_a_bad_bench_file_is_a_one_line_error(tmp_path, capsys):
     import pytest
 
+    generator = _generator()
     card = tmp_path / "MODEL_CARD.md"
     card.write_text("# Card\n\nno training here\n")
-    with pytest.raises(SystemExit, match="no benchmark heading"):
-        _generator().refresh_benchmark(card, _bench(), {})
+    for call, needle in ((lambda: generator.refresh_benchmark(card, _bench(), {}), "no benchmark heading"),
+                         (lambda: generator.refresh_benchmark(tmp_path / "none.md", _bench(), {}), "cannot read"),
+                         (lambda: generator.main(["--refresh-benchmark", "--bench", str(card), "--out", str(card)]),
+                          "not a reconstruction benchmark's JSON")):
+        with pytest.raises(SystemExit) as stop:
+            call()
+        err = capsys.readouterr().err.strip()
+        assert stop.value.code == 2 and len(err.splitlines()) == 1 and needle in err
     assert card.read_text() == "# Card\n\nno training here\n"
