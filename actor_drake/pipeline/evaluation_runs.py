@@ -133,7 +133,7 @@ def episode_settings(config) -> dict:
     """The evaluation settings that change an episode's numbers (not which episodes run,
     nor where)."""
     skip = {"objects", "seeds", "strategies", "workers", "quick"}
-    return {k: v for k, v in json.loads(json.dumps(asdict(config), default=_json_default)).items() if k not in skip}
+    return {k: v for k, v in _as_json(asdict(config)).items() if k not in skip}
 
 
 # --- progress ---------------------------------------------------------------------------------
