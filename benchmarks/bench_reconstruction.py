@@ -22,6 +22,9 @@ the surface a gripper reaches (not facing down, visible from outside) above a he
 ``base`` reach at 5 mm (clouds that reach the base, as a robot with other fingers could);
 ``top`` reach (not run by default: ``--reaches robot base top``) from half the object's
 height up, as NBT's clouds of the wine glass are (its stem is out of the gripper's reach).
+``patches`` reach (not run by default) takes the robot's reach but only 3 to 8 contact
+patches of 10 to 25 mm radius of it (``dataset.patch_input``), clustered as the explore
+job's clouds are, where the others spread their points over the whole reachable surface.
 ACTOR is told the table's height (z = 0, as in a scene); GPIS gets the points (and estimates
 normals), as in the paper; the hull is sampled uniformly on its surface (2048 points); the
 input is scored as it is. ``actor`` is the network's output alone, ``actor+input`` what
@@ -48,14 +51,14 @@ METHODS = ("actor", "actor+input", "gpis", "hull", "input")
 REACH_FLOORS_M = {"robot": REACH_FLOOR_M, "base": 0.005}
 #: The ``top`` reach starts at this share of the object's height.
 TOP_REACH_HEIGHT_FRACTION = 0.5
-REACHES = (*REACH_FLOORS_M, "top")
+REACHES = (*REACH_FLOORS_M, "top", "patches")
 
 
 def reach_floor_m(reach: str, mesh) -> float:
     """Lowest contact height (m above the table) of a cloud of ``reach`` on ``mesh``."""
     if reach == "top":
         return TOP_REACH_HEIGHT_FRACTION * float(np.ptp(np.asarray(mesh.vertices)[:, 2]))
-    return REACH_FLOORS_M[reach]
+    return REACH_FLOORS_M["robot" if reach == "patches" else reach]
 #: Seeds of the held-out family instances benchmarked (apart from the training run's
 #: validation seeds, though neither is ever trained on).
 FAMILY_SEED_START = 3_000_000
@@ -79,11 +82,14 @@ def benchmark_objects(sets=("test", "families"), family_instances: int = 1) -> l
     return objects
 
 
-def tactile_clouds(mesh, key: str, n_clouds: int, seed: int, reach_floor_m: float = REACH_FLOOR_M):
+def tactile_clouds(mesh, key: str, n_clouds: int, seed: int, reach_floor_m: float = REACH_FLOOR_M,
+                   patches: bool = False):
     """Ground truth (2048 points) of ``mesh`` and ``n_clouds`` tactile-like clouds of 100 to
-    120 points from ``reach_floor_m`` up, each pair at its own random yaw."""
+    120 points from ``reach_floor_m`` up, each pair at its own random yaw; with ``patches``
+    from a few contact patches (the training data's patch ranges) rather than all over."""
     from actor_drake.pointcloud import sample_surface
-    from actor_drake.reconstruction.dataset import reachable_mask, tactile_like_input, yaw_rotation
+    from actor_drake.reconstruction.dataset import (DatasetConfig, patch_input, reachable_mask, tactile_like_input,
+                                                    yaw_rotation)
 
     if isinstance(mesh, str):
         from actor_drake.objects import make_test_object
@@ -91,10 +97,16 @@ def tactile_clouds(mesh, key: str, n_clouds: int, seed: int, reach_floor_m: floa
         key, mesh = mesh, make_test_object(mesh)
     points, normals = sample_surface(mesh, 2048, seed=seed, return_normals=True)
     mask = reachable_mask(mesh, points, normals, reach_floor_m, -0.5)
-    rng = np.random.default_rng([seed, sum(map(ord, key)), int(round(1e4 * reach_floor_m))])
+    rng = np.random.default_rng([seed, sum(map(ord, key)), int(round(1e4 * reach_floor_m))] + [1] * patches)
+    ranges = DatasetConfig()
     for _ in range(n_clouds):
         rotation = yaw_rotation(rng.uniform(0, 2 * np.pi))
-        sparse = tactile_like_input(points, mask, int(rng.integers(100, 121)), rng)
+        n = int(rng.integers(100, 121))
+        if patches:
+            count = int(rng.integers(ranges.tactile_patch_count_range[0], ranges.tactile_patch_count_range[1] + 1))
+            sparse = patch_input(points, mask, n, count, rng.uniform(*ranges.tactile_patch_radius_range_m), rng)
+        else:
+            sparse = tactile_like_input(points, mask, n, rng)
         yield points @ rotation.T, sparse @ rotation.T
 
 
@@ -155,8 +167,8 @@ def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: 
     ``explored``, reach ``robot``) with ``explored``, those of fewer than 10 points left out."""
     for name, category, subset, mesh in benchmark_objects(sets, family_instances):
         for reach in reaches:
-            for index, (truth, sparse) in enumerate(tactile_clouds(mesh, name, n_clouds, seed,
-                                                                   reach_floor_m(reach, mesh))):
+            for index, (truth, sparse) in enumerate(tactile_clouds(mesh, name, n_clouds, seed, reach_floor_m(reach, mesh),
+                                                                   patches=reach == "patches")):
                 yield name, category, subset, reach, index, truth, sparse
     if explored is not None:
         for name, category, truth, sparse in explored_clouds(explored, seed):
@@ -381,8 +393,9 @@ def print_tables(summary: dict, exact_emd: bool) -> None:
         title = {"test": "test objects", "families": "held-out generator families",
                  "explored": "test objects, clouds from the explore job (NBT, 20 actions)"}[subset]
         floor = (f"{100 * TOP_REACH_HEIGHT_FRACTION:.0f} % of the height" if reach == "top"
-                 else f"{1e3 * REACH_FLOORS_M[reach]:.0f} mm")
-        where = "" if subset == "explored" else f", clouds from {floor} up ({reach} reach)"
+                 else f"{1e3 * REACH_FLOORS_M['robot' if reach == 'patches' else reach]:.0f} mm")
+        where = "" if subset == "explored" else (f", clouds from {floor} up ({reach} reach)" if reach != "patches" else
+                                                 f", contact patches from {floor} up (patches reach)")
         print(f"\n== {title}{where}; mm ==")
         columns = [("CD", m) for m in METHODS] + [("EMD", m) for m in ("actor", "gpis", "hull")] + [
             ("HD", m) for m in ("actor", "gpis")]

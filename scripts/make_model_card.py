@@ -318,6 +318,10 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         + (f"; a {100 * data.tactile_top_only_fraction:.0f} % share of them only above {data.tactile_top_only_floor_range[0]:g} "
            f"to {data.tactile_top_only_floor_range[1]:g} of the object's height, as NBT's clouds of a wine glass are"
            if data.tactile_top_only_fraction else "")
+        + (f"; a {100 * data.tactile_patch_fraction:.0f} % share of them from {data.tactile_patch_count_range[0]} to "
+           f"{data.tactile_patch_count_range[1]} contact patches of {1e3 * data.tactile_patch_radius_range_m[0]:.0f} "
+           f"to {1e3 * data.tactile_patch_radius_range_m[1]:.0f} mm radius, as the explore job's clouds are"
+           if data.tactile_patch_fraction else "")
         + "), the rest uniform voxel-grid subsampling; "
         f"Gaussian noise {1e3 * data.input_noise_m:.1f} mm; random yaw; non-uniform scaling by "
         f"{data.anisotropic_scale_range[0]:g} to {data.anisotropic_scale_range[1]:g} along x, y and z and a tilt "
@@ -344,6 +348,7 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         f"--sliced-wasserstein-weight {config.sliced_wasserstein_weight:g}"
         + (f" --tactile-top-only {data.tactile_top_only_fraction:g} {data.tactile_top_only_floor_range[0]:g} "
            f"{data.tactile_top_only_floor_range[1]:g}" if data.tactile_top_only_fraction else "")
+        + (f" --tactile-patches {data.tactile_patch_fraction:g}" if data.tactile_patch_fraction else "")
         + f" --export {weights}` (`bash scripts/train_shipped_weights.sh` runs every phase).",
         f"- Adam (beta1 {config.adam_betas[0]}, beta2 {config.adam_betas[1]}), loss {loss} against the full "
         f"{data.n_points}-point cloud, learning rate {config.learning_rate:g}{drops}, BN decay (TF convention) "

@@ -194,3 +194,23 @@ def test_the_benchmark_names_a_missing_weights_file_in_one_line(capsys):
     assert stop.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "/no/such/weights.pt" in err
+
+
+def test_the_benchmarks_patches_reach_clusters_its_clouds_where_the_robot_reach_spreads_them():
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    from benchmarks.bench_reconstruction import REACH_FLOOR_M, tactile_clouds
+
+    def groups(points, gap_m=0.012):
+        tree = cKDTree(points)
+        return connected_components(tree.sparse_distance_matrix(tree, gap_m))[0]
+
+    for name in ("can", "bottle_1"):
+        for truth, sparse in tactile_clouds(name, name, 2, 0, REACH_FLOOR_M):
+            assert groups(sparse) >= 15  # spread over the reachable surface
+        patches = list(tactile_clouds(name, name, 2, 0, REACH_FLOOR_M, patches=True))
+        for truth, sparse in patches:
+            assert 100 <= len(sparse) <= 120 and sparse[:, 2].min() >= REACH_FLOOR_M - 1e-9
+            assert cKDTree(truth).query(sparse)[0].max() < 1e-9  # surface samples
+            assert groups(sparse) <= 8  # at most 8 touched places

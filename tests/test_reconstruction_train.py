@@ -18,6 +18,7 @@ from actor_drake.reconstruction.dataset import (
     DatasetConfig,
     generate_clouds,
     make_input,
+    patch_input,
     primitive_factory,
     reachable_mask,
     tactile_like_input,
@@ -117,6 +118,55 @@ def test_top_only_tactile_inputs_start_at_the_drawn_share_of_the_height_and_keep
     assert normalization.invert(x)[:, 2].min() < 0.05
 
 
+def _clusters(points, gap_m):
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    return connected_components(tree.sparse_distance_matrix(tree, gap_m))[1]
+
+
+def test_patch_inputs_are_n_candidate_points_within_the_radius_of_at_most_the_drawn_number_of_places():
+    # A 1 m square sheet sampled every 1 cm; only its left half may be touched.
+    grid = np.stack(np.meshgrid(np.arange(100) * 0.01, np.arange(100) * 0.01), axis=-1).reshape(-1, 2)
+    points = np.column_stack([grid, np.zeros(len(grid))])
+    candidates = points[:, 0] < 0.5
+    for seed in range(5):
+        sparse = patch_input(points, candidates, 20, 2, 0.05, np.random.default_rng(seed))
+        assert sparse.shape == (20, 3) and len(np.unique(sparse, axis=0)) == 20
+        assert np.all(sparse[:, 0] < 0.5)  # candidates only
+        # Two touched places: any point of a patch lies within 10 cm of all the others of its
+        # patch, so two of the points cover the cloud with 10 cm balls (a cloud spread over the
+        # half sheet, 1.1 m across, would not be).
+        near = np.linalg.norm(sparse[:, None] - sparse[None], axis=2) <= 0.1 + 1e-9
+        assert any(np.all(near[i] | near[j]) for i in range(20) for j in range(20))
+        one = patch_input(points, candidates, 20, 1, 0.05, np.random.default_rng(seed))
+        assert np.linalg.norm(one[:, None] - one[None], axis=2).max() <= 0.1 + 1e-9  # one 5 cm ball
+    # Patches too small for n points grow until they hold n (a batch shares one input size).
+    sparse = patch_input(points, candidates, 200, 1, 0.01, np.random.default_rng(0))
+    assert sparse.shape == (200, 3) and len(np.unique(sparse, axis=0)) == 200 and np.all(sparse[:, 0] < 0.5)
+
+
+def test_the_patch_share_of_tactile_inputs_is_a_draw_per_input_and_off_by_default():
+    import trimesh
+
+    assert DatasetConfig().tactile_patch_fraction == 0.0  # the shipped weights' training had none
+    mesh = trimesh.creation.cylinder(radius=0.05, height=0.2)
+    mesh.apply_translation([0, 0, 0.1])
+    points, normals = sample_surface(mesh, 2048, seed=1, return_normals=True)
+    mask = reachable_mask(mesh, points, normals, 0.004, -0.5)
+    config = replace(DatasetConfig(), input_noise_m=0.0, random_yaw=False, tactile_patch_fraction=1.0,
+                     tactile_patch_count_range=(2, 2), tactile_patch_radius_range_m=(0.02, 0.02))
+    plain = replace(config, tactile_patch_fraction=0.0)
+    for seed in range(4):
+        x, _, normalization = make_input(points, mask, 60, True, config, np.random.default_rng(seed))
+        # Two 2 cm patches: each a clique at a 4 cm gap, so at most two groups.
+        assert _clusters(normalization.invert(x), 0.04).max() + 1 <= 2
+        x, _, normalization = make_input(points, mask, 60, True, plain, np.random.default_rng(seed))
+        # Spread evenly over the reachable surface (about 3 cm apart): scattered at a 1.5 cm gap.
+        assert _clusters(normalization.invert(x), 0.015).max() + 1 >= 20
+
+
 def test_learning_rate_drops_by_the_factor_at_each_drop_step():
     assert learning_rate_at(10**6, TrainConfig()) == 1e-4  # the paper's: constant
     config = TrainConfig(learning_rate=1e-3, lr_drop_steps=(100, 200), lr_drop_factor=0.5)
@@ -181,6 +231,8 @@ def test_two_gloo_processes_end_with_identical_weights(tmp_path):
     (["--lr-drop-factor", "1.5"], "lr-drop-factor must be in (0, 1]"),
     (["--tactile-top-only", "1.5", "0.3", "0.6"], "--tactile-top-only needs"),
     (["--tactile-top-only", "0.2", "0.6", "0.3"], "--tactile-top-only needs"),
+    (["--tactile-patches", "1.5"], "--tactile-patches needs"),
+    (["--tactile-patches", "nan"], "--tactile-patches"),
 ])
 def test_train_cli_rejects_bad_arguments(tmp_path, capsys, arguments, message):
     assert cli_main(["train", "--out", str(tmp_path / "run")] + arguments) == 2

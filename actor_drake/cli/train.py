@@ -30,6 +30,9 @@ def register(subparsers) -> None:
                         metavar=("SHARE", "LOW", "HIGH"),
                         help="a SHARE of tactile-like inputs start above a height drawn from LOW to HIGH "
                              "times the object's height (default 0: none)")
+    parser.add_argument("--tactile-patches", type=finite_float, default=None, metavar="SHARE",
+                        help="a SHARE of tactile-like inputs are made of 3 to 8 contact patches of 10 to 25 mm "
+                             "radius, as explored clouds are (default 0: none)")
     parser.add_argument("--scale-augmentation", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                         help="scale every sample along x, y, z by factors from this range (default 1 1: none)")
     parser.add_argument("--max-tilt", type=float, default=None, metavar="RAD",
@@ -93,6 +96,10 @@ def _config_from_args(args: argparse.Namespace):
             raise ConfigError(f"--tactile-top-only needs 0 <= SHARE <= 1 and 0 <= LOW <= HIGH < 1, "
                               f"got {share} {low} {high}")
         dataset = replace(dataset, tactile_top_only_fraction=share, tactile_top_only_floor_range=(low, high))
+    if args.tactile_patches is not None:
+        if not 0 <= args.tactile_patches <= 1:
+            raise ConfigError(f"--tactile-patches needs 0 <= SHARE <= 1, got {args.tactile_patches}")
+        dataset = replace(dataset, tactile_patch_fraction=args.tactile_patches)
     if args.val_instances_per_category is not None:
         dataset = replace(dataset, val_instances_per_category=args.val_instances_per_category)
     if args.generator is not None:

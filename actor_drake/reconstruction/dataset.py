@@ -95,6 +95,14 @@ class DatasetConfig:
     #: the object on the table. 0: none (the earlier training).
     tactile_top_only_fraction: float = 0.0
     tactile_top_only_floor_range: tuple[float, float] = (0.3, 0.6)
+    #: Share of tactile-like inputs made of contact patches, as an explored cloud is: the
+    #: reachable points within a radius (drawn from ``tactile_patch_radius_range_m``) of a
+    #: few touched places (their count drawn from ``tactile_patch_count_range``), not the
+    #: whole reachable surface spread evenly (the explore job's clouds of the nine test
+    #: objects hold 3 to 7 clusters 12 mm apart or more). 0: none (the earlier training).
+    tactile_patch_fraction: float = 0.0
+    tactile_patch_count_range: tuple[int, int] = (3, 8)
+    tactile_patch_radius_range_m: tuple[float, float] = (0.01, 0.025)
     #: Augmentation: every sample is scaled along x, y and z (after the yaw) by factors
     #: drawn from this range (1, 1: none), and tilted about a random horizontal axis by up
     #: to ``max_tilt_rad``, then set back on its lowest point.
@@ -267,6 +275,21 @@ def tactile_like_input(points: np.ndarray, reachable: np.ndarray, n: int, rng: n
     return voxel_subsample_to_count(candidates, n, rng)
 
 
+def patch_input(points: np.ndarray, candidates: np.ndarray, n: int, patches: int, radius_m: float,
+                rng: np.random.Generator) -> np.ndarray:
+    """A sparse cloud of ``n`` points from ``patches`` touched places: the ``candidates`` (a
+    mask of ``points``; all points when fewer than ``n``) within ``radius_m`` of ``patches``
+    random candidate points, spread by voxel-grid subsampling. Where the patches hold fewer
+    than ``n`` points the radius grows until they do (a batch shares one input size)."""
+    pool = points[candidates] if np.count_nonzero(candidates) >= n else points
+    centres = pool[rng.choice(len(pool), size=min(int(patches), len(pool)), replace=False)]
+    distance = np.linalg.norm(pool[:, None, :] - centres[None, :, :], axis=2).min(axis=1)
+    radius = float(radius_m)
+    while np.count_nonzero(distance <= radius) < n:
+        radius *= 1.25
+    return voxel_subsample_to_count(pool[distance <= radius], n, rng)
+
+
 def augment(points: np.ndarray, config: DatasetConfig, rng: np.random.Generator) -> np.ndarray:
     """Non-uniform scaling and a small tilt (``config``'s ranges), the result resting on
     its lowest point as before; the points unchanged (and no draw) when both are off."""
@@ -302,7 +325,12 @@ def make_input(points: np.ndarray, reachable: np.ndarray, n: int, tactile: bool,
             low, high = config.tactile_reach_floor_range_m
             floor_m = rng.uniform(low, high)
         reach = reachable & (height >= floor_m)
-        sparse = tactile_like_input(points, reach if np.count_nonzero(reach) >= n else reachable, n, rng)
+        reach = reach if np.count_nonzero(reach) >= n else reachable
+        if config.tactile_patch_fraction > 0.0 and rng.random() < config.tactile_patch_fraction:
+            patches = int(rng.integers(config.tactile_patch_count_range[0], config.tactile_patch_count_range[1] + 1))
+            sparse = patch_input(points, reach, n, patches, rng.uniform(*config.tactile_patch_radius_range_m), rng)
+        else:
+            sparse = tactile_like_input(points, reach, n, rng)
     else:
         sparse = voxel_subsample_to_count(points, n, rng)
     if config.input_noise_m > 0:
@@ -349,6 +377,6 @@ def primitive_factory(category: str, seed: int):
     return mesh
 
 
-__all__ = ["CloudSet", "DEFAULT_CACHE_DIR", "DatasetConfig", "augment", "family_validation_clouds", "generate_clouds", "make_batch", "make_input",
+__all__ = ["CloudSet", "DEFAULT_CACHE_DIR", "DatasetConfig", "augment", "family_validation_clouds", "generate_clouds", "make_batch", "make_input", "patch_input",
            "primitive_factory", "reachable_mask", "tactile_like_input", "train_and_validation_clouds",
            "yaw_rotation"]

@@ -124,7 +124,8 @@ class TrainConfig:
         network = NetworkConfig.from_dict(values.pop("network", {}) or {})
         values["adam_betas"] = tuple(values.get("adam_betas", (0.9, 0.999)))
         values["lr_drop_steps"] = tuple(int(s) for s in values.get("lr_drop_steps", ()))
-        for name in ("tactile_reach_floor_range_m", "tactile_top_only_floor_range", "anisotropic_scale_range"):
+        for name in ("tactile_reach_floor_range_m", "tactile_top_only_floor_range", "anisotropic_scale_range",
+                     "tactile_patch_count_range", "tactile_patch_radius_range_m"):
             if name in dataset:
                 dataset[name] = tuple(dataset[name])
         known = set(cls.__dataclass_fields__)
