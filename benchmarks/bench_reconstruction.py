@@ -10,7 +10,8 @@ and training throughput.
     python -m benchmarks.bench_reconstruction --aspect-ab [--family-instances 4] [--explored DIR]
         # ACTOR with and without the aspect canonicalisation, beside the hull (no GPIS)
     python -m benchmarks.bench_reconstruction --weights-ab CANDIDATE.pt [--family-instances 4] [--explored DIR]
-        # the shipped weights against a candidate file on the same clouds, beside the hull
+        # the shipped weights against a candidate file on the same clouds, beside the hull; with
+        # --explored also the category-level pose error each file's reconstruction leads to
     python -m benchmarks.bench_reconstruction --snap-ab [--family-instances 4] [--explored DIR]
         # reconstruct without and with its snap onto the measured points, beside the hull
     python -m benchmarks.bench_reconstruction --quick --canonical-aspect
@@ -236,6 +237,62 @@ def ab_records(n_clouds: int, runs: dict, seed: int = 0, sets=("test", "families
                             "method": method, "chamfer": chamfer(cloud, truth),
                             "emd": emd(cloud, truth, exact=exact_emd), "seconds": seconds})
     return records
+
+
+def explored_pose_errors(directory, weights_by_name: dict) -> list[dict]:
+    """Per explore-job cloud and weights file (``{name: path or None}``): the Chamfer of the
+    reconstruction of the whole cloud and its category-level pose error as ``explore``
+    measures it: the reconstruction in its footprint frame, placed on the touches by TIQF
+    with scale behind the global initialisation, scored by the mean distance from the true
+    surface to it (``metrics.pose.placement_error``). The recorded clouds carry no occupancy
+    grid, so the initialisation's free-space term is off (explore's own numbers differ a
+    little); an estimate that fails scores NaN."""
+    from actor_drake.errors import ActorError
+    from actor_drake.estimation.methods import estimate_pose
+    from actor_drake.metrics import chamfer
+    from actor_drake.metrics.pose import placement_error
+    from actor_drake.pipeline.diagram import ReconstructionFrame
+    from actor_drake.reconstruction.inference import reconstruct
+    from benchmarks.explored_clouds import load
+
+    records = []
+    for name, category, points, truth in load(directory):
+        for method, weights in weights_by_name.items():
+            dense = reconstruct(points, category, weights=weights, floor_z_m=0.0)
+            dense_R = dense - ReconstructionFrame.frame_origin_W(dense)
+            try:
+                placed = estimate_pose(points, dense_R, "tiqf", estimate_scale=True).transform(dense_R)
+                error = placement_error(truth, placed)
+            except ActorError:
+                error = float("nan")
+            records.append({"object": name, "method": method, "chamfer": chamfer(dense, truth), "adi": error})
+    return records
+
+
+def print_pose_table(records: list[dict]) -> dict:
+    """Each cloud's Chamfer and category-level pose error per weights file, their means and
+    medians, and on how many clouds the second file's pose error is lower; returns the means."""
+    methods = list(dict.fromkeys(r["method"] for r in records))
+    objects = list(dict.fromkeys(r["object"] for r in records))
+    value = {(r["object"], r["method"]): r for r in records}
+    print("\n== explored: reconstruction of the whole cloud and its category-level pose error (TIQF with scale, "
+          "global initialisation without free space); mm ==")
+    print(f"{'cloud':<26}" + "".join(f"{'CD ' + m:>15}" for m in methods) + "".join(f"{'ADI ' + m:>16}" for m in methods))
+    for o in objects:
+        print(f"{o:<26}" + "".join(f"{1e3 * value[o, m]['chamfer']:>15.2f}" for m in methods)
+              + "".join(f"{1e3 * value[o, m]['adi']:>16.2f}" for m in methods))
+    summary = {}
+    for label, reduce in (("mean", np.nanmean), ("median", np.nanmedian)):
+        summary[label] = {m: {k: float(reduce([value[o, m][k] for o in objects])) for k in ("chamfer", "adi")}
+                          for m in methods}
+        print(f"{label:<26}" + "".join(f"{1e3 * summary[label][m]['chamfer']:>15.2f}" for m in methods)
+              + "".join(f"{1e3 * summary[label][m]['adi']:>16.2f}" for m in methods))
+    first, second = methods
+    lower = sum(value[o, second]["adi"] < value[o, first]["adi"] for o in objects)
+    failed = {m: sum(not np.isfinite(value[o, m]["adi"]) for o in objects) for m in methods}
+    print(f"  {second} against {first}: pose error lower on {lower} of {len(objects)} clouds; estimates that failed: "
+          + ", ".join(f"{m} {n}" for m, n in failed.items()))
+    return summary
 
 
 def print_ab_tables(records: list[dict], description: str) -> dict:
@@ -480,9 +537,13 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"{len(records) // (len(runs) + 1)} tactile clouds in {time.perf_counter() - start:.0f} s "
               "(EMD approximate: block assignment)")
         means = print_ab_tables(records, description)
+        pose_records = []
+        if args.weights_ab and args.explored:  # a weights file is also judged by the pose it leads to
+            pose_records = explored_pose_errors(args.explored, {"reference": args.weights, "candidate": args.weights_ab})
+            means["explored_pose"] = print_pose_table(pose_records)
         if args.json:
             with open(args.json, "w") as stream:
-                json.dump({"records": records, "means": means}, stream, indent=1)
+                json.dump({"records": records, "pose_records": pose_records, "means": means}, stream, indent=1)
         return {"ab": means}
     if args.latency:
         latency = inference_latency_s(args.weights)

@@ -29,6 +29,9 @@ GROUP_TITLES = {"test/robot": "Test objects, clouds from the robot's reach (abov
                 "families/base": "Held-out generator families, clouds reaching the base (above 5 mm)",
                 "test/top": "Test objects, clouds of the top half only (above half the height)",
                 "families/top": "Held-out generator families, clouds of the top half only (above half the height)",
+                "test/patches": "Test objects, 3 to 8 contact patches from the robot's reach (above 35 mm)",
+                "families/patches": "Held-out generator families, 3 to 8 contact patches from the robot's reach "
+                                    "(above 35 mm)",
                 "explored/robot": "Test objects, the explore job's final clouds (NBT, 20 actions, seed 0)"}
 
 

@@ -214,3 +214,20 @@ def test_the_benchmarks_patches_reach_clusters_its_clouds_where_the_robot_reach_
             assert 100 <= len(sparse) <= 120 and sparse[:, 2].min() >= REACH_FLOOR_M - 1e-9
             assert cKDTree(truth).query(sparse)[0].max() < 1e-9  # surface samples
             assert groups(sparse) <= 8  # at most 8 touched places
+
+
+def test_the_weights_ab_scores_the_pose_each_files_reconstruction_of_an_explored_cloud_leads_to(tmp_path, capsys):
+    from benchmarks.bench_reconstruction import REACH_FLOOR_M, explored_pose_errors, print_pose_table, tactile_clouds
+
+    # A recorded cloud as benchmarks.explored_clouds writes it: about 110 touches on the test can.
+    truth, points = next(tactile_clouds("can", "can", 1, 0, REACH_FLOOR_M))
+    np.savez_compressed(tmp_path / "can_seed0.npz", points=points, normals=np.zeros_like(points), truth=truth,
+                        category="can")
+    records = explored_pose_errors(tmp_path, {"reference": None, "candidate": None})
+    assert [(r["object"], r["method"]) for r in records] == [("can_seed0", "reference"), ("can_seed0", "candidate")]
+    assert records[0]["adi"] == records[1]["adi"] and records[0]["chamfer"] == records[1]["chamfer"]
+    # The shipped weights' can, placed on its touches, lies within a centimetre of the true surface.
+    assert 0 < records[0]["adi"] < 0.01 and 0 < records[0]["chamfer"] < 0.015
+    summary = print_pose_table(records)
+    assert summary["mean"]["candidate"]["adi"] == pytest.approx(records[0]["adi"])
+    assert "pose error lower on 0 of 1 clouds" in capsys.readouterr().out
