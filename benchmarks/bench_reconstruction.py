@@ -243,11 +243,15 @@ def explored_pose_errors(directory, weights_by_name: dict) -> list[dict]:
     """Per explore-job cloud and weights file (``{name: path or None}``): the Chamfer of the
     reconstruction of the whole cloud and its category-level pose error as ``explore``
     measures it: the reconstruction in its footprint frame, placed on the touches by TIQF
-    with scale behind the global initialisation, scored by the mean distance from the true
-    surface to it (``metrics.pose.placement_error``). The recorded clouds carry no occupancy
-    grid, so the initialisation's free-space term is off (explore's own numbers differ a
-    little); an estimate that fails scores NaN."""
+    with scale behind the global initialisation resting its starts on the table (z = 0), as
+    explore's estimator does, scored by the mean distance from the true surface to it
+    (``metrics.pose.placement_error``). The recorded clouds carry no occupancy grid, so the
+    initialisation's free-space term is off (explore's own numbers may differ a little; for
+    the can's seed-0 cloud they agree). ``in_place``: the same error of the reconstruction
+    where ``reconstruct`` put it (it is made in the scene's frame): what the pose estimate
+    should not make worse. An estimate that fails scores NaN."""
     from actor_drake.errors import ActorError
+    from actor_drake.estimation.initialization import GlobalInitConfig
     from actor_drake.estimation.methods import estimate_pose
     from actor_drake.metrics import chamfer
     from actor_drake.metrics.pose import placement_error
@@ -261,32 +265,36 @@ def explored_pose_errors(directory, weights_by_name: dict) -> list[dict]:
             dense = reconstruct(points, category, weights=weights, floor_z_m=0.0)
             dense_R = dense - ReconstructionFrame.frame_origin_W(dense)
             try:
-                placed = estimate_pose(points, dense_R, "tiqf", estimate_scale=True).transform(dense_R)
+                placed = estimate_pose(points, dense_R, "tiqf", estimate_scale=True, initialization=GlobalInitConfig(),
+                                       support_z_m=0.0).transform(dense_R)
                 error = placement_error(truth, placed)
             except ActorError:
                 error = float("nan")
-            records.append({"object": name, "method": method, "chamfer": chamfer(dense, truth), "adi": error})
+            records.append({"object": name, "method": method, "chamfer": chamfer(dense, truth), "adi": error,
+                            "in_place": placement_error(truth, dense)})
     return records
 
 
 def print_pose_table(records: list[dict]) -> dict:
-    """Each cloud's Chamfer and category-level pose error per weights file, their means and
-    medians, and on how many clouds the second file's pose error is lower; returns the means."""
+    """Each cloud's Chamfer, category-level pose error and in-place error per weights file,
+    their means and medians, and on how many clouds the second file's pose error is lower;
+    returns the means and medians."""
     methods = list(dict.fromkeys(r["method"] for r in records))
     objects = list(dict.fromkeys(r["object"] for r in records))
     value = {(r["object"], r["method"]): r for r in records}
-    print("\n== explored: reconstruction of the whole cloud and its category-level pose error (TIQF with scale, "
-          "global initialisation without free space); mm ==")
-    print(f"{'cloud':<26}" + "".join(f"{'CD ' + m:>15}" for m in methods) + "".join(f"{'ADI ' + m:>16}" for m in methods))
+    print("\n== explored: reconstruction of the whole cloud and its category-level pose error (TIQF with scale "
+          "behind the global initialisation on the table, without free space); mm ==")
+    columns = [("CD", "chamfer"), ("ADI", "adi"), ("in place", "in_place")]
+    print(f"{'cloud':<26}" + "".join(f"{label + ' ' + m:>{len(label) + 13}}" for label, _ in columns for m in methods))
     for o in objects:
-        print(f"{o:<26}" + "".join(f"{1e3 * value[o, m]['chamfer']:>15.2f}" for m in methods)
-              + "".join(f"{1e3 * value[o, m]['adi']:>16.2f}" for m in methods))
+        print(f"{o:<26}" + "".join(f"{1e3 * value[o, m][key]:>{len(label) + 13}.2f}" for label, key in columns
+                                   for m in methods))
     summary = {}
-    for label, reduce in (("mean", np.nanmean), ("median", np.nanmedian)):
-        summary[label] = {m: {k: float(reduce([value[o, m][k] for o in objects])) for k in ("chamfer", "adi")}
-                          for m in methods}
-        print(f"{label:<26}" + "".join(f"{1e3 * summary[label][m]['chamfer']:>15.2f}" for m in methods)
-              + "".join(f"{1e3 * summary[label][m]['adi']:>16.2f}" for m in methods))
+    for name, reduce in (("mean", np.nanmean), ("median", np.nanmedian)):
+        summary[name] = {m: {key: float(reduce([value[o, m][key] for o in objects])) for _, key in columns}
+                         for m in methods}
+        print(f"{name:<26}" + "".join(f"{1e3 * summary[name][m][key]:>{len(label) + 13}.2f}" for label, key in columns
+                                      for m in methods))
     first, second = methods
     lower = sum(value[o, second]["adi"] < value[o, first]["adi"] for o in objects)
     failed = {m: sum(not np.isfinite(value[o, m]["adi"]) for o in objects) for m in methods}

@@ -228,6 +228,7 @@ def test_the_weights_ab_scores_the_pose_each_files_reconstruction_of_an_explored
     assert records[0]["adi"] == records[1]["adi"] and records[0]["chamfer"] == records[1]["chamfer"]
     # The shipped weights' can, placed on its touches, lies within a centimetre of the true surface.
     assert 0 < records[0]["adi"] < 0.01 and 0 < records[0]["chamfer"] < 0.015
+    assert 0 < records[0]["in_place"] < records[0]["chamfer"]  # one way of the two Chamfer sums
     summary = print_pose_table(records)
     assert summary["mean"]["candidate"]["adi"] == pytest.approx(records[0]["adi"])
     assert "pose error lower on 0 of 1 clouds" in capsys.readouterr().out
