@@ -211,3 +211,29 @@ def test_the_table_fixes_the_height_that_touches_on_a_side_leave_open():
     assert adi(model, rotation, translation, on_table.rotation, on_table.translation) < 3e-3
     with pytest.raises(ConfigError, match="support height"):
         estimate_pose(scene, model, initialization=GlobalInitConfig(), support_z_m=float("nan"))
+
+
+@pytest.mark.parametrize("method", ["tiqf", "icp"])
+def test_the_table_keeps_a_scaled_model_its_height_where_touches_stop_above_the_base(method):
+    # Touches on a can from 35 mm up (the UR5's reach) and over its top, none lower: measured
+    # from the lowest touch, the bounding-box ratio shrinks the model to 70 % of its height
+    # and the fit lifts it; measured down to the table it keeps the height.
+    mesh = trimesh.creation.cylinder(radius=0.033, height=0.115, sections=64)
+    mesh.apply_translation([0.0, 0.0, 0.0575])
+    model = model_cloud(mesh, n=2048)
+    rotation, translation = true_pose(yaw_deg=70.0)
+    points = sample_surface(mesh, 3000, seed=2)
+    touched = points[points[:, 2] > 0.035][::12]
+    scene = touched @ rotation.T + translation
+    truth = model @ rotation.T + translation
+
+    def placement_error(estimate):
+        from scipy.spatial import cKDTree
+
+        return float(cKDTree(estimate.transform(model)).query(truth)[0].mean())
+
+    on_table = estimate_pose(scene, model, method, estimate_scale=True, initialization=GlobalInitConfig(),
+                             support_z_m=0.0)
+    unsupported = estimate_pose(scene, model, method, estimate_scale=True, initialization=GlobalInitConfig())
+    assert abs(on_table.scale[2] - 1.0) < 0.05 and placement_error(on_table) < 2e-3
+    assert unsupported.scale[2] < 0.85 and placement_error(unsupported) > 2 * placement_error(on_table)

@@ -203,11 +203,18 @@ class ScaledModelMatcher:
     points are brought into that frame (``R^T (s - t)``), where distances equal those in
     the scene because the rigid part preserves them. The tree is rebuilt only when the
     scale changes.
+
+    ``support_z_m``: the height of the table the object rests on (world z), if known. The
+    scale step's bounding-box ratio then measures the scene down to the table (the touches
+    with their footprint on it), because touches stop short of an object's lowest few
+    centimetres: measured from the lowest touch instead, the ratio shrinks the model in
+    height, and the joint fit keeps that where the touches leave the height undetermined.
     """
 
-    def __init__(self, model: np.ndarray):
+    def __init__(self, model: np.ndarray, support_z_m: float | None = None):
         self.model = model
         self.extent = aabb_extent(model)
+        self.support_z_m = support_z_m
         self._scale = None
         self._scaled = None
         self._tree = None
@@ -215,7 +222,12 @@ class ScaledModelMatcher:
 
     def scale_for(self, scene: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """AABB scale with the scene rotated into the model frame by ``rotation``
-        (``scene @ R`` is ``R^T s`` row-wise; the translation does not change extents)."""
+        (``scene @ R`` is ``R^T s`` row-wise; the translation does not change extents);
+        with a support height, the scene's footprint on the table counts as scene."""
+        if self.support_z_m is not None:
+            footprint = scene.copy()
+            footprint[:, 2] = self.support_z_m
+            scene = np.vstack([scene, footprint])
         return aabb_scale(scene @ rotation, self.extent)
 
     def nearest(self, scene, rotation, translation, scale, exact: bool = False) -> tuple[np.ndarray, np.ndarray]:

@@ -114,11 +114,12 @@ def _icp_from(scene, matcher, rotation, translation, scale, config: IcpConfig) -
 
 
 def estimate_pose_icp(scene_points, model_points, config: IcpConfig = IcpConfig(),
-                      initial_rotation=None, initial_translation=None, initial_scale=None) -> PoseEstimate:
+                      initial_rotation=None, initial_translation=None, initial_scale=None, *,
+                      support_z_m: float | None = None) -> PoseEstimate:
     """Point-to-point ICP of the model onto the scene; arguments as ``estimate_pose_tiqf``."""
     scene, model, rotation, translation, scale = _prepare(
         scene_points, model_points, config.estimate_scale, initial_rotation, initial_translation, initial_scale)
-    matcher = ScaledModelMatcher(model)
+    matcher = ScaledModelMatcher(model, support_z_m)
     return best_of_starts(scene, lambda r, t: _icp_from(scene, matcher, r, t, scale, config),
                           rotation, translation, config.yaw_starts)
 
@@ -195,11 +196,12 @@ def _sparse_icp_from(scene, matcher, rotation, translation, scale, config: Spars
 
 
 def estimate_pose_sparse_icp(scene_points, model_points, config: SparseIcpConfig = SparseIcpConfig(),
-                             initial_rotation=None, initial_translation=None, initial_scale=None) -> PoseEstimate:
+                             initial_rotation=None, initial_translation=None, initial_scale=None, *,
+                             support_z_m: float | None = None) -> PoseEstimate:
     """Sparse ICP (point-to-point, lp with p <= 1) of the model onto the scene; arguments
     as ``estimate_pose_tiqf``."""
     scene, model, rotation, translation, scale = _prepare(
         scene_points, model_points, config.estimate_scale, initial_rotation, initial_translation, initial_scale)
-    matcher = ScaledModelMatcher(model)
+    matcher = ScaledModelMatcher(model, support_z_m)
     return best_of_starts(scene, lambda r, t: _sparse_icp_from(scene, matcher, r, t, scale, config),
                           rotation, translation, config.yaw_starts)

@@ -33,7 +33,8 @@ def estimate_pose(scene_points, model_points, method: str = "tiqf", estimate_sca
     (``initialization`` module) and runs the method from the best few. ``free_space``
     (cells the gripper swept empty) scores every candidate pose; its share of placed
     model points is reported in the estimate's ``free_space_fraction``. ``support_z_m``
-    (the table's height, world z up) lets the search rest its starts on the table."""
+    (the table's height, world z up) lets the search rest its starts on the table and the
+    scale step measure the touches down to it (``ScaledModelMatcher``)."""
     if method not in METHODS:
         raise ConfigError(f"unknown pose estimation method {method!r}; choose one of {sorted(METHODS)}")
     config_type, function = METHODS[method]
@@ -58,12 +59,13 @@ def estimate_pose(scene_points, model_points, method: str = "tiqf", estimate_sca
 
     if initialization is None:
         return scored(function(scene_points, model, config, initial_rotation=initial_rotation,
-                               initial_translation=initial_translation, initial_scale=initial_scale))[1]
+                               initial_translation=initial_translation, initial_scale=initial_scale,
+                               support_z_m=support_z_m))[1]
     scene = check_cloud(scene_points, "scene point cloud")
     rotation, translation, scale = initial_pose(scene, model, initial_rotation, initial_translation, initial_scale)
     starts, tried = global_starts(scene, model, rotation, translation, scale, initialization, free_space, support_z_m)
     candidates = [scored(function(scene, model, config, initial_rotation=r, initial_translation=t,
-                                  initial_scale=initial_scale)) for r, t in starts]
+                                  initial_scale=initial_scale, support_z_m=support_z_m)) for r, t in starts]
     score, best = min(candidates, key=lambda c: c[0] if np.isfinite(c[0]) else np.inf)
     if not np.isfinite(score):
         raise EstimationError("pose estimation diverged from every hypothesis; check the clouds' units and overlap")

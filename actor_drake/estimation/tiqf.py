@@ -266,7 +266,8 @@ def _tiqf_from(scene, matcher: ScaledModelMatcher, rotation, translation, scale,
 
 
 def estimate_pose_tiqf(scene_points, model_points, config: TiqfConfig = TiqfConfig(),
-                       initial_rotation=None, initial_translation=None, initial_scale=None) -> PoseEstimate:
+                       initial_rotation=None, initial_translation=None, initial_scale=None, *,
+                       support_z_m: float | None = None) -> PoseEstimate:
     """Pose (and, with ``config.estimate_scale``, per-axis scale) of the model in the
     scene by the TIQF. ``scene_points``: the sparse tactile cloud (N, 3);
     ``model_points``: the dense object cloud (M, 3) in its own frame (a known model at
@@ -279,7 +280,7 @@ def estimate_pose_tiqf(scene_points, model_points, config: TiqfConfig = TiqfConf
     if config.estimate_scale:
         check_model_extent(model)
     rotation, translation, scale = initial_pose(scene, model, initial_rotation, initial_translation, initial_scale)
-    matcher = ScaledModelMatcher(model)
+    matcher = ScaledModelMatcher(model, support_z_m)
     return best_of_starts(scene, lambda r, t: _tiqf_from(scene, matcher, r, t, scale, config),
                           rotation, translation, config.yaw_starts)
 
