@@ -12,6 +12,8 @@ from actor_drake.cli import main
 from actor_drake.errors import ConfigError
 from actor_drake.estimation import FreeSpace, GlobalInitConfig, PoseEstimate, estimate_pose
 from actor_drake.estimation.common import fit_scale
+from actor_drake.estimation.icp import estimate_pose_icp
+from actor_drake.estimation.tiqf import estimate_pose_tiqf
 from actor_drake.estimation.initialization import hypothesis_rotations, pose_scores
 from actor_drake.metrics import adi
 from actor_drake.pointcloud import sample_surface, write_ply
@@ -228,8 +230,6 @@ def test_the_table_keeps_a_scaled_model_its_height_where_touches_stop_above_the_
     truth = model @ rotation.T + translation
 
     def placement_error(estimate):
-        from scipy.spatial import cKDTree
-
         return float(cKDTree(estimate.transform(model)).query(truth)[0].mean())
 
     on_table = estimate_pose(scene, model, method, estimate_scale=True, initialization=GlobalInitConfig(),
@@ -237,3 +237,6 @@ def test_the_table_keeps_a_scaled_model_its_height_where_touches_stop_above_the_
     unsupported = estimate_pose(scene, model, method, estimate_scale=True, initialization=GlobalInitConfig())
     assert abs(on_table.scale[2] - 1.0) < 0.05 and placement_error(on_table) < 2e-3
     assert unsupported.scale[2] < 0.85 and placement_error(unsupported) > 2 * placement_error(on_table)
+    function = {"tiqf": estimate_pose_tiqf, "icp": estimate_pose_icp}[method]
+    with pytest.raises(ConfigError, match="support height"):  # the method itself, not only estimate_pose
+        function(scene, model, support_z_m=float("inf"))

@@ -212,6 +212,8 @@ class ScaledModelMatcher:
     """
 
     def __init__(self, model: np.ndarray, support_z_m: float | None = None):
+        if support_z_m is not None and not np.isfinite(support_z_m):
+            raise ConfigError(f"support height must be a finite number of metres, got {support_z_m!r}")
         self.model = model
         self.extent = aabb_extent(model)
         self.support_z_m = support_z_m

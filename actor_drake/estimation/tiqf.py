@@ -274,7 +274,9 @@ def estimate_pose_tiqf(scene_points, model_points, config: TiqfConfig = TiqfConf
     instance level, the reconstruction at category level). The optional initial pose
     defaults to identity rotation with the centroids aligned; the initial scale to unit
     (the scale step replaces it from the first iteration when estimating scale).
-    Raises EstimationError for degenerate input."""
+    ``support_z_m``: the height of the table the object rests on, if known (the scale step
+    measures the touches down to it; ``ScaledModelMatcher``). Raises EstimationError for
+    degenerate input, ConfigError for a support height that is not finite."""
     scene = check_cloud(scene_points, "scene point cloud")
     model = check_cloud(model_points, "model point cloud")
     if config.estimate_scale:
