@@ -162,10 +162,15 @@ def evaluate(n_clouds: int = 5, exact_emd: bool = True, weights=None, seed: int 
     return records
 
 
+#: Explored clouds of fewer points are too few for any method and are left out.
+MIN_EXPLORED_POINTS = 10
+
+
 def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: int, explored=None):
     """``(name, category, set, reach, index, truth, sparse)`` of every cloud scored: each
     object's tactile clouds per reach, then the explore job's recorded clouds (set
-    ``explored``, reach ``robot``) with ``explored``, those of fewer than 10 points left out."""
+    ``explored``, reach ``robot``) with ``explored``, those of fewer than
+    :data:`MIN_EXPLORED_POINTS` left out."""
     for name, category, subset, mesh in benchmark_objects(sets, family_instances):
         for reach in reaches:
             for index, (truth, sparse) in enumerate(tactile_clouds(mesh, name, n_clouds, seed, reach_floor_m(reach, mesh),
@@ -173,7 +178,7 @@ def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: 
                 yield name, category, subset, reach, index, truth, sparse
     if explored is not None:
         for name, category, truth, sparse in explored_clouds(explored, seed):
-            if len(sparse) >= 10:  # fewer are too few for any method
+            if len(sparse) >= MIN_EXPLORED_POINTS:
                 yield name, category, "explored", "robot", 0, truth, sparse
 
 
@@ -249,7 +254,8 @@ def explored_pose_errors(directory, weights_by_name: dict) -> list[dict]:
     initialisation's free-space term is off (explore's own numbers may differ a little; for
     the can's seed-0 cloud they agree). ``in_place``: the same error of the reconstruction
     where ``reconstruct`` put it (it is made in the scene's frame): what the pose estimate
-    should not make worse. An estimate that fails scores NaN."""
+    should not make worse. Clouds of fewer than :data:`MIN_EXPLORED_POINTS` are left out; an
+    estimate that fails scores NaN."""
     from actor_drake.errors import ActorError
     from actor_drake.estimation.initialization import GlobalInitConfig
     from actor_drake.estimation.methods import estimate_pose
@@ -261,6 +267,8 @@ def explored_pose_errors(directory, weights_by_name: dict) -> list[dict]:
 
     records = []
     for name, category, points, truth in load(directory):
+        if len(points) < MIN_EXPLORED_POINTS:
+            continue
         for method, weights in weights_by_name.items():
             dense = reconstruct(points, category, weights=weights, floor_z_m=0.0)
             dense_R = dense - ReconstructionFrame.frame_origin_W(dense)
@@ -525,6 +533,15 @@ def main(argv: list[str] | None = None) -> dict:
 
             print(f"bench_reconstruction: error: {error}", file=sys.stderr)
             raise SystemExit(2) from None
+    if args.explored is not None:
+        from benchmarks.explored_clouds import load
+
+        if not load(args.explored):  # a wrong directory would silently drop the explored rows
+            import sys
+
+            print(f"bench_reconstruction: error: no recorded explore episodes (*.npz) in {args.explored}; record them "
+                  "with python -m benchmarks.explored_clouds --out DIR", file=sys.stderr)
+            raise SystemExit(2)
     n_clouds = args.clouds or (2 if args.quick else 5)
     exact_emd = not args.quick
     if args.aspect_ab or args.weights_ab or args.snap_ab:
@@ -548,7 +565,8 @@ def main(argv: list[str] | None = None) -> dict:
         pose_records = []
         if args.weights_ab and args.explored:  # a weights file is also judged by the pose it leads to
             pose_records = explored_pose_errors(args.explored, {"reference": args.weights, "candidate": args.weights_ab})
-            means["explored_pose"] = print_pose_table(pose_records)
+            if pose_records:  # none when every recorded cloud is too small
+                means["explored_pose"] = print_pose_table(pose_records)
         if args.json:
             with open(args.json, "w") as stream:
                 json.dump({"records": records, "pose_records": pose_records, "means": means}, stream, indent=1)

@@ -232,3 +232,17 @@ def test_the_weights_ab_scores_the_pose_each_files_reconstruction_of_an_explored
     summary = print_pose_table(records)
     assert summary["mean"]["candidate"]["adi"] == pytest.approx(records[0]["adi"])
     assert "pose error lower on 0 of 1 clouds" in capsys.readouterr().out
+    # A cloud too small for any method is left out, as the A/B tables leave it out.
+    np.savez_compressed(tmp_path / "bottle_2_seed9.npz", points=points[:5], normals=np.zeros((5, 3)), truth=truth,
+                        category="bottle")
+    assert [r["object"] for r in explored_pose_errors(tmp_path, {"reference": None})] == ["can_seed0"]
+
+
+def test_the_benchmark_names_an_explored_directory_without_episodes_in_one_line(tmp_path, capsys):
+    from benchmarks.bench_reconstruction import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--snap-ab", "--explored", str(tmp_path / "none")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no recorded explore episodes" in err

@@ -147,6 +147,21 @@ def test_patch_inputs_are_n_candidate_points_within_the_radius_of_at_most_the_dr
     assert sparse.shape == (200, 3) and len(np.unique(sparse, axis=0)) == 200 and np.all(sparse[:, 0] < 0.5)
 
 
+@pytest.mark.parametrize("n, patches, radius_m, points, error", [
+    (20, 0, 0.05, 100, "at least one patch"),
+    (0, 2, 0.05, 100, "at least one patch"),
+    (20, 2, 0.0, 100, "patch radius"),
+    (20, 2, float("nan"), 100, "patch radius"),
+    (200, 2, 0.05, 100, "at least as many"),
+])
+def test_patch_inputs_name_bad_arguments_instead_of_looping_or_failing_deep_inside(n, patches, radius_m, points, error):
+    from actor_drake.errors import ActorError
+
+    cloud = np.random.default_rng(0).uniform(0.0, 0.1, (points, 3))
+    with pytest.raises(ActorError, match=error):
+        patch_input(cloud, np.ones(points, dtype=bool), n, patches, radius_m, np.random.default_rng(0))
+
+
 def test_the_patch_share_of_tactile_inputs_is_a_draw_per_input_and_off_by_default():
     import trimesh
 

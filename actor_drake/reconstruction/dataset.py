@@ -98,8 +98,8 @@ class DatasetConfig:
     #: Share of tactile-like inputs made of contact patches, as an explored cloud is: the
     #: reachable points within a radius (drawn from ``tactile_patch_radius_range_m``) of a
     #: few touched places (their count drawn from ``tactile_patch_count_range``), not the
-    #: whole reachable surface spread evenly (the explore job's clouds of the nine test
-    #: objects hold 3 to 7 clusters 12 mm apart or more). 0: none (the earlier training).
+    #: whole reachable surface spread evenly (the explore job's clouds cluster where the
+    #: gripper touched). 0: none (the earlier training).
     tactile_patch_fraction: float = 0.0
     tactile_patch_count_range: tuple[int, int] = (3, 8)
     tactile_patch_radius_range_m: tuple[float, float] = (0.01, 0.025)
@@ -280,7 +280,17 @@ def patch_input(points: np.ndarray, candidates: np.ndarray, n: int, patches: int
     """A sparse cloud of ``n`` points from ``patches`` touched places: the ``candidates`` (a
     mask of ``points``; all points when fewer than ``n``) within ``radius_m`` of ``patches``
     random candidate points, spread by voxel-grid subsampling. Where the patches hold fewer
-    than ``n`` points the radius grows until they do (a batch shares one input size)."""
+    than ``n`` points the radius grows until they do (a batch shares one input size). Raises
+    ConfigError for fewer than one patch, a radius that is not a positive number or n < 1,
+    and PointCloudError for a cloud of fewer than ``n`` points."""
+    from actor_drake.errors import ConfigError, PointCloudError
+
+    if int(patches) < 1 or int(n) < 1:
+        raise ConfigError(f"patch inputs need at least one patch and one point, got {patches} patches, {n} points")
+    if not (np.isfinite(radius_m) and radius_m > 0):
+        raise ConfigError(f"patch radius must be a positive number of metres, got {radius_m!r}")
+    if len(points) < n:
+        raise PointCloudError(f"a patch input of {n} points needs a cloud of at least as many, got {len(points)}")
     pool = points[candidates] if np.count_nonzero(candidates) >= n else points
     centres = pool[rng.choice(len(pool), size=min(int(patches), len(pool)), replace=False)]
     distance = np.linalg.norm(pool[:, None, :] - centres[None, :, :], axis=2).min(axis=1)
