@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 from actor_drake.cli import main
 from actor_drake.errors import ConfigError
 from actor_drake.estimation import FreeSpace, GlobalInitConfig, PoseEstimate, estimate_pose
-from actor_drake.estimation.common import fit_scale
+from actor_drake.estimation.common import aabb_extent, fit_scale, trimmed_extent
 from actor_drake.estimation.icp import estimate_pose_icp
 from actor_drake.estimation.tiqf import estimate_pose_tiqf
 from actor_drake.estimation.initialization import hypothesis_rotations, pose_scores
@@ -240,3 +240,33 @@ def test_the_table_keeps_a_scaled_model_its_height_where_touches_stop_above_the_
     function = {"tiqf": estimate_pose_tiqf, "icp": estimate_pose_icp}[method]
     with pytest.raises(ConfigError, match="support height"):  # the method itself, not only estimate_pose
         function(scene, model, support_z_m=float("inf"))
+
+
+def test_the_model_box_of_the_scale_step_ignores_a_few_stray_points():
+    box = trimesh.creation.box([0.06, 0.08, 0.2])
+    dense = sample_surface(box, 2048, seed=0)
+    np.testing.assert_allclose(trimmed_extent(dense), aabb_extent(dense), rtol=0.01)
+    stray = np.vstack([dense, [[0.0, 0.0, 0.25]] * 5])  # five points 15 cm above the top
+    np.testing.assert_allclose(trimmed_extent(stray), aabb_extent(dense), rtol=0.01)
+    flat = np.vstack([np.c_[dense[:, :2], np.zeros(len(dense))], [[0.0, 0.0, 0.01]]])
+    assert trimmed_extent(flat)[2] == pytest.approx(0.01)  # a flattened axis keeps its full extent
+
+
+@pytest.mark.parametrize("method", ["tiqf", "icp"])
+def test_stray_points_above_a_reconstructed_model_do_not_shrink_its_height(method):
+    # A reconstruction with a few points far above the object's top (the patch-trained
+    # network leaves such points): the full bounding box would count them in the model's
+    # height and the scale step would shrink the model to fit the touches (to 0.67 of its
+    # height, 10 mm off; clean, the same fit lies 2 mm off).
+    mesh = trimesh.creation.cylinder(radius=0.033, height=0.115, sections=64)
+    mesh.apply_translation([0.0, 0.0, 0.0575])
+    model = model_cloud(mesh, n=2048)
+    reconstructed = np.vstack([model, [[0.0, 0.0, 0.115 + 0.01 * k] for k in range(3, 9)]])
+    rotation, translation = true_pose(yaw_deg=70.0)
+    touched = sample_surface(mesh, 3000, seed=2)
+    scene = touched[touched[:, 2] > 0.035][::12] @ rotation.T + translation
+    estimate = estimate_pose(scene, reconstructed, method, estimate_scale=True, initialization=GlobalInitConfig(),
+                             support_z_m=0.0)
+    truth = model @ rotation.T + translation
+    assert abs(estimate.scale[2] - 1.0) < 0.05
+    assert float(cKDTree(estimate.transform(model)).query(truth)[0].mean()) < 3e-3

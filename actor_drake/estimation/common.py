@@ -131,6 +131,24 @@ def aabb_extent(points: np.ndarray) -> np.ndarray:
     return points.max(axis=0) - points.min(axis=0)
 
 
+#: Share of a model's points left out at each end of each axis when its box is measured for
+#: the scale step (``trimmed_extent``).
+MODEL_BOX_TRIM_SHARE = 0.005
+
+
+def trimmed_extent(points: np.ndarray, share: float = MODEL_BOX_TRIM_SHARE) -> np.ndarray:
+    """Side lengths (3,) of the box between the ``share`` and ``1 - share`` quantiles of
+    (N, 3) points along each axis: the bounding box without a few stray points. A
+    reconstruction can leave a handful of points well outside the object, which would widen
+    the model's box and so shrink its scale along that axis; on a dense surface sample the
+    trimmed box is within a fraction of a percent of the full one. An axis the trimmed box
+    flattens (nearly all points on one plane) keeps its full extent."""
+    full = aabb_extent(points)
+    low, high = np.quantile(points, [share, 1.0 - share], axis=0)
+    trimmed = high - low
+    return np.where(trimmed > _DEGENERATE_RELATIVE * float(full.max()), trimmed, full)
+
+
 def aabb_scale(scene_in_model_frame: np.ndarray, model_extent: np.ndarray) -> np.ndarray:
     """ACTOR's per-axis scale: bounding-box extents of the scene over those of the model,
     both along the model's axes (scene points already rotated into the model frame).
@@ -209,13 +227,16 @@ class ScaledModelMatcher:
     with their footprint on it), because touches stop short of an object's lowest few
     centimetres: measured from the lowest touch instead, the ratio shrinks the model in
     height, and the joint fit keeps that where the touches leave the height undetermined.
+
+    The model's box for that ratio (``extent``) is ``trimmed_extent``'s: stray points of a
+    reconstructed model do not shrink it.
     """
 
     def __init__(self, model: np.ndarray, support_z_m: float | None = None):
         if support_z_m is not None and not np.isfinite(support_z_m):
             raise ConfigError(f"support height must be a finite number of metres, got {support_z_m!r}")
         self.model = model
-        self.extent = aabb_extent(model)
+        self.extent = trimmed_extent(model)
         self.support_z_m = support_z_m
         self._scale = None
         self._scaled = None
