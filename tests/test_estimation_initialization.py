@@ -250,6 +250,8 @@ def test_the_model_box_of_the_scale_step_ignores_a_few_stray_points():
     np.testing.assert_allclose(trimmed_extent(stray), aabb_extent(dense), rtol=0.01)
     flat = np.vstack([np.c_[dense[:, :2], np.zeros(len(dense))], [[0.0, 0.0, 0.01]]])
     assert trimmed_extent(flat)[2] == pytest.approx(0.01)  # a flattened axis keeps its full extent
+    with pytest.raises(ConfigError, match="trimmed share"):
+        trimmed_extent(dense, share=0.5)
 
 
 @pytest.mark.parametrize("method", ["tiqf", "icp"])

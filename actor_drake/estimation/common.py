@@ -143,6 +143,8 @@ def trimmed_extent(points: np.ndarray, share: float = MODEL_BOX_TRIM_SHARE) -> n
     the model's box and so shrink its scale along that axis; on a dense surface sample the
     trimmed box is within a fraction of a percent of the full one. An axis the trimmed box
     flattens (nearly all points on one plane) keeps its full extent."""
+    if not 0.0 <= share < 0.5:
+        raise ConfigError(f"trimmed share must be in [0, 0.5), got {share!r}")
     full = aabb_extent(points)
     low, high = np.quantile(points, [share, 1.0 - share], axis=0)
     trimmed = high - low
