@@ -9,7 +9,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from actor_drake.cli import main
-from actor_drake.errors import ConfigError
+from actor_drake.errors import ConfigError, PointCloudError
 from actor_drake.estimation import FreeSpace, GlobalInitConfig, PoseEstimate, estimate_pose
 from actor_drake.estimation.common import aabb_extent, fit_scale, trimmed_extent
 from actor_drake.estimation.icp import estimate_pose_icp
@@ -252,6 +252,10 @@ def test_the_model_box_of_the_scale_step_ignores_a_few_stray_points():
     assert trimmed_extent(flat)[2] == pytest.approx(0.01)  # a flattened axis keeps its full extent
     with pytest.raises(ConfigError, match="trimmed share"):
         trimmed_extent(dense, share=0.5)
+    with pytest.raises(PointCloudError, match="empty"):
+        trimmed_extent(np.zeros((0, 3)))
+    with pytest.raises(PointCloudError):
+        trimmed_extent(np.vstack([dense, [[np.nan, 0.0, 0.0]]]))
 
 
 @pytest.mark.parametrize("method", ["tiqf", "icp"])

@@ -142,9 +142,11 @@ def trimmed_extent(points: np.ndarray, share: float = MODEL_BOX_TRIM_SHARE) -> n
     reconstruction can leave a handful of points well outside the object, which would widen
     the model's box and so shrink its scale along that axis; on a dense surface sample the
     trimmed box is within a fraction of a percent of the full one. An axis the trimmed box
-    flattens (nearly all points on one plane) keeps its full extent."""
+    flattens (nearly all points on one plane) keeps its full extent. Raises PointCloudError
+    for an empty, misshapen or non-finite cloud."""
     if not 0.0 <= share < 0.5:
         raise ConfigError(f"trimmed share must be in [0, 0.5), got {share!r}")
+    points = as_points(points, "model point cloud")
     full = aabb_extent(points)
     low, high = np.quantile(points, [share, 1.0 - share], axis=0)
     trimmed = high - low
