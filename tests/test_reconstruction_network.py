@@ -144,3 +144,31 @@ def test_repulsion_pushes_crowded_points_apart():
     assert float(repulsion(stepped, 0.03)) < float(repulsion(crowded.detach(), 0.03))
     spacing = [float(torch.cdist(c[0].detach(), c[0].detach()).topk(2, largest=False).values[:, 1].mean()) for c in (crowded, stepped)]
     assert spacing[1] > spacing[0]
+
+
+def test_a_category_conditioned_network_starts_as_the_unconditioned_one_and_then_tells_categories_apart():
+    from dataclasses import replace
+
+    torch.manual_seed(0)
+    plain = ActorNet(NetworkConfig.tiny()).eval()
+    conditioned = ActorNet(replace(NetworkConfig.tiny(), category_count=2)).eval()
+    missing, unexpected = conditioned.load_state_dict(plain.state_dict(), strict=False)
+    assert missing == ["category_embedding.weight"] and not unexpected
+    x = torch.rand(3, 40, 3)
+    with torch.no_grad():
+        reference = plain(x)
+        for codes in (None, torch.tensor([0, 1, 2])):  # zero vectors: the same answer for every code
+            assert torch.equal(conditioned(x, codes), reference)
+        conditioned.category_embedding.weight[1:].normal_()
+        told = conditioned(x, torch.tensor([1, 2, 0]))
+    assert not torch.allclose(told[0], reference[0]) and not torch.allclose(told[1], reference[1])
+    assert torch.equal(told[2], reference[2])  # code 0 (unknown) keeps its zero vector
+    assert NetworkConfig.from_dict(conditioned.config.to_dict()).category_count == 2
+    assert NetworkConfig.from_dict({k: v for k, v in plain.config.to_dict().items()
+                                    if k != "category_count"}).category_count == 0  # files from before
+    with pytest.raises(ValueError, match="not conditioned"):
+        plain(x, torch.tensor([1, 1, 1]))
+    with pytest.raises(ValueError, match="category codes"):
+        conditioned(x, torch.tensor([1, 1]))
+    with pytest.raises(ValueError, match="category_count"):
+        replace(NetworkConfig.tiny(), category_count=-1)

@@ -25,7 +25,8 @@ from actor_drake.reconstruction.dataset import (
     train_and_validation_clouds,
 )
 from actor_drake.reconstruction.network import ActorNet, NetworkConfig
-from actor_drake.reconstruction.train import TrainConfig, bn_momentum_at, export_weights, learning_rate_at, train
+from actor_drake.reconstruction.train import (TrainConfig, bn_momentum_at, category_codes, export_weights, learning_rate_at,
+                                              train)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -248,6 +249,8 @@ def test_two_gloo_processes_end_with_identical_weights(tmp_path):
     (["--tactile-top-only", "0.2", "0.6", "0.3"], "--tactile-top-only needs"),
     (["--tactile-patches", "1.5"], "--tactile-patches needs"),
     (["--tactile-patches", "nan"], "--tactile-patches"),
+    (["--category-dropout", "0.5"], "--category-dropout needs --category-conditioning"),
+    (["--category-conditioning", "--category-dropout", "1.5"], "--category-dropout needs 0 <= SHARE <= 1"),
 ])
 def test_train_cli_rejects_bad_arguments(tmp_path, capsys, arguments, message):
     assert cli_main(["train", "--out", str(tmp_path / "run")] + arguments) == 2
@@ -359,3 +362,48 @@ def test_a_fresh_run_can_start_from_exported_weights_and_validate_on_held_out_fa
     validation = [json.loads(line) for line in (tmp_path / "b" / "metrics.jsonl").read_text().splitlines()
                   if json.loads(line)["kind"] == "val"][-1]
     assert set(validation["held_out_families"]["chamfer_m"]) == {"cylinder", "cone"}
+
+
+def test_category_codes_are_index_plus_one_with_the_dropout_share_unknown_and_none_unconditioned():
+    conditioned = replace(TINY, network=replace(NetworkConfig.tiny(), category_count=3))
+    indices = np.array([0, 1, 2, 2] * 50)
+    np.testing.assert_array_equal(category_codes(indices, replace(conditioned, category_dropout=0.0),
+                                                 np.random.default_rng(0)), indices + 1)
+    assert not category_codes(indices, replace(conditioned, category_dropout=1.0), np.random.default_rng(0)).any()
+    codes = category_codes(indices, replace(conditioned, category_dropout=0.25), np.random.default_rng(0))
+    assert 0.15 < np.mean(codes == 0) < 0.35 and np.all((codes == 0) | (codes == indices + 1))
+    rng = np.random.default_rng(0)
+    assert category_codes(indices, TINY, rng) is None
+    assert rng.random() == np.random.default_rng(0).random()  # an unconditioned run's batches are untouched
+
+
+def test_a_conditioned_run_starts_from_unconditioned_weights_and_reconstruct_tells_it_the_category(tmp_path):
+    from actor_drake.errors import ConfigError, WeightsError
+    from actor_drake.reconstruction.inference import reconstruct
+    from actor_drake.reconstruction.train import save_weights
+
+    data = replace(TINY_DATA, categories=("can", "cup"))
+    plain = replace(TINY, dataset=data)
+    train(plain, tmp_path / "a", factory=primitive_factory, cache_dir=tmp_path / "cache", progress=False)
+    export_weights(tmp_path / "a" / "checkpoint.pt", tmp_path / "a.pt", factory=primitive_factory,
+                   cache_dir=tmp_path / "cache")
+    conditioned = replace(plain, init_weights=str(tmp_path / "a.pt"), steps=4,
+                          network=replace(NetworkConfig.tiny(), category_count=2))
+    result = train(conditioned, tmp_path / "b", factory=primitive_factory, cache_dir=tmp_path / "cache",
+                   progress=False)
+    vectors = result.model.category_embedding.weight.detach()
+    assert vectors[1:].abs().sum(dim=1).min() > 0  # both categories' vectors learned from zero
+    export_weights(tmp_path / "b" / "checkpoint.pt", tmp_path / "b.pt", factory=primitive_factory,
+                   cache_dir=tmp_path / "cache")
+    angle = np.random.default_rng(0).uniform(0, 2 * np.pi, 60)
+    cloud = np.c_[0.03 * np.cos(angle), 0.03 * np.sin(angle), np.linspace(0.01, 0.1, 60)]
+    answers = {c: reconstruct(cloud, c, weights=tmp_path / "b.pt", snap=False, merge=False)
+               for c in ("can", "cup", None)}
+    assert not np.allclose(answers["can"], answers["cup"]) and not np.allclose(answers["can"], answers[None])
+    with pytest.raises(ConfigError, match="different network config"):
+        train(replace(conditioned, network=replace(NetworkConfig.tiny(), category_count=2, fc_width=64)),
+              tmp_path / "c", factory=primitive_factory, cache_dir=tmp_path / "cache", progress=False)
+    net = ActorNet(replace(NetworkConfig.tiny(), category_count=2))
+    save_weights(net, tmp_path / "bad.pt", categories=("can",))
+    with pytest.raises(WeightsError, match="conditioned on 2 categories names 1"):
+        reconstruct(cloud, weights=tmp_path / "bad.pt")

@@ -46,6 +46,12 @@ def register(subparsers) -> None:
                         help="add W x alpha x sliced 1-Wasserstein distance (even coverage; default 0: the paper's loss)")
     parser.add_argument("--repulsion-weight", type=float, default=None, metavar="W",
                         help="add W x PU-Net repulsion (default 0: the paper's loss)")
+    parser.add_argument("--category-conditioning", action="store_true",
+                        help="tell the network each sample's category (a learned vector per category; not the "
+                             "paper's: it is not told)")
+    parser.add_argument("--category-dropout", type=finite_float, default=None, metavar="SHARE",
+                        help="with --category-conditioning, show this share of samples as of unknown category "
+                             "(default 0.25)")
     parser.add_argument("--init-weights", default=None, metavar="PATH",
                         help="start a fresh run from this weights file instead of a random initialisation")
     parser.add_argument("--batch-size", type=int, default=None)
@@ -127,6 +133,15 @@ def _config_from_args(args: argparse.Namespace):
                  "repulsion_weight": args.repulsion_weight, "init_weights": args.init_weights}
     config = replace(config, dataset=dataset, device=args.device,
                      **{k: v for k, v in overrides.items() if v is not None})
+    if args.category_dropout is not None:
+        if not args.category_conditioning:
+            raise ConfigError("--category-dropout needs --category-conditioning")
+        if not 0 <= args.category_dropout <= 1:
+            raise ConfigError(f"--category-dropout needs 0 <= SHARE <= 1, got {args.category_dropout}")
+        config = replace(config, category_dropout=args.category_dropout)
+    if args.category_conditioning:
+        config = replace(config, network=replace(config.network,
+                                                 category_count=len(config.dataset.resolved_categories())))
     for name in ("steps", "batch_size", "bn_decay_steps", "num_threads"):
         if getattr(config, name) < 1:
             raise ConfigError(f"--{name.replace('_', '-')} must be positive, got {getattr(config, name)}")

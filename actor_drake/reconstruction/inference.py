@@ -63,8 +63,12 @@ def _load_cached(path: str, mtime_ns: int) -> LoadedModel:
         raise WeightsError(f"cannot load reconstruction weights {path}: {type(error).__name__}: "
                            f"{str(error).splitlines()[0] if str(error) else ''}") from error
     net.eval()
+    categories = payload.get("categories")
+    if config.category_count and len(categories or ()) != config.category_count:
+        raise WeightsError(f"cannot load reconstruction weights {path}: a network conditioned on "
+                           f"{config.category_count} categories names {len(categories or ())}")
     dataset = ((payload.get("train_config") or {}).get("dataset") or {})
-    return LoadedModel(net, payload.get("categories"), Path(path), payload.get("step"),
+    return LoadedModel(net, categories, Path(path), payload.get("step"),
                        bool(dataset.get("floor_normalization", False)))
 
 
@@ -119,7 +123,8 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     ``floor_z_m`` (the table top, z = 0 in a scene); None means the lowest input point,
     right for a cloud that reaches the object's bottom, not for a tactile one. ``category`` is checked against the
     categories the weights were trained on; the shipped model is one network for all
-    categories, so it does not otherwise change the result. A cloud of more than
+    categories, so it does not otherwise change the result (a network trained with
+    ``actor-drake train --category-conditioning`` is told it; None is "unknown" to it). A cloud of more than
     :data:`MAX_INPUT_POINTS` is voxel-grid subsampled (with an InputWarning). ``merge``
     (default :data:`MERGE_INPUT`): the measured input points replace the output points they
     are matched to (:func:`merge_input`; the cloud keeps 2048 points; an input of more than
@@ -157,8 +162,12 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     turned = [seen] if turns == 1 else [(seen - axis) @ rotation.T + axis for rotation in rotations]
     normalizations = [UnitCubeNormalization.fit(q, floor_z_m=floor) for q in turned]
     x = torch.as_tensor(np.stack([n.apply(q) for n, q in zip(normalizations, turned)]), dtype=torch.float32)
+    codes = None
+    if model.net.config.category_count:  # a conditioned network is told the category when it is known
+        code = model.categories.index(category) + 1 if category is not None else 0
+        codes = torch.full((len(x),), code, dtype=torch.long)
     with torch.no_grad():
-        y = model.net(x).double().numpy()
+        y = model.net(x, codes).double().numpy()
     if not np.all(np.isfinite(y)):
         raise WeightsError(f"weights {model.path} produced non-finite points")
     answers = [n.invert(answer) for n, answer in zip(normalizations, y)]

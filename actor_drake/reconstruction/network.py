@@ -53,6 +53,10 @@ class NetworkConfig:
     decoder_kernel: int = 4
     #: Points produced: decoder_start_length * 2 ** len(decoder_channels).
     n_out: int = 2048
+    #: Object categories the network is told about (not the paper's; 0: the paper's network,
+    #: which is not told). A learned vector per category, code ``c + 1`` for the ``c``-th
+    #: training category and 0 for "unknown", is added to the global feature before the decoder.
+    category_count: int = 0
 
     def __post_init__(self):
         object.__setattr__(self, "encoder_channels", tuple(int(c) for c in self.encoder_channels))
@@ -65,6 +69,8 @@ class NetworkConfig:
             raise ValueError("decoder_kernel must be even (stride 2 doubling)")
         if self.decoder_start_length * 2 ** len(self.decoder_channels) != self.n_out:
             raise ValueError("decoder_start_length * 2**len(decoder_channels) must equal n_out")
+        if self.category_count < 0:
+            raise ValueError("category_count must not be negative")
 
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
@@ -160,11 +166,26 @@ class ActorNet(nn.Module):
         with torch.no_grad():  # start with a small cloud at the unit cube's centre
             self.decoder.upsample[-1].weight.mul_(0.1)
             self.decoder.upsample[-1].bias.fill_(0.5)
+        if self.config.category_count:
+            # Zero vectors: a conditioned network started from unconditioned weights answers
+            # as they do until training moves them.
+            self.category_embedding = nn.Embedding(self.config.category_count + 1, self.config.encoder_channels[-1])
+            nn.init.zeros_(self.category_embedding.weight)
 
-    def forward(self, points: torch.Tensor) -> torch.Tensor:
+    def forward(self, points: torch.Tensor, category_codes: torch.Tensor | None = None) -> torch.Tensor:
+        """``category_codes`` ``(B,)``: 0 for unknown, ``c + 1`` for training category ``c``;
+        None is unknown for every sample. Only a conditioned network takes them."""
         if points.dim() != 3 or points.shape[-1] != 3:
             raise ValueError(f"expected (B, N, 3) points, got {tuple(points.shape)}")
         feature = self.encoder(points.transpose(1, 2))
+        if category_codes is not None and not self.config.category_count:
+            raise ValueError("this network is not conditioned on the category")
+        if self.config.category_count:
+            if category_codes is None:
+                category_codes = torch.zeros(len(points), dtype=torch.long, device=points.device)
+            if category_codes.shape != (len(points),):
+                raise ValueError(f"expected ({len(points)},) category codes, got {tuple(category_codes.shape)}")
+            feature = feature + self.category_embedding(category_codes)
         return self.decoder(feature).transpose(1, 2)
 
 

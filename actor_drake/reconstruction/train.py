@@ -34,7 +34,7 @@ import queue
 import threading
 import time
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -107,6 +107,9 @@ class TrainConfig:
     checkpoint_every_s: float = 180.0
     #: Training batches averaged into the BN running statistics at export.
     recalibration_batches: int = 200
+    #: With a category-conditioned network (``network.category_count``), the share of training
+    #: samples shown as of unknown category (code 0), so that one network serves both.
+    category_dropout: float = 0.25
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
@@ -148,6 +151,21 @@ class TrainResult:
     def summary(self) -> dict:
         return {"step": self.step, "elapsed_s": round(self.elapsed_s, 1), "best_val_chamfer_m": self.best_chamfer_m,
                 "val": self.val, "world_size": self.world_size}
+
+
+def category_codes(category_indices: np.ndarray, config: TrainConfig, rng: np.random.Generator):
+    """The network's category codes for training samples of the given category indices:
+    ``index + 1``, or 0 (unknown) for a ``category_dropout`` share of them; None for an
+    unconditioned network (and then ``rng`` is not drawn from)."""
+    if not config.network.category_count:
+        return None
+    codes = np.asarray(category_indices, dtype=np.int64) + 1
+    codes[rng.random(len(codes)) < config.category_dropout] = 0
+    return codes
+
+
+def _as_codes(codes, device: str):
+    return None if codes is None else torch.as_tensor(codes, dtype=torch.long, device=device)
 
 
 def learning_rate_at(step: int, config: TrainConfig) -> float:
@@ -247,7 +265,8 @@ class _BatchStream:
     def _make(self, step: int):
         rng = np.random.default_rng([self._config.seed, self._rank, step])
         indices = rng.choice(self._shard, size=self._config.batch_size, replace=True)
-        return make_batch(self._clouds, indices, self._config.dataset, rng)
+        inputs, targets, extents = make_batch(self._clouds, indices, self._config.dataset, rng)
+        return inputs, targets, extents, category_codes(self._clouds.category[indices], self._config, rng)
 
     def _produce(self, step: int) -> None:
         while not self._stop.is_set():
@@ -287,7 +306,8 @@ def validation_batches(clouds: CloudSet, config: DatasetConfig, n_points: int = 
 @torch.no_grad()
 def validate(model: torch.nn.Module, val, categories, device: str, chunk: int = 32) -> dict:
     """Mean Chamfer distance in metres per category (and overall, and tactile-only) on a
-    fixed validation set from :func:`validation_batches`."""
+    fixed validation set from :func:`validation_batches` (a category-conditioned network is
+    told each input's category)."""
     from actor_drake.reconstruction.losses import chamfer_kdtree
 
     inputs, targets, extents, category, tactile = val
@@ -297,7 +317,8 @@ def validate(model: torch.nn.Module, val, categories, device: str, chunk: int = 
     for start in range(0, len(inputs), chunk):
         x = torch.as_tensor(inputs[start:start + chunk], device=device)
         y = torch.as_tensor(targets[start:start + chunk], device=device)
-        values.append(chamfer_kdtree(model(x), y).cpu().numpy())
+        codes = category[start:start + chunk] + 1 if model.config.category_count else None
+        values.append(chamfer_kdtree(model(x, _as_codes(codes, device)), y).cpu().numpy())
     model.train(was_training)
     chamfer_m = np.concatenate(values) * extents
     result = {"chamfer_m": {name: float(chamfer_m[category == i].mean()) for i, name in enumerate(categories)
@@ -396,11 +417,12 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
         from actor_drake.reconstruction.inference import load_model
 
         initial = load_model(config.init_weights)
-        if initial.net.config != config.network:
-            from actor_drake.errors import ConfigError
-
+        # An unconditioned file may start a conditioned run: its category vectors start at zero.
+        widened = (not initial.net.config.category_count and
+                   replace(initial.net.config, category_count=config.network.category_count) == config.network)
+        if initial.net.config != config.network and not widened:
             raise ConfigError(f"{config.init_weights} has a different network config")
-        model.load_state_dict(initial.net.state_dict())
+        model.load_state_dict(initial.net.state_dict(), strict=not widened)
     if dist_info.is_main:
         write_text(out_dir / "config.json", json.dumps(config.to_dict(), indent=2))
 
@@ -432,13 +454,13 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
     last_val: dict = {}
     try:
         while step < config.steps:
-            inputs, targets, _ = stream.next()
+            inputs, targets, _, codes = stream.next()
             set_batch_norm_momentum(model, bn_momentum_at(step, config))
             for group in optimiser.param_groups:
                 group["lr"] = learning_rate_at(step, config)
             x = torch.as_tensor(inputs, device=device)
             y = torch.as_tensor(targets, device=device)
-            terms = training_loss(net(x), y, config, step)
+            terms = training_loss(net(x, _as_codes(codes, device)), y, config, step)
             optimiser.zero_grad(set_to_none=True)
             terms["total"].backward()
             optimiser.step()
@@ -501,7 +523,8 @@ def recalibrate_batch_norm(model: torch.nn.Module, clouds: CloudSet, config: Tra
     for _ in range(n_batches):
         indices = rng.choice(len(clouds), size=config.batch_size)
         inputs, _, _ = make_batch(clouds, indices, config.dataset, rng)
-        model(torch.as_tensor(inputs, device=device))
+        codes = category_codes(clouds.category[indices], config, rng)
+        model(torch.as_tensor(inputs, device=device), _as_codes(codes, device))
     model.eval()
 
 
