@@ -251,6 +251,8 @@ def test_two_gloo_processes_end_with_identical_weights(tmp_path):
     (["--tactile-patches", "nan"], "--tactile-patches"),
     (["--category-dropout", "0.5"], "--category-dropout needs --category-conditioning"),
     (["--category-conditioning", "--category-dropout", "1.5"], "--category-dropout needs 0 <= SHARE <= 1"),
+    (["--category-lr-factor", "10"], "--category-lr-factor needs --category-conditioning"),
+    (["--category-conditioning", "--category-lr-factor", "0"], "--category-lr-factor must be positive"),
 ])
 def test_train_cli_rejects_bad_arguments(tmp_path, capsys, arguments, message):
     assert cli_main(["train", "--out", str(tmp_path / "run")] + arguments) == 2
@@ -393,6 +395,9 @@ def test_a_conditioned_run_starts_from_unconditioned_weights_and_reconstruct_tel
                    progress=False)
     vectors = result.model.category_embedding.weight.detach()
     assert vectors[1:].abs().sum(dim=1).min() > 0  # both categories' vectors learned from zero
+    slow = train(replace(conditioned, category_lr_factor=1.0), tmp_path / "slow", factory=primitive_factory,
+                 cache_dir=tmp_path / "cache", progress=False).model.category_embedding.weight.detach()
+    assert vectors.abs().max() > 5 * slow.abs().max()  # the vectors' own, higher learning rate
     export_weights(tmp_path / "b" / "checkpoint.pt", tmp_path / "b.pt", factory=primitive_factory,
                    cache_dir=tmp_path / "cache")
     angle = np.random.default_rng(0).uniform(0, 2 * np.pi, 60)

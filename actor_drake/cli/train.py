@@ -52,6 +52,9 @@ def register(subparsers) -> None:
     parser.add_argument("--category-dropout", type=finite_float, default=None, metavar="SHARE",
                         help="with --category-conditioning, show this share of samples as of unknown category "
                              "(default 0.25)")
+    parser.add_argument("--category-lr-factor", type=finite_float, default=None, metavar="F",
+                        help="with --category-conditioning, the category vectors learn at F times the rate "
+                             "(default 20: they start at zero)")
     parser.add_argument("--init-weights", default=None, metavar="PATH",
                         help="start a fresh run from this weights file instead of a random initialisation")
     parser.add_argument("--batch-size", type=int, default=None)
@@ -139,6 +142,12 @@ def _config_from_args(args: argparse.Namespace):
         if not 0 <= args.category_dropout <= 1:
             raise ConfigError(f"--category-dropout needs 0 <= SHARE <= 1, got {args.category_dropout}")
         config = replace(config, category_dropout=args.category_dropout)
+    if args.category_lr_factor is not None:
+        if not args.category_conditioning:
+            raise ConfigError("--category-lr-factor needs --category-conditioning")
+        if not args.category_lr_factor > 0:
+            raise ConfigError(f"--category-lr-factor must be positive, got {args.category_lr_factor}")
+        config = replace(config, category_lr_factor=args.category_lr_factor)
     if args.category_conditioning:
         config = replace(config, network=replace(config.network,
                                                  category_count=len(config.dataset.resolved_categories())))

@@ -110,6 +110,10 @@ class TrainConfig:
     #: With a category-conditioned network (``network.category_count``), the share of training
     #: samples shown as of unknown category (code 0), so that one network serves both.
     category_dropout: float = 0.25
+    #: The category vectors' learning rate over the rest's: they start at zero and have to
+    #: reach the scale of the global feature (components of several units; at 1e-4 they had
+    #: reached a hundredth of its variation between inputs after 4000 steps).
+    category_lr_factor: float = 20.0
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
@@ -162,6 +166,17 @@ def category_codes(category_indices: np.ndarray, config: TrainConfig, rng: np.ra
     codes = np.asarray(category_indices, dtype=np.int64) + 1
     codes[rng.random(len(codes)) < config.category_dropout] = 0
     return codes
+
+
+def parameter_groups(model: torch.nn.Module, config: TrainConfig) -> list[dict]:
+    """The optimiser's parameter groups, each with its ``lr_factor`` over the schedule's rate:
+    the category vectors of a conditioned network (``category_lr_factor``) apart from the rest."""
+    vectors = [p for name, p in model.named_parameters() if name.startswith("category_embedding.")]
+    rest = [p for name, p in model.named_parameters() if not name.startswith("category_embedding.")]
+    groups = [{"params": rest, "lr_factor": 1.0}]
+    if vectors:
+        groups.append({"params": vectors, "lr_factor": config.category_lr_factor})
+    return groups
 
 
 def _as_codes(codes, device: str):
@@ -402,7 +417,7 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
     val_family = validation_batches(family_clouds, config.dataset) if family_clouds is not None else None
 
     model = ActorNet(config.network).to(device)
-    optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate, betas=config.adam_betas)
+    optimiser = torch.optim.Adam(parameter_groups(model, config), lr=config.learning_rate, betas=config.adam_betas)
     step, elapsed_s, best = 0, 0.0, float("inf")
     if state is not None:
         try:
@@ -457,7 +472,7 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
             inputs, targets, _, codes = stream.next()
             set_batch_norm_momentum(model, bn_momentum_at(step, config))
             for group in optimiser.param_groups:
-                group["lr"] = learning_rate_at(step, config)
+                group["lr"] = learning_rate_at(step, config) * group.get("lr_factor", 1.0)  # none in older checkpoints
             x = torch.as_tensor(inputs, device=device)
             y = torch.as_tensor(targets, device=device)
             terms = training_loss(net(x, _as_codes(codes, device)), y, config, step)
