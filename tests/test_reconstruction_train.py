@@ -412,3 +412,15 @@ def test_a_conditioned_run_starts_from_unconditioned_weights_and_reconstruct_tel
     save_weights(net, tmp_path / "bad.pt", categories=("can",))
     with pytest.raises(WeightsError, match="conditioned on 2 categories names 1"):
         reconstruct(cloud, weights=tmp_path / "bad.pt")
+
+
+def test_a_resumed_conditioned_run_equals_an_uninterrupted_one(tmp_path):
+    conditioned = replace(TINY, network=replace(NetworkConfig.tiny(), category_count=2), category_lr_factor=5.0)
+    straight = train(conditioned, tmp_path / "a", factory=primitive_factory, cache_dir=tmp_path / "cache",
+                     progress=False)
+    train(replace(conditioned, steps=3), tmp_path / "b", factory=primitive_factory, cache_dir=tmp_path / "cache",
+          progress=False)
+    resumed = train(conditioned, tmp_path / "b", resume=True, factory=primitive_factory,
+                    cache_dir=tmp_path / "cache", progress=False)
+    for (name, a), b in zip(straight.model.state_dict().items(), resumed.model.state_dict().values()):
+        assert torch.equal(a, b), name
