@@ -111,8 +111,8 @@ class TrainConfig:
     #: samples shown as of unknown category (code 0), so that one network serves both.
     category_dropout: float = 0.25
     #: The category vectors' learning rate over the rest's: they start at zero and have to
-    #: reach the scale of the global feature (components of several units; at 1e-4 they had
-    #: reached a hundredth of its variation between inputs after 4000 steps).
+    #: reach the scale of the global feature's spread between inputs, which at the base rate
+    #: they had not approached after 4000 steps.
     category_lr_factor: float = 20.0
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
