@@ -278,7 +278,10 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         f"(format `{payload.get('format')}`), sha256 `{sha[:16]}...`",
         f"- Loaded by `actor_drake.reconstruction.inference.load_model` (default path; override with "
         f"`ACTOR_DRAKE_WEIGHTS`); trained on categories {', '.join(categories)} (one network for all, "
-        f"not conditioned on the category).",
+        + (f"told the category: a learned vector per category added to the global feature, code 0 'unknown' "
+           f"shown for {100 * config.category_dropout:.0f} % of the training samples; `reconstruct(points, "
+           f"category)` passes it, None is unknown)." if net_config.category_count else
+           "not conditioned on the category)."),
         "",
         "## Architecture",
         f"ActorNet, {count_parameters(ActorNet(net_config)) / 1e6:.2f} M parameters, input `(B, N, 3)` in the",
@@ -352,6 +355,8 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         + (f" --tactile-top-only {data.tactile_top_only_fraction:g} {data.tactile_top_only_floor_range[0]:g} "
            f"{data.tactile_top_only_floor_range[1]:g}" if data.tactile_top_only_fraction else "")
         + (f" --tactile-patches {data.tactile_patch_fraction:g}" if data.tactile_patch_fraction else "")
+        + (f" --category-conditioning --category-dropout {config.category_dropout:g} --category-lr-factor "
+           f"{config.category_lr_factor:g}" if net_config.category_count else "")
         + f" --export {weights}` (`bash scripts/train_shipped_weights.sh` runs every phase).",
         f"- Adam (beta1 {config.adam_betas[0]}, beta2 {config.adam_betas[1]}), loss {loss} against the full "
         f"{data.n_points}-point cloud, learning rate {config.learning_rate:g}{drops}, BN decay (TF convention) "

@@ -55,3 +55,28 @@ def test_a_card_without_a_benchmark_or_a_bad_bench_file_is_a_one_line_error(tmp_
         err = capsys.readouterr().err.strip()
         assert stop.value.code == 2 and len(err.splitlines()) == 1 and needle in err
     assert card.read_text() == "# Card\n\nno training here\n"
+
+
+def test_the_card_says_whether_the_network_is_told_the_category_and_gives_the_flag(tmp_path):
+    from dataclasses import replace
+
+    from actor_drake.reconstruction.dataset import DatasetConfig, primitive_factory
+    from actor_drake.reconstruction.network import NetworkConfig
+    from actor_drake.reconstruction.train import TrainConfig, export_weights, train
+
+    data = DatasetConfig(categories=("can", "cup"), train_instances_per_category=2, val_instances_per_category=1,
+                         n_points=256)
+    plain = TrainConfig(steps=2, batch_size=2, log_every_steps=1, val_every_steps=2, prefetch_batches=1,
+                        recalibration_batches=1, network=NetworkConfig.tiny(), dataset=data)
+    validation = {"chamfer_m": {"can": 0.01, "cup": 0.02}, "chamfer_m_mean": 0.015, "chamfer_m_tactile": 0.015}
+    texts = {}
+    for name, config in (("plain", plain),
+                         ("told", replace(plain, network=replace(NetworkConfig.tiny(), category_count=2)))):
+        train(config, tmp_path / name, factory=primitive_factory, cache_dir=tmp_path / "cache", progress=False)
+        export_weights(tmp_path / name / "checkpoint.pt", tmp_path / f"{name}.pt", factory=primitive_factory,
+                       cache_dir=tmp_path / "cache")
+        texts[name] = _generator().card(tmp_path / name, tmp_path / f"{name}.pt", _bench(), validation,
+                                        {"can": 0.001, "bottle_1": 0.001}, earlier=(10, 1.0, "before"))
+    assert "not conditioned on the category" in texts["plain"] and "--category-conditioning" not in texts["plain"]
+    assert "told the category" in texts["told"] and "not conditioned" not in texts["told"]
+    assert "--category-conditioning --category-dropout 0.25 --category-lr-factor 20" in texts["told"]
