@@ -14,6 +14,8 @@ and training throughput.
         # --explored also the category-level pose error each file's reconstruction leads to
     python -m benchmarks.bench_reconstruction --snap-ab [--family-instances 4] [--explored DIR]
         # reconstruct without and with its snap onto the measured points, beside the hull
+    python -m benchmarks.bench_reconstruction --category-ab [--family-instances 4] [--explored DIR]
+        # a category-conditioned file not told the category (None) against told it, beside the hull
     python -m benchmarks.bench_reconstruction --quick --canonical-aspect
         # every table with ACTOR run with the canonicalisation and four yaw hypotheses
 
@@ -185,7 +187,8 @@ def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: 
 #: The A/B tables: two runs of ACTOR (as ``reconstruct`` returns, the input merged) on the same
 #: clouds beside the hull. ``--aspect-ab``: as shipped against the aspect canonicalisation with
 #: ``ASPECT_YAW_HYPOTHESES`` yaw hypotheses; ``--snap-ab``: without and with the snap;
-#: ``--weights-ab FILE``: the weights against FILE's.
+#: ``--weights-ab FILE``: the weights against FILE's; ``--category-ab``: not told the category
+#: against told it.
 ASPECT_YAW_HYPOTHESES = 4
 
 
@@ -209,6 +212,16 @@ def snap_runs(weights=None) -> dict:
         return lambda sparse, category: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, snap=snap)
 
     return {"no snap": run(False), "snap": run(True)}
+
+
+def category_runs(weights=None) -> dict:
+    """The runs of ``--category-ab``: ``unknown`` (``reconstruct(points, None)``, as the CLI runs
+    without ``--category``) and ``told`` (the object's category), both as ``reconstruct`` runs
+    by default."""
+    from actor_drake.reconstruction.inference import reconstruct
+
+    return {"unknown": lambda sparse, category: reconstruct(sparse, None, weights=weights, floor_z_m=0.0),
+            "told": lambda sparse, category: reconstruct(sparse, category, weights=weights, floor_z_m=0.0)}
 
 
 def weights_runs(weights, candidate) -> dict:
@@ -513,6 +526,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--snap-ab", action="store_true",
                         help="only ACTOR without and with the snap onto the measured points' planes (both merge), "
                              "beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
+    parser.add_argument("--category-ab", action="store_true",
+                        help="only ACTOR with --weights (default: shipped, which must be category-conditioned) not "
+                             "told the category against told it, beside the hull (3 clouds per object and reach "
+                             "unless --clouds; approximate EMD)")
     parser.add_argument("--weights-ab", default=None, metavar="FILE",
                         help="only ACTOR with --weights (default: shipped) against FILE's weights, beside the hull "
                              "(3 clouds per object and reach unless --clouds; approximate EMD)")
@@ -520,19 +537,26 @@ def main(argv: list[str] | None = None) -> dict:
                         help=f"run ACTOR with the aspect canonicalisation and {ASPECT_YAW_HYPOTHESES} yaw hypotheses "
                              "in every table (default: as reconstruct runs by default)")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
-    if sum(map(bool, (args.aspect_ab, args.weights_ab, args.snap_ab))) > 1:
-        parser.error("give one of --aspect-ab, --weights-ab, --snap-ab")
+    comparisons = (args.aspect_ab, args.weights_ab, args.snap_ab, args.category_ab)
+    if sum(map(bool, comparisons)) > 1:
+        parser.error("give one of --aspect-ab, --weights-ab, --snap-ab, --category-ab")
     from actor_drake.errors import ActorError
     from actor_drake.reconstruction.inference import load_model
 
     for path in (args.weights, args.weights_ab):
         try:
-            load_model(path)  # a missing or unreadable file is named now, not after minutes of clouds
+            model = load_model(path)  # a missing or unreadable file is named now, not after minutes of clouds
         except ActorError as error:
             import sys
 
             print(f"bench_reconstruction: error: {error}", file=sys.stderr)
             raise SystemExit(2) from None
+        if args.category_ab and path is args.weights and not model.net.config.category_count:
+            import sys
+
+            print(f"bench_reconstruction: error: --category-ab needs a category-conditioned weights file; "
+                  f"{path or 'the shipped file'} is not told the category", file=sys.stderr)
+            raise SystemExit(2)
     if args.explored is not None:
         from benchmarks.explored_clouds import load
 
@@ -544,8 +568,12 @@ def main(argv: list[str] | None = None) -> dict:
             raise SystemExit(2)
     n_clouds = args.clouds or (2 if args.quick else 5)
     exact_emd = not args.quick
-    if args.aspect_ab or args.weights_ab or args.snap_ab:
-        if args.snap_ab:
+    if any(comparisons):
+        if args.category_ab:
+            runs = category_runs(args.weights)
+            description = (f"ACTOR (+input) with {args.weights or 'the shipped weights'} not told the category "
+                           "(unknown) and told it")
+        elif args.snap_ab:
             runs = snap_runs(args.weights)
             description = "ACTOR (+input) without and with the snap onto the measured points' planes"
         elif args.aspect_ab:

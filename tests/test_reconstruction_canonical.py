@@ -186,6 +186,40 @@ def test_the_snap_ab_runs_reconstruct_without_and_with_the_snap(tiny_weights):
     assert chamfer(runs["no snap"](sparse, category), truth) != chamfer(runs["snap"](sparse, category), truth)
 
 
+def test_the_category_ab_runs_a_conditioned_file_unknown_and_told_and_refuses_an_unconditioned_one(
+        tmp_path, tiny_weights, capsys):
+    from dataclasses import replace
+
+    import torch
+
+    from actor_drake.metrics import chamfer
+    from actor_drake.objects import CATEGORIES
+    from actor_drake.reconstruction.inference import reconstruct
+    from actor_drake.reconstruction.network import ActorNet, NetworkConfig
+    from actor_drake.reconstruction.train import save_weights
+    from benchmarks.bench_reconstruction import benchmark_clouds, category_runs, main
+
+    torch.manual_seed(0)
+    net = ActorNet(replace(NetworkConfig.tiny(), category_count=len(CATEGORIES)))
+    with torch.no_grad():
+        net.category_embedding.weight.normal_(0.0, 1.0)
+        net(torch.rand(8, 50, 3))
+    path = tmp_path / "told.pt"
+    save_weights(net.eval(), path, categories=tuple(CATEGORIES))
+    runs = category_runs(path)
+    assert list(runs) == ["unknown", "told"]
+    name, category, _, _, _, truth, sparse = next(benchmark_clouds(1, 0, ("test",), ("robot",), 1))
+    assert chamfer(runs["told"](sparse, category), truth) == chamfer(
+        reconstruct(sparse, category, weights=path, floor_z_m=0.0), truth)
+    assert chamfer(runs["unknown"](sparse, category), truth) == chamfer(
+        reconstruct(sparse, None, weights=path, floor_z_m=0.0), truth)
+    assert chamfer(runs["unknown"](sparse, category), truth) != chamfer(runs["told"](sparse, category), truth)
+    with pytest.raises(SystemExit) as stop:
+        main(["--category-ab", "--weights", str(tiny_weights)])
+    err = capsys.readouterr().err.strip()
+    assert stop.value.code == 2 and len(err.splitlines()) == 1 and "not told the category" in err
+
+
 def test_the_benchmark_names_a_missing_weights_file_in_one_line(capsys):
     from benchmarks.bench_reconstruction import main
 
