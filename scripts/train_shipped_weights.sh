@@ -5,7 +5,7 @@
 #
 #   scripts/train_shipped_weights.sh            # train from scratch into runs/
 #
-# Four phases:
+# Five phases:
 #   1. steps 0-10000 (runs/actor_net): the parametric generator only, 200 instances per
 #      category; inputs normalised by their own box, tactile-like inputs from 4 mm up;
 #      learning rate 1e-3, dropped to 1e-4 at step 8000 (with a constant 1e-3 the loss rose
@@ -27,11 +27,17 @@
 #      covering only the top of the object (above 30 to 60 % of its height), as NBT's clouds of
 #      the wine glass do. Chosen over phase 3's file because it scored better in every group of
 #      `benchmarks reconstruction` (test objects and held-out families, each reach, explored clouds).
+#      Exported as runs/actor_net_toponly/phase4.pt (the weights shipped up to version 0.2.2).
+#   5. a fresh run (runs/actor_net_categories) started from phase 4's weights, told the category
+#      (--category-conditioning: a learned vector per category, zero at the start, at 20 times the
+#      learning rate; a quarter of the samples shown as "unknown"), phase 4's data at 600
+#      instances per category, seed 3: 10400 steps at 1e-4, then 4000 at 1e-5. Chosen over phase
+#      4's file and six other fine-tunes by the reconstruction benchmark (see the README's Results).
 # The paper's schedule (TrainConfig's defaults: 1e-4 constant, BN over 2e5 steps) would take
 # about 20 h here. Batches are generated from the seed (seed, rank, step): the run is
 # deterministic on one thread, and an interrupted phase continues with --resume (running
-# this script again resumes phase 3).
-# Environment: RUN (phases 1-2), RUN3 (phase 3), RUN4 (phase 4), OUT (weights file), PYTHON_BIN
+# this script again resumes the phase it stopped in).
+# Environment: RUN (phases 1-2), RUN3 (phase 3), RUN4 (phase 4), RUN5 (phase 5), OUT (weights file), PYTHON_BIN
 # (venv bin), STEPS3 (phase 3's steps).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,6 +47,7 @@ RUN3=${RUN3:-runs/actor_net_families}
 OUT=${OUT:-models/reconstruction/actor_net.pt}
 BIN=${PYTHON_BIN:-.venv/bin}
 RUN4=${RUN4:-runs/actor_net_toponly}
+RUN5=${RUN5:-runs/actor_net_categories}
 STEPS3=${STEPS3:-9500}  # phase 3 stopped at 9500; its schedule runs to 12000
 export OMP_NUM_THREADS=1
 SCHEDULE=(--lr 1e-3 --lr-drop-at 8000 --bn-decay-steps 8000 --seed 0 --threads 1 --no-progress)
@@ -55,13 +62,24 @@ rate halved to 1e-4 at step 1350 (the EMD was far below GPIS's while the validat
 phase 2's, so the weight was lowered twice). Phase 3 ran to step 9500 of its 12000-step schedule, over three \
 sessions, each resuming its checkpoint; its periodic validation Chamfer (every 500 steps) was 9.57 mm at \
 step 2000 and 8.88 mm at step 9500 on the instance split, the lowest of the run, and 11.31 and 10.29 mm on the \
-held-out families; it was shipped at step 9500 (phase3.pt). Phase 4 (this card's run) is a fresh run from \
+held-out families; it was shipped at step 9500 (phase3.pt). Phase 4 is a fresh run from \
 phase 3's weights, 5000 steps at 1e-4 with a quarter of the tactile-like inputs covering only the top 40 to 70 % \
 of the object, in one session while the machine ran episodes beside it; on the run's validation sets (which \
 hold such inputs too) phase 3's file scored 9.18 mm on the instance split and 10.78 mm on the held-out \
 families, phase 4's 8.75 and 10.13 (both exported, recalibrated BN), and it scored better than phase 3's in \
 every group of the reconstruction benchmark (the quick protocol: 2 clouds, approximate EMD), the explore \
 job's clouds most (10.37 against 12.60 mm)."
+NOTE5="Phase 5 (this card's run) is a fresh run from phase 4's weights (runs/actor_net_toponly/phase4.pt, \
+shipped up to version 0.2.2) that tells the network the category: a learned vector per category added to the \
+global feature, zero at the start (so the run first answers as phase 4 does), learned at 20 times the base rate \
+(at the base rate a first, stopped run's vectors were still about a hundredth of the feature's spread between \
+inputs after 4000 steps), a quarter of the samples shown as unknown (code 0, what reconstruct passes for no \
+category); phase 4's data at 600 instances per category; 10400 steps at 1e-4, then 4000 at 1e-5 (the run was \
+measured at step 10400, then resumed with the drop, which equals one run with both). It was chosen among seven \
+fine-tunes of phase 4 (scale augmentation 0.9-1.1 or 0.7-1.4, contact-patch inputs, with and without the \
+category, with and without the drop) by the reconstruction benchmark on the test objects, the held-out families \
+and the explore job's clouds, so those figures favour it; against phase 4's file it is lower in mean Chamfer and \
+EMD in every group of the README's comparison (bench_reconstruction --weights-ab)."
 AB="Choice of the coverage term (a 400-step fine-tune of phase 2's weights per loss, learning rate 1e-4, 400 \
 instances per category, 96 validation inputs per split; EMD by the block-exact approximation; measured by the \
 logic of python -m benchmarks.tune_coverage_loss on an earlier version of the freeform generator, before the \
@@ -86,33 +104,45 @@ PHASE3=(--out "$RUN3" --lr 2e-4 --lr-drop-factor 0.5 --bn-decay-steps 2000 --see
         --instances-per-category 600 --family-val-instances-per-category 8 --scale-augmentation 0.9 1.1
         --max-tilt 0.05)
 step_of() { "$BIN/python" -c "import torch; print(torch.load('$RUN3/checkpoint.pt', weights_only=False)['step'])"; }
-if [[ ! -f "$RUN3/checkpoint.pt" ]]; then
-    "$BIN/actor-drake" train "${PHASE3[@]}" --steps 500 --sliced-wasserstein-weight 1.0 \
-        --init-weights "$RUN/phase2.pt"
-fi
-if (( $(step_of) < 1350 )); then
-    "$BIN/actor-drake" train "${PHASE3[@]}" --resume --steps 1350 --sliced-wasserstein-weight 0.5
-fi
 if [[ ! -f "$RUN3/phase3.pt" ]]; then
+    if [[ ! -f "$RUN3/checkpoint.pt" ]]; then
+        "$BIN/actor-drake" train "${PHASE3[@]}" --steps 500 --sliced-wasserstein-weight 1.0 \
+            --init-weights "$RUN/phase2.pt"
+    fi
+    if (( $(step_of) < 1350 )); then
+        "$BIN/actor-drake" train "${PHASE3[@]}" --resume --steps 1350 --sliced-wasserstein-weight 0.5
+    fi
     "$BIN/actor-drake" train "${PHASE3[@]}" --resume --steps "$STEPS3" --lr-drop-at 1350 8000 \
         --sliced-wasserstein-weight 0.25 --export "$RUN3/phase3.pt"
 fi
 
 PHASE4=(--out "$RUN4" --steps 5000 --lr 1e-4 --bn-decay-steps 1000 --seed 2 --threads 1 --no-progress
         --instances-per-category 600 --family-val-instances-per-category 8 --scale-augmentation 0.9 1.1
-        --max-tilt 0.05 --sliced-wasserstein-weight 0.25 --tactile-top-only 0.25 0.3 0.6 --export "$OUT")
-if [[ -f "$RUN4/checkpoint.pt" ]]; then
-    "$BIN/actor-drake" train "${PHASE4[@]}" --resume
+        --max-tilt 0.05 --sliced-wasserstein-weight 0.25 --tactile-top-only 0.25 0.3 0.6 --export "$RUN4/phase4.pt")
+if [[ ! -f "$RUN4/phase4.pt" ]]; then
+    if [[ -f "$RUN4/checkpoint.pt" ]]; then
+        "$BIN/actor-drake" train "${PHASE4[@]}" --resume
+    else
+        "$BIN/actor-drake" train "${PHASE4[@]}" --init-weights "$RUN3/phase3.pt"
+    fi
+fi
+
+PHASE5=(--out "$RUN5" --steps 14400 --lr 1e-4 --lr-drop-at 10400 --bn-decay-steps 1000 --seed 3 --threads 1
+        --no-progress --instances-per-category 600 --family-val-instances-per-category 8 --scale-augmentation 0.9 1.1
+        --max-tilt 0.05 --sliced-wasserstein-weight 0.25 --tactile-top-only 0.25 0.3 0.6 --category-conditioning
+        --export "$OUT")
+if [[ -f "$RUN5/checkpoint.pt" ]]; then
+    "$BIN/actor-drake" train "${PHASE5[@]}" --resume
 else
-    "$BIN/actor-drake" train "${PHASE4[@]}" --init-weights "$RUN3/phase3.pt"
+    "$BIN/actor-drake" train "${PHASE5[@]}" --init-weights "$RUN4/phase4.pt"
 fi
 
 # Robot-explored clouds (one NBT episode per object, seed 0; 1 to 3 min each).
 "$BIN/python" -m benchmarks.explored_clouds --out out/explored
-"$BIN/python" -m benchmarks.bench_reconstruction --clouds 3 --reaches robot base top --weights "$OUT" \
-    --explored out/explored --json "$RUN4/bench_reconstruction.json"
+"$BIN/python" -m benchmarks.bench_reconstruction --quick --reaches robot base top --weights "$OUT" \
+    --explored out/explored --json "$RUN5/bench_reconstruction.json"
 
-"$BIN/python" scripts/make_model_card.py --run "$RUN4" --weights "$OUT" \
-    --bench "$RUN4/bench_reconstruction.json" --out "$(dirname "$OUT")/MODEL_CARD.md" --note "$NOTE" \
-    --note "$AB" --note "$EXPLORED" --init-weights "$RUN3/phase3.pt" \
-    --earlier 25500 204 "phases 1 to 3 (see the note below): 16000 steps in 79 min on the parametric generator, then 9500 in 125 min on the generator families"
+"$BIN/python" scripts/make_model_card.py --run "$RUN5" --weights "$OUT" \
+    --bench "$RUN5/bench_reconstruction.json" --out "$(dirname "$OUT")/MODEL_CARD.md" --note "$NOTE" \
+    --note "$NOTE5" --note "$AB" --note "$EXPLORED" --init-weights "$RUN4/phase4.pt" \
+    --earlier 30500 280 "phases 1 to 4 (see the note below): 16000 steps in 79 min on the parametric generator, then 9500 in 125 min on the generator families and 5000 in 76 min with top-only inputs"

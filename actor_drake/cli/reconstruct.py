@@ -20,7 +20,9 @@ def register(subparsers) -> None:
     parser.add_argument("--out", required=True, metavar="OUT.ply", help="dense reconstruction (PLY)")
     parser.add_argument("--surface", metavar="MESH.ply", default=None, help="also write a surface mesh")
     parser.add_argument("--method", choices=RECONSTRUCTION_METHODS, default="actor")
-    parser.add_argument("--category", default=None, help="object category, if known")
+    parser.add_argument("--category", default=None,
+                        help="object category, if known (the shipped weights are told it; without one they run "
+                             "as 'unknown', a few per cent worse)")
     parser.add_argument("--weights", default=None, metavar="PATH", help="network weights (default: shipped)")
     parser.add_argument("--floor-z", type=finite_float, default=None, metavar="Z",
                         help="height (m) of the table the object rests on, in the cloud's frame; give it "
