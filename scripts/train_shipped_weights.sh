@@ -72,7 +72,7 @@ job's clouds most (10.37 against 12.60 mm)."
 NOTE5="Phase 5 (this card's run) is a fresh run from phase 4's weights (runs/actor_net_toponly/phase4.pt, \
 shipped up to version 0.2.2) that tells the network the category: a learned vector per category added to the \
 global feature, zero at the start (so the run first answers as phase 4 does), learned at 20 times the base rate \
-(at the base rate a first, stopped run's vectors were still about a hundredth of the feature's spread between \
+(at the base rate a first, stopped run's vectors were still small beside the feature's spread between \
 inputs after 4000 steps), a quarter of the samples shown as unknown (code 0, what reconstruct passes for no \
 category); phase 4's data at 600 instances per category; 10400 steps at 1e-4, then 4000 at 1e-5 (the run was \
 measured at step 10400, then resumed with the drop, which equals one run with both). It was chosen among seven \
