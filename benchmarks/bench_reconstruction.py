@@ -14,6 +14,8 @@ and training throughput.
         # --explored also the category-level pose error each file's reconstruction leads to
     python -m benchmarks.bench_reconstruction --snap-ab [--family-instances 4] [--explored DIR]
         # reconstruct without and with its snap onto the measured points, beside the hull
+    python -m benchmarks.bench_reconstruction --spread-ab [--family-instances 4] [--explored DIR]
+        # reconstruct without and with its even spread of the network's points, beside the hull
     python -m benchmarks.bench_reconstruction --category-ab [--family-instances 4] [--explored DIR]
         # a category-conditioned file not told the category (None) against told it, beside the hull
     python -m benchmarks.bench_reconstruction --quick --canonical-aspect
@@ -31,9 +33,10 @@ job's clouds are, where the others spread their points over the whole reachable 
 ACTOR is told the table's height (z = 0, as in a scene); GPIS gets the points (and estimates
 normals), as in the paper; the hull is sampled uniformly on its surface (2048 points); the
 input is scored as it is. ``actor`` is the network's output alone, ``actor+input`` what
-``reconstruct`` returns by default: the same output with its points near the measured ones
-snapped onto their planes (``inference.SNAP_TO_MEASURED``) and the input points swapped in
-for the output points they are matched to (``inference.MERGE_INPUT``).
+``reconstruct`` returns by default: the same output spread more evenly within its tangent
+planes (``inference.SPREAD_EVENLY``), its points near the measured ones snapped onto their
+planes (``inference.SNAP_TO_MEASURED``) and the input points swapped in for the output points
+they are matched to (``inference.MERGE_INPUT``).
 The paper reports 45 %, 23.5 % and 28 % lower CD, HD and EMD for ACTOR than for GPIS.
 """
 
@@ -122,7 +125,8 @@ def reconstructions(sparse: np.ndarray, category: str, weights, index: int,
     from actor_drake.reconstruction.inference import reconstruct
 
     options = dict(canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES) if canonical_aspect else {}
-    actor = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, merge=False, snap=False, **options)
+    actor = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, merge=False, snap=False,
+                        spread=False, **options)
     shipped = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, **options)
     return {"actor": actor, "actor+input": shipped, "gpis": gpis_reconstruct(sparse, seed=index),
             "hull": hull_reconstruct(sparse, seed=index), "input": input_reconstruct(sparse)}
@@ -212,6 +216,17 @@ def snap_runs(weights=None) -> dict:
         return lambda sparse, category: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, snap=snap)
 
     return {"no snap": run(False), "snap": run(True)}
+
+
+def spread_runs(weights=None) -> dict:
+    """The runs of ``--spread-ab``: ``no spread`` and ``spread`` (as shipped), both snapping and
+    merging the input."""
+    from actor_drake.reconstruction.inference import reconstruct
+
+    def run(spread):
+        return lambda sparse, category: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, spread=spread)
+
+    return {"no spread": run(False), "spread": run(True)}
 
 
 def category_runs(weights=None) -> dict:
@@ -526,6 +541,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--snap-ab", action="store_true",
                         help="only ACTOR without and with the snap onto the measured points' planes (both merge), "
                              "beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
+    parser.add_argument("--spread-ab", action="store_true",
+                        help="only ACTOR without and with the even spread of the network's points (both snap and "
+                             "merge), beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
     parser.add_argument("--category-ab", action="store_true",
                         help="only ACTOR with --weights (default: shipped, which must be category-conditioned) not "
                              "told the category against told it, beside the hull (3 clouds per object and reach "
@@ -537,9 +555,9 @@ def main(argv: list[str] | None = None) -> dict:
                         help=f"run ACTOR with the aspect canonicalisation and {ASPECT_YAW_HYPOTHESES} yaw hypotheses "
                              "in every table (default: as reconstruct runs by default)")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
-    comparisons = (args.aspect_ab, args.weights_ab, args.snap_ab, args.category_ab)
+    comparisons = (args.aspect_ab, args.weights_ab, args.snap_ab, args.spread_ab, args.category_ab)
     if sum(map(bool, comparisons)) > 1:
-        parser.error("give one of --aspect-ab, --weights-ab, --snap-ab, --category-ab")
+        parser.error("give one of --aspect-ab, --weights-ab, --snap-ab, --spread-ab, --category-ab")
     from actor_drake.errors import ActorError
     from actor_drake.reconstruction.inference import load_model
 
@@ -576,6 +594,9 @@ def main(argv: list[str] | None = None) -> dict:
         elif args.snap_ab:
             runs = snap_runs(args.weights)
             description = "ACTOR (+input) without and with the snap onto the measured points' planes"
+        elif args.spread_ab:
+            runs = spread_runs(args.weights)
+            description = "ACTOR (+input) without and with the even spread of the network's points"
         elif args.aspect_ab:
             runs = aspect_runs(args.weights)
             description = (f"ACTOR (+input) as shipped and with the aspect canonicalisation and "

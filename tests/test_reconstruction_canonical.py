@@ -187,6 +187,21 @@ def test_the_snap_ab_runs_reconstruct_without_and_with_the_snap(tiny_weights):
     assert chamfer(runs["no snap"](sparse, category), truth) != chamfer(runs["snap"](sparse, category), truth)
 
 
+def test_the_spread_ab_runs_reconstruct_without_and_with_the_spread(tiny_weights):
+    from actor_drake.metrics import chamfer
+    from actor_drake.reconstruction.inference import reconstruct
+    from benchmarks.bench_reconstruction import benchmark_clouds, spread_runs
+
+    runs = spread_runs(tiny_weights)
+    assert list(runs) == ["no spread", "spread"]
+    name, category, _, _, _, truth, sparse = next(benchmark_clouds(1, 0, ("test",), ("robot",), 1))
+    assert chamfer(runs["spread"](sparse, category), truth) == chamfer(
+        reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0), truth)
+    assert chamfer(runs["no spread"](sparse, category), truth) == chamfer(
+        reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0, spread=False), truth)
+    assert chamfer(runs["no spread"](sparse, category), truth) != chamfer(runs["spread"](sparse, category), truth)
+
+
 def test_the_category_ab_runs_a_conditioned_file_unknown_and_told_and_refuses_an_unconditioned_one(
         tmp_path, tiny_weights, capsys):
     from dataclasses import replace

@@ -1,9 +1,10 @@
-"""The snap of a dense reconstruction onto the planes of its measured points."""
+"""The refinements of a dense reconstruction: the even spread of its points within their
+tangent planes and the snap onto the planes of its measured points."""
 
 import numpy as np
 import pytest
 
-from actor_drake.reconstruction.refine import median_spacing_m, snap_to_measured
+from actor_drake.reconstruction.refine import median_spacing_m, smallest_eigenvectors, snap_to_measured, spread_evenly
 
 
 def _grid(spacing_m=0.01, n=6):
@@ -94,3 +95,91 @@ def test_bad_clouds_are_named_errors_not_nans(dense, measured, message):
 
     with pytest.raises(PointCloudError, match=message):
         snap_to_measured(dense, measured)
+
+
+def test_smallest_eigenvectors_agree_with_eigh_and_stay_in_the_eigenspace_when_it_is_not_unique():
+    rng = np.random.default_rng(5)
+    spread = rng.normal(size=(500, 12, 3)) * rng.uniform(0.001, 1.0, (500, 1, 3))
+    spread -= spread.mean(axis=1, keepdims=True)
+    matrices = np.swapaxes(spread, 1, 2) @ spread
+    expected = np.linalg.eigh(matrices)[1][:, :, 0]
+    np.testing.assert_allclose(np.abs(np.einsum("mi,mi->m", smallest_eigenvectors(matrices), expected)), 1.0,
+                               atol=1e-9)
+    repeated = np.array([np.eye(3), np.diag([1.0, 1.0, 2.0]), np.diag([2.0, 1.0, 1.0]), np.zeros((3, 3)),
+                         np.diag([0.0, 0.0, 1.0])])
+    vectors = smallest_eigenvectors(repeated)
+    np.testing.assert_allclose(np.linalg.norm(vectors, axis=1), 1.0)
+    smallest = np.linalg.eigvalsh(repeated)[:, 0]
+    np.testing.assert_allclose(np.einsum("mij,mj->mi", repeated, vectors), smallest[:, None] * vectors, atol=1e-12)
+
+
+def _clumped(rng, n=2048):
+    """A unit-square sample with half its points in a few tight clumps: the gaps a network leaves."""
+    centres = rng.uniform(0.1, 0.9, (12, 2))
+    clumps = centres[rng.integers(0, 12, n // 2)] + rng.normal(0.0, 0.02, (n // 2, 2))
+    return np.clip(np.vstack([rng.uniform(0.0, 1.0, (n - n // 2, 2)), clumps]), 0.0, 1.0)
+
+
+def test_the_spread_closes_the_gaps_of_a_clumped_sample_and_keeps_it_on_its_plane():
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(6)
+    flat = _clumped(rng)
+    tilt = np.linalg.qr(rng.normal(size=(3, 3)))[0]  # any plane, not only z = 0
+    dense = np.column_stack([flat, np.zeros(len(flat))]) @ tilt.T
+    spread = spread_evenly(dense)
+    np.testing.assert_allclose((spread @ tilt)[:, 2], 0.0, atol=1e-12)  # within the plane only
+    grid = np.column_stack([*(g.ravel() for g in np.meshgrid(*2 * [np.linspace(0.1, 0.9, 60)])), np.zeros(3600)])
+    gap = lambda cloud: cKDTree(cloud @ tilt).query(grid)[0].mean()  # noqa: E731  (the cover half of Chamfer)
+    assert gap(spread) < 0.92 * gap(dense)
+    spacing = lambda cloud: cKDTree(cloud).query(cloud, k=2)[0][:, 1]  # noqa: E731
+    assert spacing(spread).std() / spacing(spread).mean() < 0.9 * spacing(dense).std() / spacing(dense).mean()
+    moved = np.linalg.norm(spread - dense, axis=1)
+    assert moved.max() <= 2 * 0.5 * median_spacing_m(dense) + 1e-12  # two pushes of half a spacing at most
+
+
+def test_the_spread_keeps_a_curved_surface_and_covers_it_better():
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(7)
+    flat = _clumped(rng)
+    radius = 0.03
+    angle, height = 2 * np.pi * flat[:, 0], 0.1 * flat[:, 1]
+    dense = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), height])
+    spread = spread_evenly(dense)
+    off = np.abs(np.linalg.norm(spread[:, :2], axis=1) - radius)
+    # A step along the tangent leaves the surface by little (0.1 mm at most against 0.9 mm pushes).
+    assert off.max() < 0.2 * median_spacing_m(dense) and off.mean() < 0.02 * median_spacing_m(dense)
+    a, h = rng.uniform(0, 2 * np.pi, 20000), rng.uniform(0.01, 0.09, 20000)
+    truth = np.column_stack([radius * np.cos(a), radius * np.sin(a), h])
+    assert cKDTree(spread).query(truth)[0].mean() < 0.9 * cKDTree(dense).query(truth)[0].mean()
+
+
+@pytest.mark.parametrize("dense", [np.zeros((50, 3)), np.random.default_rng(8).normal(size=(6, 3))])
+def test_a_cloud_at_one_place_or_smaller_than_a_neighbourhood_is_returned_as_it_is(dense):
+    np.testing.assert_array_equal(spread_evenly(dense), dense)
+
+
+def test_the_spread_leaves_its_input_unchanged_and_names_bad_clouds():
+    from actor_drake.errors import PointCloudError
+
+    dense = np.random.default_rng(9).normal(size=(100, 3))
+    before = dense.copy()
+    spread_evenly(dense)
+    np.testing.assert_array_equal(dense, before)
+    with pytest.raises(PointCloudError, match="reconstruction has 4 point"):
+        spread_evenly(np.full((4, 3), np.nan))
+
+
+def test_reconstruct_spreads_the_network_points_before_the_snap_by_default(tiny_weights):
+    from actor_drake.reconstruction.inference import reconstruct
+
+    rng = np.random.default_rng(10)
+    angle, height = rng.uniform(0, 2 * np.pi, 50), rng.uniform(0.0, 0.1, 50)
+    sparse = np.column_stack([0.03 * np.cos(angle), 0.03 * np.sin(angle), height])
+    network = reconstruct(sparse, weights=tiny_weights, merge=False, snap=False, spread=False)
+    np.testing.assert_allclose(reconstruct(sparse, weights=tiny_weights, merge=False, snap=False),
+                               spread_evenly(network), atol=1e-12)
+    np.testing.assert_allclose(reconstruct(sparse, weights=tiny_weights, merge=False),
+                               snap_to_measured(spread_evenly(network), sparse), atol=1e-12)
+    assert not np.allclose(spread_evenly(network), network)

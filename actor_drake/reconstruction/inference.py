@@ -110,11 +110,15 @@ YAW_HYPOTHESES = 1
 #: Whether :func:`reconstruct` moves the output points near the measured ones onto the planes
 #: through their nearest measured points by default (:func:`refine.snap_to_measured`).
 SNAP_TO_MEASURED = True
+#: Whether :func:`reconstruct` spreads the network's points more evenly over the surface they
+#: sample, within their tangent planes, before the snap (:func:`refine.spread_evenly`).
+SPREAD_EVENLY = True
 
 
 def reconstruct(points, category: str | None = None, weights=None, floor_z_m: float | None = None,
                 merge: bool | None = None, canonical_aspect: bool | None = None,
-                yaw_hypotheses: int | None = None, snap: bool | None = None) -> np.ndarray:
+                yaw_hypotheses: int | None = None, snap: bool | None = None,
+                spread: bool | None = None) -> np.ndarray:
     """The network's dense reconstruction ``(2048, 3)`` of a sparse cloud ``(N, 3)`` (metres).
 
     The cloud is normalised into the unit cube by its own bounding box (as in training),
@@ -135,9 +139,12 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     mapped back (:class:`canonical.AspectCanonicalization`; a cloud from one side is left as it is).
     ``yaw_hypotheses`` (default :data:`YAW_HYPOTHESES`): the network sees that many turns of
     the cloud about z in one batch, and the answer with the smallest mean distance from the
-    input points to it is kept (:func:`canonical.input_fit_m`). ``snap`` (default
+    input points to it is kept (:func:`canonical.input_fit_m`). ``spread`` (default
+    :data:`SPREAD_EVENLY`): the network's points are pushed apart where they crowd, within
+    their tangent planes (:func:`refine.spread_evenly`). ``snap`` (default
     :data:`SNAP_TO_MEASURED`): output points near the measured ones are moved onto the plane
-    through their nearest measured points, before the merge (:func:`refine.snap_to_measured`). Raises
+    through their nearest measured points, after the spread and before the merge
+    (:func:`refine.snap_to_measured`). Raises
     PointCloudError for empty, non-finite, degenerate (collinear) or too small clouds and
     WeightsError for missing or unreadable weights, ConfigError for a ``yaw_hypotheses`` that
     is not a positive integer."""
@@ -176,6 +183,10 @@ def reconstruct(points, category: str | None = None, weights=None, floor_z_m: fl
     if canonical is not None:
         answers = [canonical.invert(answer) for answer in answers]
     dense = answers[0] if len(answers) == 1 else answers[int(np.argmin([input_fit_m(a, p) for a in answers]))]
+    if SPREAD_EVENLY if spread is None else spread:
+        from actor_drake.reconstruction.refine import spread_evenly
+
+        dense = spread_evenly(dense)
     if SNAP_TO_MEASURED if snap is None else snap:
         from actor_drake.reconstruction.refine import snap_to_measured
 

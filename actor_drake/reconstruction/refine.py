@@ -6,6 +6,12 @@ enough, the plane through the few nearest of them is a better local surface than
 so :func:`snap_to_measured` moves the output points near them onto that plane (along its
 normal only, so the output's spread over the surface is kept), and leaves the points far from
 any measurement, the part the prior has to supply, as they are.
+
+The network's points also crowd in places and leave gaps in others; a surface sampled evenly
+is closer to every part of the true one than a clumped sample of the same size (two random
+2048-point samples of the test detergent jug are 6.6 mm apart in Chamfer, an even one 5.8 mm
+from a random one). :func:`spread_evenly` pushes each point away from its crowded neighbours
+within its own tangent plane, so the shape stays and the gaps close.
 """
 
 from __future__ import annotations
@@ -67,4 +73,85 @@ def snap_to_measured(dense, measured, *, neighbours: int = SNAP_NEIGHBOURS,
     offset = np.einsum("mi,mi->m", dense - centre[which], normal[which])
     return dense - (weight * offset)[:, None] * normal[which]
 
-__all__ = ["MIN_PLANE_SPREAD", "SNAP_NEIGHBOURS", "SNAP_RADIUS_SPACINGS", "median_spacing_m", "snap_to_measured"]
+#: Nearest other points that give each point its tangent plane and push it.
+SPREAD_NEIGHBOURS = 10
+#: Pushes; each moves a point at most SPREAD_STEP_SPACINGS of the cloud's median spacing.
+SPREAD_ITERATIONS = 2
+SPREAD_STEP_SPACINGS = 0.5
+#: Neighbours push with the weight ``exp(-(d / r)^2)``, ``r`` this many median spacings.
+SPREAD_RADIUS_SPACINGS = 1.5
+
+
+def smallest_eigenvectors(matrices: np.ndarray) -> np.ndarray:
+    """Unit eigenvectors ``(M, 3)`` of the smallest eigenvalue of each symmetric ``(M, 3, 3)``
+    matrix, in closed form (a few times faster than ``numpy.linalg.eigh`` on many small
+    matrices): the eigenvalue from the trigonometric solution of the characteristic cubic,
+    the vector as the largest cross product of two rows of ``A - lambda I``. Where the
+    smallest eigenvalue is repeated (no unique direction) any unit vector of its eigenspace."""
+    a = np.asarray(matrices, dtype=np.float64)
+    q = np.trace(a, axis1=1, axis2=2) / 3.0
+    off = a[:, 0, 1] ** 2 + a[:, 0, 2] ** 2 + a[:, 1, 2] ** 2
+    diagonal = (a[:, 0, 0] - q) ** 2 + (a[:, 1, 1] - q) ** 2 + (a[:, 2, 2] - q) ** 2
+    p = np.sqrt((diagonal + 2.0 * off) / 6.0)
+    scaled = (a - q[:, None, None] * np.eye(3)) / np.where(p > 0.0, p, 1.0)[:, None, None]
+    phi = np.arccos(np.clip(np.linalg.det(scaled) / 2.0, -1.0, 1.0)) / 3.0
+    smallest = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    rows = a - smallest[:, None, None] * np.eye(3)
+    crosses = np.stack([np.cross(rows[:, 0], rows[:, 1]), np.cross(rows[:, 0], rows[:, 2]),
+                        np.cross(rows[:, 1], rows[:, 2])], axis=1)
+    lengths = np.linalg.norm(crosses, axis=2)
+    best = np.argmax(lengths, axis=1)
+    vector = crosses[np.arange(len(a)), best]
+    length = lengths[np.arange(len(a)), best]
+    # A repeated smallest eigenvalue leaves rank-1 rows (or none): a vector orthogonal to them.
+    degenerate = length <= 1e-12 * np.maximum(np.abs(a).max(axis=(1, 2)) ** 2, np.finfo(float).tiny)
+    if np.any(degenerate):
+        row = rows[degenerate][np.arange(np.count_nonzero(degenerate)),
+                               np.argmax(np.linalg.norm(rows[degenerate], axis=2), axis=1)]
+        helper = np.where(np.abs(row[:, :1]) < 0.9 * np.linalg.norm(row, axis=1, keepdims=True), [[1.0, 0, 0]],
+                          [[0.0, 1, 0]])
+        other = np.cross(row, helper)
+        other[np.linalg.norm(row, axis=1) == 0.0] = [0.0, 0.0, 1.0]
+        vector[degenerate], length[degenerate] = other, np.linalg.norm(other, axis=1)
+    return vector / length[:, None]
+
+
+def spread_evenly(dense, *, neighbours: int = SPREAD_NEIGHBOURS, iterations: int = SPREAD_ITERATIONS,
+                  step_spacings: float = SPREAD_STEP_SPACINGS,
+                  radius_spacings: float = SPREAD_RADIUS_SPACINGS) -> np.ndarray:
+    """``dense`` ``(M, 3)`` with its points spread more evenly over the surface they sample:
+    ``iterations`` times, each point moves away from the weighted mean of its ``neighbours``
+    nearest others (weights ``exp(-(d / r)^2)``, ``r`` ``radius_spacings`` times the cloud's
+    :func:`median_spacing_m`), within its tangent plane (the least-squares plane of those
+    neighbours, found once), by at most ``step_spacings`` median spacings. A new array; a
+    cloud of fewer than ``neighbours + 1`` points, or all at one place, is returned as it is.
+    Raises PointCloudError for a cloud that is empty, not ``(M, 3)`` or not finite."""
+    from scipy.spatial import cKDTree
+
+    from actor_drake.pointcloud import as_points
+
+    points = as_points(dense, "reconstruction").copy()
+    k = int(neighbours)
+    if len(points) <= k or iterations < 1:
+        return points
+    distances, indices = cKDTree(points).query(points, k=k + 1)
+    spacing = float(np.median(distances[:, 1]))
+    if spacing <= 0.0:
+        return points
+    others = indices[:, 1:]  # the same neighbours throughout: the points move a spacing or less
+    around = points[indices] - points[indices].mean(axis=1, keepdims=True)
+    normal = smallest_eigenvectors(np.swapaxes(around, 1, 2) @ around)
+    width2, largest = (radius_spacings * spacing) ** 2, step_spacings * spacing
+    for _ in range(int(iterations)):
+        away = points[:, None, :] - points[others]
+        weight = np.exp(-np.einsum("mki,mki->mk", away, away) / width2)
+        push = np.einsum("mk,mki->mi", weight, away) / np.maximum(weight.sum(axis=1), np.finfo(float).tiny)[:, None]
+        push -= np.einsum("mi,mi->m", push, normal)[:, None] * normal
+        length = np.linalg.norm(push, axis=1)
+        points += push * np.minimum(1.0, largest / np.maximum(length, np.finfo(float).tiny))[:, None]
+    return points
+
+
+__all__ = ["MIN_PLANE_SPREAD", "SNAP_NEIGHBOURS", "SNAP_RADIUS_SPACINGS", "SPREAD_ITERATIONS", "SPREAD_NEIGHBOURS",
+           "SPREAD_RADIUS_SPACINGS", "SPREAD_STEP_SPACINGS", "median_spacing_m", "smallest_eigenvectors",
+           "snap_to_measured", "spread_evenly"]
