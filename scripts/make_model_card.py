@@ -162,8 +162,8 @@ def benchmark_section(bench: dict, floor: dict, total_steps: int) -> list[str]:
         f"`python -m benchmarks.bench_reconstruction --json ...` (actor-drake {__version__}): tactile-like clouds (reachable surface above the "
         "given height, at random yaw); ACTOR is given the table's height, GPIS the points; the hull is sampled "
         "with 2048 points on its surface; `actor` is the network's output alone, `actor+input` what `reconstruct` "
-        "returns by default: that output with its points near the measured ones snapped onto their planes and the "
-        "input points swapped in for the output points they are matched to; metrics against 2048 surface points. CD floor = Chamfer between two "
+        "returns by default: that output spread more evenly within its tangent planes, its points near the measured "
+        "ones snapped onto their planes and the input points swapped in for the output points they are matched to; metrics against 2048 surface points. CD floor = Chamfer between two "
         "independent 2048-point samples of the true surface (a perfect reconstruction's score). Held-out family "
         "objects: one instance per category of the family no training draw comes from.",
         *_bench_tables(bench, floor),
@@ -185,7 +185,7 @@ def benchmark_section(bench: dict, floor: dict, total_steps: int) -> list[str]:
                          f"{PAPER_IMPROVEMENT_PERCENT[metric]:.1f} % |")
     merge = {group: (1 - e["overall"]["actor+input"]["chamfer"] / e["overall"]["actor"]["chamfer"],
                      1 - e["overall"]["actor+input"]["emd"] / e["overall"]["actor"]["emd"]) for group, e in groups.items()}
-    lines += ["", "**Refining the output with the input (the snap and the merge)** (`actor+input` against `actor`; "
+    lines += ["", "**Refining the output (the spread, the snap and the merge)** (`actor+input` against `actor`; "
               "CD, EMD lower by): "
               + "; ".join(f"{g} {100 * cd:.1f} %, {100 * em:.1f} %" for g, (cd, em) in merge.items()) + "."]
     latency, training = bench["summary"].get("latency", {}), bench["summary"].get("training", {})

@@ -7,11 +7,10 @@ so :func:`snap_to_measured` moves the output points near them onto that plane (a
 normal only, so the output's spread over the surface is kept), and leaves the points far from
 any measurement, the part the prior has to supply, as they are.
 
-The network's points also crowd in places and leave gaps in others; a surface sampled evenly
-is closer to every part of the true one than a clumped sample of the same size (two random
-2048-point samples of the test detergent jug are 6.6 mm apart in Chamfer, an even one 5.8 mm
-from a random one). :func:`spread_evenly` pushes each point away from its crowded neighbours
-within its own tangent plane, so the shape stays and the gaps close.
+The network's points also crowd in places and leave gaps in others; an even sample of a
+surface is closer to every part of it than a clumped (or a random) sample of the same size,
+so its Chamfer to the truth is lower. :func:`spread_evenly` pushes each point away from its
+crowded neighbours within its own tangent plane, so the shape stays and the gaps close.
 """
 
 from __future__ import annotations
