@@ -113,8 +113,8 @@ def test_the_options_follow_a_shift_of_the_cloud(tiny_weights):
 
 def test_the_shipped_weights_keep_an_oval_tin_to_its_height_only_with_the_canonicalisation():
     """The held-out oval tin (44 mm tall, 97 mm long) is squatter than any training can; as
-    shipped the network spreads a ninth of its points more than 5 mm above or below it (version
-    0.2.2's weights, a fifth); the canonicalisation keeps nearly all within."""
+    shipped the network (with the spread) puts an eighth of its points more than 5 mm above or
+    below it (version 0.2.2's weights, a fifth); the canonicalisation keeps nearly all within."""
     from benchmarks.bench_reconstruction import FAMILY_SEED_START, tactile_clouds
     from actor_drake.objects.families import make_family_object
 
