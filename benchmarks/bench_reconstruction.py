@@ -18,8 +18,8 @@ and training throughput.
         # reconstruct without and with its even spread of the network's points, beside the hull
     python -m benchmarks.bench_reconstruction --category-ab [--family-instances 4] [--explored DIR]
         # a category-conditioned file not told the category (None) against told it, beside the hull
-    python -m benchmarks.bench_reconstruction --quick --canonical-aspect
-        # every table with ACTOR run with the canonicalisation and four yaw hypotheses
+    python -m benchmarks.bench_reconstruction --quick --canonical-aspect [--yaw-hypotheses N]
+        # every table with ACTOR run with the canonicalisation and four (or N) yaw hypotheses
 
 Clouds (100 to 120 points, at a random yaw each) are tactile-like: voxel-grid subsampling of
 the surface a gripper reaches (not facing down, visible from outside) above a height:
@@ -117,14 +117,16 @@ def tactile_clouds(mesh, key: str, n_clouds: int, seed: int, reach_floor_m: floa
 
 
 def reconstructions(sparse: np.ndarray, category: str, weights, index: int,
-                    canonical_aspect: bool = False) -> dict[str, np.ndarray]:
+                    canonical_aspect: bool = False,
+                    yaw_hypotheses: int | None = None) -> dict[str, np.ndarray]:
     """Every method's dense cloud of one sparse cloud (metres); with ``canonical_aspect`` ACTOR
-    runs with the aspect canonicalisation and :data:`ASPECT_YAW_HYPOTHESES` yaw hypotheses."""
+    runs with the aspect canonicalisation and ``yaw_hypotheses`` (default
+    :data:`ASPECT_YAW_HYPOTHESES`) yaw hypotheses."""
     from actor_drake.reconstruction.baselines import hull_reconstruct, input_reconstruct
     from actor_drake.reconstruction.gpis import gpis_reconstruct
     from actor_drake.reconstruction.inference import reconstruct
 
-    options = dict(canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES) if canonical_aspect else {}
+    options = dict(canonical_aspect=True, yaw_hypotheses=yaw_hypotheses or ASPECT_YAW_HYPOTHESES) if canonical_aspect else {}
     actor = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, merge=False, snap=False,
                         spread=False, **options)
     shipped = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, **options)
@@ -146,10 +148,10 @@ def explored_clouds(directory, seed: int = 0):
 
 
 def _score(records: list, base: dict, sparse, truth, category, weights, index, exact_emd,
-           canonical_aspect: bool = False) -> None:
+           canonical_aspect: bool = False, yaw_hypotheses: int | None = None) -> None:
     from actor_drake.metrics import chamfer, emd, hausdorff
 
-    for method, dense in reconstructions(sparse, category, weights, index, canonical_aspect).items():
+    for method, dense in reconstructions(sparse, category, weights, index, canonical_aspect, yaw_hypotheses).items():
         records.append({**base, "category": category, "cloud": index, "method": method, "n_points": len(sparse),
                         "chamfer": chamfer(dense, truth), "hausdorff": hausdorff(dense, truth),
                         "emd": emd(dense, truth, exact=exact_emd)})
@@ -157,14 +159,14 @@ def _score(records: list, base: dict, sparse, truth, category, weights, index, e
 
 def evaluate(n_clouds: int = 5, exact_emd: bool = True, weights=None, seed: int = 0, sets=("test", "families"),
              reaches=tuple(REACH_FLOORS_M), family_instances: int = 1, explored=None,
-             canonical_aspect: bool = False) -> list[dict]:
+             canonical_aspect: bool = False, yaw_hypotheses: int | None = None) -> list[dict]:
     """One record per (object, reach, cloud, method) with the three metrics in metres; with
     ``explored`` (a directory of recorded episodes) also set ``explored``, reach ``robot``."""
     records = []
     for name, category, subset, reach, index, truth, sparse in benchmark_clouds(n_clouds, seed, sets, reaches,
                                                                                 family_instances, explored):
         _score(records, {"object": name, "set": subset, "reach": reach}, sparse, truth, category, weights, index,
-               exact_emd, canonical_aspect)
+               exact_emd, canonical_aspect, yaw_hypotheses)
     return records
 
 
@@ -196,8 +198,9 @@ def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: 
 ASPECT_YAW_HYPOTHESES = 4
 
 
-def aspect_runs(weights=None) -> dict:
-    """The runs of ``--aspect-ab``: ``as shipped`` and ``canonical``, functions of (sparse, category)."""
+def aspect_runs(weights=None, yaw_hypotheses: int = ASPECT_YAW_HYPOTHESES) -> dict:
+    """The runs of ``--aspect-ab``: ``as shipped`` and ``canonical`` (with ``yaw_hypotheses``
+    turns), functions of (sparse, category)."""
     from actor_drake.reconstruction.inference import reconstruct
 
     def run(**options):
@@ -205,7 +208,7 @@ def aspect_runs(weights=None) -> dict:
                                                     **options)
 
     return {"as shipped": run(canonical_aspect=False, yaw_hypotheses=1),
-            "canonical": run(canonical_aspect=True, yaw_hypotheses=ASPECT_YAW_HYPOTHESES)}
+            "canonical": run(canonical_aspect=True, yaw_hypotheses=yaw_hypotheses)}
 
 
 def snap_runs(weights=None) -> dict:
@@ -554,7 +557,15 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--canonical-aspect", action="store_true",
                         help=f"run ACTOR with the aspect canonicalisation and {ASPECT_YAW_HYPOTHESES} yaw hypotheses "
                              "in every table (default: as reconstruct runs by default)")
+    parser.add_argument("--yaw-hypotheses", type=int, default=None, metavar="N",
+                        help=f"the yaw hypotheses of --canonical-aspect and --aspect-ab (default "
+                             f"{ASPECT_YAW_HYPOTHESES})")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
+    if args.yaw_hypotheses is not None and not (args.canonical_aspect or args.aspect_ab):
+        parser.error("--yaw-hypotheses applies with --canonical-aspect or --aspect-ab only")
+    if args.yaw_hypotheses is not None and args.yaw_hypotheses < 1:
+        parser.error(f"--yaw-hypotheses must be a positive integer, got {args.yaw_hypotheses}")
+    yaws = args.yaw_hypotheses or ASPECT_YAW_HYPOTHESES
     comparisons = (args.aspect_ab, args.weights_ab, args.snap_ab, args.spread_ab, args.category_ab)
     if sum(map(bool, comparisons)) > 1:
         parser.error("give one of --aspect-ab, --weights-ab, --snap-ab, --spread-ab, --category-ab")
@@ -598,9 +609,9 @@ def main(argv: list[str] | None = None) -> dict:
             runs = spread_runs(args.weights)
             description = "ACTOR (+input) without and with the even spread of the network's points"
         elif args.aspect_ab:
-            runs = aspect_runs(args.weights)
+            runs = aspect_runs(args.weights, yaws)
             description = (f"ACTOR (+input) as shipped and with the aspect canonicalisation and "
-                           f"{ASPECT_YAW_HYPOTHESES} yaw hypotheses (canonical)")
+                           f"{yaws} yaw hypotheses (canonical)")
         else:
             runs = weights_runs(args.weights, args.weights_ab)
             description = (f"ACTOR (+input) with {args.weights or 'the shipped weights'} (reference) and "
@@ -627,12 +638,12 @@ def main(argv: list[str] | None = None) -> dict:
     start = time.perf_counter()
     records = evaluate(n_clouds, exact_emd, args.weights, sets=tuple(args.sets), reaches=tuple(args.reaches),
                        family_instances=args.family_instances, explored=args.explored,
-                       canonical_aspect=args.canonical_aspect)
+                       canonical_aspect=args.canonical_aspect, yaw_hypotheses=yaws)
     summary = summarize(records)
     n = len({(r["object"], r["reach"], r["cloud"]) for r in records})
     print(f"{n} tactile clouds ({n_clouds} per object and reach, 100-120 points) in "
           f"{time.perf_counter() - start:.0f} s" + (f"; ACTOR with the aspect canonicalisation and "
-                                                    f"{ASPECT_YAW_HYPOTHESES} yaw hypotheses" if args.canonical_aspect else ""))
+                                                    f"{yaws} yaw hypotheses" if args.canonical_aspect else ""))
     print_tables(summary, exact_emd)
     from actor_drake.reconstruction.inference import MERGE_INPUT
 
@@ -652,7 +663,8 @@ def main(argv: list[str] | None = None) -> dict:
         with open(args.json, "w") as stream:
             json.dump({"records": records, "summary": result, "n_clouds": n_clouds, "exact_emd": exact_emd,
                        "targets": targets, "targets_method": shipped,
-                       "canonical_aspect": args.canonical_aspect}, stream, indent=1)
+                       "canonical_aspect": args.canonical_aspect,
+                       "yaw_hypotheses": yaws if args.canonical_aspect else 1}, stream, indent=1)
     return result
 
 

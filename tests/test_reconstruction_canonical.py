@@ -296,3 +296,35 @@ def test_the_benchmark_names_an_explored_directory_without_episodes_in_one_line(
     assert stop.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no recorded explore episodes" in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--yaw-hypotheses", "2"], "applies with --canonical-aspect or --aspect-ab only"),
+    (["--canonical-aspect", "--yaw-hypotheses", "0"], "must be a positive integer, got 0"),
+])
+def test_the_benchmark_refuses_yaw_hypotheses_it_would_not_use_in_one_line(argv, message, capsys):
+    from benchmarks.bench_reconstruction import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_the_aspect_ab_and_the_tables_run_the_yaw_hypotheses_asked_for(tiny_weights, monkeypatch):
+    import benchmarks.bench_reconstruction as bench
+    from actor_drake.reconstruction import inference
+
+    seen = []
+    original = inference.reconstruct
+
+    def recording(*args, **kwargs):
+        seen.append((kwargs.get("canonical_aspect"), kwargs.get("yaw_hypotheses")))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(inference, "reconstruct", recording)
+    sparse = np.random.default_rng(11).normal(0.0, 0.03, (60, 3)) + [0.0, 0.0, 0.06]
+    bench.aspect_runs(tiny_weights, 2)["canonical"](sparse, "can")
+    bench.reconstructions(sparse, "can", tiny_weights, 0, canonical_aspect=True, yaw_hypotheses=3)
+    bench.reconstructions(sparse, "can", tiny_weights, 0, canonical_aspect=True)
+    assert seen == [(True, 2)] + 2 * [(True, 3)] + 2 * [(True, bench.ASPECT_YAW_HYPOTHESES)]
