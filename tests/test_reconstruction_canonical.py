@@ -172,34 +172,20 @@ def test_the_weights_ab_runs_both_files_on_the_same_clouds(tmp_path):
     assert all(a["chamfer"] == b["chamfer"] for a, b in zip(same[::3], same[1::3]))  # same file, same clouds
 
 
-def test_the_snap_ab_runs_reconstruct_without_and_with_the_snap(tiny_weights):
+@pytest.mark.parametrize("make_runs, step", [("snap_runs", "snap"), ("spread_runs", "spread")])
+def test_the_refinement_ab_runs_reconstruct_without_and_with_the_step(tiny_weights, make_runs, step):
+    import benchmarks.bench_reconstruction as bench
     from actor_drake.metrics import chamfer
     from actor_drake.reconstruction.inference import reconstruct
-    from benchmarks.bench_reconstruction import benchmark_clouds, snap_runs
 
-    runs = snap_runs(tiny_weights)
-    assert list(runs) == ["no snap", "snap"]
-    name, category, _, _, _, truth, sparse = next(benchmark_clouds(1, 0, ("test",), ("robot",), 1))
-    assert chamfer(runs["snap"](sparse, category), truth) == chamfer(
+    runs = getattr(bench, make_runs)(tiny_weights)
+    assert list(runs) == [f"no {step}", step]
+    name, category, _, _, _, truth, sparse = next(bench.benchmark_clouds(1, 0, ("test",), ("robot",), 1))
+    assert chamfer(runs[step](sparse, category), truth) == chamfer(
         reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0), truth)
-    assert chamfer(runs["no snap"](sparse, category), truth) == chamfer(
-        reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0, snap=False), truth)
-    assert chamfer(runs["no snap"](sparse, category), truth) != chamfer(runs["snap"](sparse, category), truth)
-
-
-def test_the_spread_ab_runs_reconstruct_without_and_with_the_spread(tiny_weights):
-    from actor_drake.metrics import chamfer
-    from actor_drake.reconstruction.inference import reconstruct
-    from benchmarks.bench_reconstruction import benchmark_clouds, spread_runs
-
-    runs = spread_runs(tiny_weights)
-    assert list(runs) == ["no spread", "spread"]
-    name, category, _, _, _, truth, sparse = next(benchmark_clouds(1, 0, ("test",), ("robot",), 1))
-    assert chamfer(runs["spread"](sparse, category), truth) == chamfer(
-        reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0), truth)
-    assert chamfer(runs["no spread"](sparse, category), truth) == chamfer(
-        reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0, spread=False), truth)
-    assert chamfer(runs["no spread"](sparse, category), truth) != chamfer(runs["spread"](sparse, category), truth)
+    assert chamfer(runs[f"no {step}"](sparse, category), truth) == chamfer(
+        reconstruct(sparse, category, weights=tiny_weights, floor_z_m=0.0, **{step: False}), truth)
+    assert chamfer(runs[f"no {step}"](sparse, category), truth) != chamfer(runs[step](sparse, category), truth)
 
 
 def test_the_category_ab_runs_a_conditioned_file_unknown_and_told_and_refuses_an_unconditioned_one(
