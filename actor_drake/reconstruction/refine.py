@@ -83,7 +83,7 @@ SPREAD_RADIUS_SPACINGS = 1.5
 
 def smallest_eigenvectors(matrices: np.ndarray) -> np.ndarray:
     """Unit eigenvectors ``(M, 3)`` of the smallest eigenvalue of each symmetric ``(M, 3, 3)``
-    matrix, in closed form (a few times faster than ``numpy.linalg.eigh`` on many small
+    matrix, in closed form (about twice as fast as ``numpy.linalg.eigh`` on thousands of small
     matrices): the eigenvalue from the trigonometric solution of the characteristic cubic,
     the vector as the largest cross product of two rows of ``A - lambda I``. Where the
     smallest eigenvalue is repeated (no unique direction) any unit vector of its eigenspace."""
@@ -120,10 +120,11 @@ def spread_evenly(dense, *, neighbours: int = SPREAD_NEIGHBOURS, iterations: int
                   radius_spacings: float = SPREAD_RADIUS_SPACINGS) -> np.ndarray:
     """``dense`` ``(M, 3)`` with its points spread more evenly over the surface they sample:
     ``iterations`` times, each point moves away from the weighted mean of its ``neighbours``
-    nearest others (weights ``exp(-(d / r)^2)``, ``r`` ``radius_spacings`` times the cloud's
-    :func:`median_spacing_m`), within its tangent plane (the least-squares plane of those
-    neighbours, found once), by at most ``step_spacings`` median spacings. A new array; a
-    cloud of fewer than ``neighbours + 1`` points, or all at one place, is returned as it is.
+    nearest others (weights ``exp(-(d / r)^2)``, ``r`` ``radius_spacings`` times the median
+    distance from a point to its nearest other), within its tangent plane (the least-squares
+    plane of those neighbours, found once), by at most ``step_spacings`` such spacings. A new
+    array; a cloud of fewer than ``neighbours + 1`` points, or with most of its points
+    repeated (a median spacing of 0), is returned as it is.
     Raises PointCloudError for a cloud that is empty, not ``(M, 3)`` or not finite."""
     from scipy.spatial import cKDTree
 
