@@ -526,6 +526,10 @@ def _print_latency(latency: dict) -> None:
           f"GPIS {1e3 * latency['gpis_s']:.0f} ms")
 
 
+#: What every A/B table scores, in the flags' help.
+AB_CLOUDS = " (3 clouds per object and reach unless --clouds; approximate EMD)"
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="2 clouds per object and approximate EMD")
@@ -540,20 +544,19 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--latency", action="store_true", help="only the inference latency")
     parser.add_argument("--aspect-ab", action="store_true",
                         help="only ACTOR as shipped and with the aspect canonicalisation and yaw hypotheses, "
-                             "beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
+                             "beside the hull" + AB_CLOUDS)
     parser.add_argument("--snap-ab", action="store_true",
                         help="only ACTOR without and with the snap onto the measured points' planes (both merge), "
-                             "beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
+                             "beside the hull" + AB_CLOUDS)
     parser.add_argument("--spread-ab", action="store_true",
                         help="only ACTOR without and with the even spread of the network's points (both snap and "
-                             "merge), beside the hull (3 clouds per object and reach unless --clouds; approximate EMD)")
+                             "merge), beside the hull" + AB_CLOUDS)
     parser.add_argument("--category-ab", action="store_true",
                         help="only ACTOR with --weights (default: shipped, which must be category-conditioned) not "
-                             "told the category against told it, beside the hull (3 clouds per object and reach "
-                             "unless --clouds; approximate EMD)")
+                             "told the category against told it, beside the hull" + AB_CLOUDS)
     parser.add_argument("--weights-ab", default=None, metavar="FILE",
                         help="only ACTOR with --weights (default: shipped) against FILE's weights, beside the hull "
-                             "(3 clouds per object and reach unless --clouds; approximate EMD)")
+                             + AB_CLOUDS.lstrip())
     parser.add_argument("--canonical-aspect", action="store_true",
                         help=f"run ACTOR with the aspect canonicalisation and {ASPECT_YAW_HYPOTHESES} yaw hypotheses "
                              "in every table (default: as reconstruct runs by default)")
