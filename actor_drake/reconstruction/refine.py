@@ -83,8 +83,8 @@ SPREAD_RADIUS_SPACINGS = 1.5
 
 def smallest_eigenvectors(matrices: np.ndarray) -> np.ndarray:
     """Unit eigenvectors ``(M, 3)`` of the smallest eigenvalue of each symmetric ``(M, 3, 3)``
-    matrix, in closed form (about twice as fast as ``numpy.linalg.eigh`` on thousands of small
-    matrices): the eigenvalue from the trigonometric solution of the characteristic cubic,
+    matrix, in closed form (faster than ``numpy.linalg.eigh`` on thousands of small matrices):
+    the eigenvalue from the trigonometric solution of the characteristic cubic,
     the vector as the largest cross product of two rows of ``A - lambda I``. Where the
     smallest eigenvalue is repeated (no unique direction) any unit vector of its eigenspace."""
     a = np.asarray(matrices, dtype=np.float64)
