@@ -435,30 +435,34 @@ INFERENCE_TARGET_S = 0.010
 
 def inference_latency_s(weights=None, repeats: int = 20) -> dict:
     """Median time of one ``reconstruct`` call on a 120-point cloud, of the network's
-    forward pass alone (the baseline: what is left is the call's own overhead), and of GPIS."""
+    forward pass alone (the baseline: what is left is the call's own overhead), of the two
+    refinements alone on the network's output (the spread, the snap), and of GPIS."""
     import torch
 
     from actor_drake.objects import make_test_object
     from actor_drake.pointcloud import sample_surface
     from actor_drake.reconstruction.gpis import gpis_reconstruct
     from actor_drake.reconstruction.inference import load_model, reconstruct
+    from actor_drake.reconstruction.refine import snap_to_measured, spread_evenly
 
     sparse = sample_surface(make_test_object("bottle_1"), 120, seed=0)
     reconstruct(sparse, weights=weights, floor_z_m=0.0)  # load and warm up
+    raw = reconstruct(sparse, weights=weights, floor_z_m=0.0, spread=False, snap=False, merge=False)
     net = load_model(weights).net
     x = torch.rand(1, len(sparse), 3)
-    timings, forward = [], []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        reconstruct(sparse, weights=weights, floor_z_m=0.0)
-        timings.append(time.perf_counter() - start)
-        with torch.no_grad():
-            start = time.perf_counter()
-            net(x)
-            forward.append(time.perf_counter() - start)
+    stages = {"actor": lambda: reconstruct(sparse, weights=weights, floor_z_m=0.0),
+              "forward": lambda: net(x), "spread": lambda: spread_evenly(raw),
+              "snap": lambda: snap_to_measured(raw, sparse)}
+    timings = {name: [] for name in stages}
+    with torch.no_grad():
+        for _ in range(repeats):  # interleaved, so a slow spell of the machine touches every stage
+            for name, stage in stages.items():
+                start = time.perf_counter()
+                stage()
+                timings[name].append(time.perf_counter() - start)
     start = time.perf_counter()
     gpis_reconstruct(sparse)
-    return {"actor_median_s": float(np.median(timings)), "forward_median_s": float(np.median(forward)),
+    return {**{f"{name}_median_s": float(np.median(t)) for name, t in timings.items()},
             "num_points": len(sparse), "threads": torch.get_num_threads(), "gpis_s": time.perf_counter() - start}
 
 
@@ -521,7 +525,8 @@ def print_tables(summary: dict, exact_emd: bool) -> None:
 def _print_latency(latency: dict) -> None:
     print(f"\ninference on the CPU ({latency['num_points']} points, {latency['threads']} torch thread(s)): "
           f"ACTOR {1e3 * latency['actor_median_s']:.1f} ms (median), of which the network's forward pass "
-          f"{1e3 * latency['forward_median_s']:.1f} ms; target {1e3 * INFERENCE_TARGET_S:.0f} ms: "
+          f"{1e3 * latency['forward_median_s']:.1f} ms, the spread {1e3 * latency['spread_median_s']:.1f} ms, the snap "
+          f"{1e3 * latency['snap_median_s']:.1f} ms; target {1e3 * INFERENCE_TARGET_S:.0f} ms: "
           f"{'MET' if latency['actor_median_s'] <= INFERENCE_TARGET_S else 'MISSED'}; "
           f"GPIS {1e3 * latency['gpis_s']:.0f} ms")
 

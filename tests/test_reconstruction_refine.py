@@ -4,7 +4,8 @@ tangent planes and the snap onto the planes of its measured points."""
 import numpy as np
 import pytest
 
-from actor_drake.reconstruction.refine import median_spacing_m, smallest_eigenvectors, snap_to_measured, spread_evenly
+from actor_drake.reconstruction.refine import (median_spacing_m, smallest_eigenvectors, snap_to_measured, spread_evenly,
+                                               symmetric_eigenvalues)
 
 
 def _grid(spacing_m=0.01, n=6):
@@ -112,6 +113,19 @@ def test_smallest_eigenvectors_agree_with_eigh_and_stay_in_the_eigenspace_when_i
     smallest = np.linalg.eigvalsh(repeated)[:, 0]
     np.testing.assert_allclose(np.einsum("mij,mj->mi", repeated, vectors), smallest[:, None] * vectors, atol=1e-12)
 
+
+
+def test_closed_form_eigenvalues_agree_with_eigvalsh_in_every_case():
+    rng = np.random.default_rng(6)
+    spread = rng.normal(size=(500, 12, 3)) * rng.uniform(0.001, 1.0, (500, 1, 3))
+    matrices = np.swapaxes(spread, 1, 2) @ spread
+    special = np.array([np.eye(3), np.diag([1.0, 1.0, 2.0]), np.diag([2.0, 1.0, 1.0]), np.zeros((3, 3)),
+                        np.diag([0.0, 0.0, 1.0]), np.diag([3.0, 1.0, 2.0])])
+    for batch in (matrices, special):
+        expected = np.linalg.eigvalsh(batch)
+        scale = np.abs(expected).max(axis=1, keepdims=True) + 1e-300
+        # arccos near +-1 keeps half the digits where eigenvalues repeat: 1e-7 of the largest.
+        np.testing.assert_allclose(symmetric_eigenvalues(batch) / scale, expected / scale, atol=1e-7)
 
 def _clumped(rng, n=2048):
     """A unit-square sample with half its points in a few tight clumps: the gaps a network leaves."""

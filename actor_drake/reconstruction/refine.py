@@ -57,15 +57,16 @@ def snap_to_measured(dense, measured, *, neighbours: int = SNAP_NEIGHBOURS,
     k = min(int(neighbours), len(measured))
     if k < 3 or radius <= 0.0:
         return dense.copy()
-    distances, indices = cKDTree(measured).query(dense, k=k)
+    distances, indices = cKDTree(measured).query(dense, k=k, workers=-1)
     # Neighbouring output points share their neighbourhoods: fit each distinct one once.
     neighbourhood = np.sort(indices, axis=1) @ (len(measured) ** np.arange(k - 1, -1, -1, dtype=np.int64))
     _, first, which = np.unique(neighbourhood, return_index=True, return_inverse=True)
-    near = measured[indices[first]]  # (distinct neighbourhoods, k, 3)
-    centre = near.mean(axis=1)
+    near = np.take(measured, indices[first], axis=0)  # (distinct neighbourhoods, k, 3)
+    centre = np.einsum("mki->mi", near) / k
     spread = near - centre[:, None, :]
-    eigenvalues, eigenvectors = np.linalg.eigh(np.swapaxes(spread, 1, 2) @ spread)
-    normal = eigenvectors[:, :, 0]  # the direction of least spread
+    covariance = np.swapaxes(spread, 1, 2) @ spread
+    eigenvalues = symmetric_eigenvalues(covariance)
+    normal = smallest_eigenvectors(covariance, smallest=eigenvalues[:, 0])  # the direction of least spread
     total = np.maximum(eigenvalues.sum(axis=1), np.finfo(float).tiny)
     spans_plane = (eigenvalues[:, 1] >= MIN_PLANE_SPREAD * total)[which]
     weight = np.where(spans_plane, np.exp(-(distances[:, 0] / radius) ** 2), 0.0)
@@ -81,12 +82,10 @@ SPREAD_STEP_SPACINGS = 0.5
 SPREAD_RADIUS_SPACINGS = 1.5
 
 
-def smallest_eigenvectors(matrices: np.ndarray) -> np.ndarray:
-    """Unit eigenvectors ``(M, 3)`` of the smallest eigenvalue of each symmetric ``(M, 3, 3)``
-    matrix, in closed form (faster than ``numpy.linalg.eigh`` on thousands of small matrices):
-    the eigenvalue from the trigonometric solution of the characteristic cubic,
-    the vector as the largest cross product of two rows of ``A - lambda I``. Where the
-    smallest eigenvalue is repeated (no unique direction) any unit vector of its eigenspace."""
+def symmetric_eigenvalues(matrices: np.ndarray) -> np.ndarray:
+    """The eigenvalues ``(M, 3)``, ascending, of each symmetric ``(M, 3, 3)`` matrix, in closed
+    form (the trigonometric solution of the characteristic cubic; NumPy's batched ``eigh``
+    costs more on many small matrices)."""
     a = np.asarray(matrices, dtype=np.float64)
     q = np.trace(a, axis1=1, axis2=2) / 3.0
     off = a[:, 0, 1] ** 2 + a[:, 0, 2] ** 2 + a[:, 1, 2] ** 2
@@ -94,7 +93,20 @@ def smallest_eigenvectors(matrices: np.ndarray) -> np.ndarray:
     p = np.sqrt((diagonal + 2.0 * off) / 6.0)
     scaled = (a - q[:, None, None] * np.eye(3)) / np.where(p > 0.0, p, 1.0)[:, None, None]
     phi = np.arccos(np.clip(np.linalg.det(scaled) / 2.0, -1.0, 1.0)) / 3.0
+    largest = q + 2.0 * p * np.cos(phi)
     smallest = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    return np.stack([smallest, 3.0 * q - largest - smallest, largest], axis=1)
+
+
+def smallest_eigenvectors(matrices: np.ndarray, *, smallest: np.ndarray | None = None) -> np.ndarray:
+    """Unit eigenvectors ``(M, 3)`` of the smallest eigenvalue of each symmetric ``(M, 3, 3)``
+    matrix, in closed form: the eigenvalue from :func:`symmetric_eigenvalues` (or ``smallest``,
+    ``(M,)``, where the caller has it), the vector as the largest cross product of two rows of
+    ``A - lambda I``. Where the smallest eigenvalue is repeated (no unique direction) any
+    unit vector of its eigenspace."""
+    a = np.asarray(matrices, dtype=np.float64)
+    if smallest is None:
+        smallest = symmetric_eigenvalues(a)[:, 0]
     rows = a - smallest[:, None, None] * np.eye(3)
     crosses = np.stack([np.cross(rows[:, 0], rows[:, 1]), np.cross(rows[:, 0], rows[:, 2]),
                         np.cross(rows[:, 1], rows[:, 2])], axis=1)
@@ -134,16 +146,18 @@ def spread_evenly(dense, *, neighbours: int = SPREAD_NEIGHBOURS, iterations: int
     k = int(neighbours)
     if len(points) <= k or iterations < 1:
         return points
-    distances, indices = cKDTree(points).query(points, k=k + 1)
+    distances, indices = cKDTree(points).query(points, k=k + 1, workers=-1)
     spacing = float(np.median(distances[:, 1]))
     if spacing <= 0.0:
         return points
     others = indices[:, 1:]  # the same neighbours throughout: the points move a spacing or less
-    around = points[indices] - points[indices].mean(axis=1, keepdims=True)
+    # np.take and a summing einsum: several times faster than fancy indexing and .mean here.
+    near = np.take(points, indices, axis=0)
+    around = near - np.einsum("mki->mi", near)[:, None, :] / (k + 1)
     normal = smallest_eigenvectors(np.swapaxes(around, 1, 2) @ around)
     width2, largest = (radius_spacings * spacing) ** 2, step_spacings * spacing
     for _ in range(int(iterations)):
-        away = points[:, None, :] - points[others]
+        away = points[:, None, :] - np.take(points, others, axis=0)
         weight = np.exp(-np.einsum("mki,mki->mk", away, away) / width2)
         push = np.einsum("mk,mki->mi", weight, away) / np.maximum(weight.sum(axis=1), np.finfo(float).tiny)[:, None]
         push -= np.einsum("mi,mi->m", push, normal)[:, None] * normal
@@ -153,5 +167,5 @@ def spread_evenly(dense, *, neighbours: int = SPREAD_NEIGHBOURS, iterations: int
 
 
 __all__ = ["MIN_PLANE_SPREAD", "SNAP_NEIGHBOURS", "SNAP_RADIUS_SPACINGS", "SPREAD_ITERATIONS", "SPREAD_NEIGHBOURS",
-           "SPREAD_RADIUS_SPACINGS", "SPREAD_STEP_SPACINGS", "median_spacing_m", "smallest_eigenvectors",
+           "SPREAD_RADIUS_SPACINGS", "SPREAD_STEP_SPACINGS", "median_spacing_m", "smallest_eigenvectors", "symmetric_eigenvalues",
            "snap_to_measured", "spread_evenly"]
