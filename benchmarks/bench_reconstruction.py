@@ -7,8 +7,8 @@ and training throughput.
                                                    # took 33 min on the busy 2-core machine)
     python -m benchmarks.bench_reconstruction --quick [--json out.json] [--weights PATH]
     python -m benchmarks.bench_reconstruction --latency     # the inference time alone
-    python -m benchmarks.bench_reconstruction --aspect-ab [--family-instances 4] [--explored DIR]
-        # ACTOR with and without the aspect canonicalisation, beside the hull (no GPIS)
+    python -m benchmarks.bench_reconstruction --aspect-ab [--yaw-hypotheses N] [--explored DIR]
+        # ACTOR without and with the aspect canonicalisation (as shipped), beside the hull (no GPIS)
     python -m benchmarks.bench_reconstruction --weights-ab CANDIDATE.pt [--family-instances 4] [--explored DIR]
         # the shipped weights against a candidate file on the same clouds, beside the hull; with
         # --explored also the category-level pose error each file's reconstruction leads to
@@ -18,8 +18,8 @@ and training throughput.
         # reconstruct without and with its even spread of the network's points, beside the hull
     python -m benchmarks.bench_reconstruction --category-ab [--family-instances 4] [--explored DIR]
         # a category-conditioned file not told the category (None) against told it, beside the hull
-    python -m benchmarks.bench_reconstruction --quick --canonical-aspect [--yaw-hypotheses N]
-        # every table with ACTOR run with the canonicalisation and four (or N) yaw hypotheses
+    python -m benchmarks.bench_reconstruction --quick --no-canonical-aspect | --yaw-hypotheses N
+        # every table with ACTOR run without the canonicalisation, or with N yaw hypotheses
 
 Clouds (100 to 120 points, at a random yaw each) are tactile-like: voxel-grid subsampling of
 the surface a gripper reaches (not facing down, visible from outside) above a height:
@@ -117,16 +117,16 @@ def tactile_clouds(mesh, key: str, n_clouds: int, seed: int, reach_floor_m: floa
 
 
 def reconstructions(sparse: np.ndarray, category: str, weights, index: int,
-                    canonical_aspect: bool = False,
+                    canonical_aspect: bool | None = None,
                     yaw_hypotheses: int | None = None) -> dict[str, np.ndarray]:
-    """Every method's dense cloud of one sparse cloud (metres); with ``canonical_aspect`` ACTOR
-    runs with the aspect canonicalisation and ``yaw_hypotheses`` (default
-    :data:`ASPECT_YAW_HYPOTHESES`) yaw hypotheses."""
+    """Every method's dense cloud of one sparse cloud (metres); ACTOR runs with
+    ``canonical_aspect`` and ``yaw_hypotheses`` (None: ``reconstruct``'s defaults), the
+    ``actor`` column without the refinements after the network (spread, snap, merge)."""
     from actor_drake.reconstruction.baselines import hull_reconstruct, input_reconstruct
     from actor_drake.reconstruction.gpis import gpis_reconstruct
     from actor_drake.reconstruction.inference import reconstruct
 
-    options = dict(canonical_aspect=True, yaw_hypotheses=yaw_hypotheses or ASPECT_YAW_HYPOTHESES) if canonical_aspect else {}
+    options = dict(canonical_aspect=canonical_aspect, yaw_hypotheses=yaw_hypotheses)
     actor = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, merge=False, snap=False,
                         spread=False, **options)
     shipped = reconstruct(sparse, category=category, weights=weights, floor_z_m=0.0, **options)
@@ -148,7 +148,7 @@ def explored_clouds(directory, seed: int = 0):
 
 
 def _score(records: list, base: dict, sparse, truth, category, weights, index, exact_emd,
-           canonical_aspect: bool = False, yaw_hypotheses: int | None = None) -> None:
+           canonical_aspect: bool | None = None, yaw_hypotheses: int | None = None) -> None:
     from actor_drake.metrics import chamfer, emd, hausdorff
 
     for method, dense in reconstructions(sparse, category, weights, index, canonical_aspect, yaw_hypotheses).items():
@@ -159,7 +159,7 @@ def _score(records: list, base: dict, sparse, truth, category, weights, index, e
 
 def evaluate(n_clouds: int = 5, exact_emd: bool = True, weights=None, seed: int = 0, sets=("test", "families"),
              reaches=tuple(REACH_FLOORS_M), family_instances: int = 1, explored=None,
-             canonical_aspect: bool = False, yaw_hypotheses: int | None = None) -> list[dict]:
+             canonical_aspect: bool | None = None, yaw_hypotheses: int | None = None) -> list[dict]:
     """One record per (object, reach, cloud, method) with the three metrics in metres; with
     ``explored`` (a directory of recorded episodes) also set ``explored``, reach ``robot``."""
     records = []
@@ -191,23 +191,20 @@ def benchmark_clouds(n_clouds: int, seed: int, sets, reaches, family_instances: 
 
 
 #: The A/B tables: two runs of ACTOR (as ``reconstruct`` returns, the input merged) on the same
-#: clouds beside the hull. ``--aspect-ab``: as shipped against the aspect canonicalisation with
-#: ``ASPECT_YAW_HYPOTHESES`` yaw hypotheses; ``--snap-ab``: without and with the snap;
+#: clouds beside the hull. ``--aspect-ab``: without the aspect canonicalisation against with it
+#: (``reconstruct``'s default turns unless told); ``--snap-ab``: without and with the snap;
 #: ``--weights-ab FILE``: the weights against FILE's; ``--category-ab``: not told the category
 #: against told it.
-ASPECT_YAW_HYPOTHESES = 4
-
-
-def aspect_runs(weights=None, yaw_hypotheses: int = ASPECT_YAW_HYPOTHESES) -> dict:
-    """The runs of ``--aspect-ab``: ``as shipped`` and ``canonical`` (with ``yaw_hypotheses``
-    turns), functions of (sparse, category)."""
+def aspect_runs(weights=None, yaw_hypotheses: int | None = None) -> dict:
+    """The runs of ``--aspect-ab``: ``no canonical`` (one turn) and ``canonical`` (with
+    ``yaw_hypotheses`` turns, None: ``reconstruct``'s default), functions of (sparse, category)."""
     from actor_drake.reconstruction.inference import reconstruct
 
     def run(**options):
         return lambda sparse, category: reconstruct(sparse, category, weights=weights, floor_z_m=0.0, merge=True,
                                                     **options)
 
-    return {"as shipped": run(canonical_aspect=False, yaw_hypotheses=1),
+    return {"no canonical": run(canonical_aspect=False, yaw_hypotheses=1),
             "canonical": run(canonical_aspect=True, yaw_hypotheses=yaw_hypotheses)}
 
 
@@ -548,8 +545,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--json", default=None, metavar="PATH", help="also write all records and the summary")
     parser.add_argument("--latency", action="store_true", help="only the inference latency")
     parser.add_argument("--aspect-ab", action="store_true",
-                        help="only ACTOR as shipped and with the aspect canonicalisation and yaw hypotheses, "
-                             "beside the hull" + AB_CLOUDS)
+                        help="only ACTOR without and with the aspect canonicalisation (as shipped; with "
+                             "--yaw-hypotheses turns), beside the hull" + AB_CLOUDS)
     parser.add_argument("--snap-ab", action="store_true",
                         help="only ACTOR without and with the snap onto the measured points' planes (both merge), "
                              "beside the hull" + AB_CLOUDS)
@@ -562,23 +559,27 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--weights-ab", default=None, metavar="FILE",
                         help="only ACTOR with --weights (default: shipped) against FILE's weights, beside the hull "
                              + AB_CLOUDS.lstrip())
-    parser.add_argument("--canonical-aspect", action="store_true",
-                        help=f"run ACTOR with the aspect canonicalisation and {ASPECT_YAW_HYPOTHESES} yaw hypotheses "
-                             "in every table (default: as reconstruct runs by default)")
+    parser.add_argument("--canonical-aspect", action=argparse.BooleanOptionalAction, default=None,
+                        help="run ACTOR with (or without) the aspect canonicalisation in every table "
+                             "(default: as reconstruct runs by default, with it)")
     parser.add_argument("--yaw-hypotheses", type=int, default=None, metavar="N",
-                        help=f"the yaw hypotheses of --canonical-aspect and --aspect-ab (default "
-                             f"{ASPECT_YAW_HYPOTHESES})")
+                        help="the yaw hypotheses of ACTOR in every table, and of --aspect-ab's canonical run "
+                             "(default: reconstruct's, 1)")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
-    if args.yaw_hypotheses is not None and not (args.canonical_aspect or args.aspect_ab):
-        parser.error("--yaw-hypotheses applies with --canonical-aspect or --aspect-ab only")
-    if args.yaw_hypotheses is not None and args.yaw_hypotheses < 1:
-        parser.error(f"--yaw-hypotheses must be a positive integer, got {args.yaw_hypotheses}")
-    yaws = args.yaw_hypotheses or ASPECT_YAW_HYPOTHESES
     comparisons = (args.aspect_ab, args.weights_ab, args.snap_ab, args.spread_ab, args.category_ab)
     if sum(map(bool, comparisons)) > 1:
         parser.error("give one of --aspect-ab, --weights-ab, --snap-ab, --spread-ab, --category-ab")
+    if (args.yaw_hypotheses is not None or args.canonical_aspect is not None) and any(
+            comparisons[1:]) or (args.aspect_ab and args.canonical_aspect is not None):
+        parser.error("--canonical-aspect and --yaw-hypotheses apply to the tables (and --yaw-hypotheses to "
+                     "--aspect-ab) only")
+    if args.yaw_hypotheses is not None and args.yaw_hypotheses < 1:
+        parser.error(f"--yaw-hypotheses must be a positive integer, got {args.yaw_hypotheses}")
+    yaws = args.yaw_hypotheses
     from actor_drake.errors import ActorError
-    from actor_drake.reconstruction.inference import load_model
+    from actor_drake.reconstruction.inference import CANONICAL_ASPECT, YAW_HYPOTHESES, load_model
+
+    canonical = CANONICAL_ASPECT if args.canonical_aspect is None else args.canonical_aspect
 
     for path in (args.weights, args.weights_ab):
         try:
@@ -618,8 +619,8 @@ def main(argv: list[str] | None = None) -> dict:
             description = "ACTOR (+input) without and with the even spread of the network's points"
         elif args.aspect_ab:
             runs = aspect_runs(args.weights, yaws)
-            description = (f"ACTOR (+input) as shipped and with the aspect canonicalisation and "
-                           f"{yaws} yaw hypotheses (canonical)")
+            description = (f"ACTOR (+input) without the aspect canonicalisation (no canonical) and with it "
+                           f"and {yaws or YAW_HYPOTHESES} yaw hypotheses (canonical)")
         else:
             runs = weights_runs(args.weights, args.weights_ab)
             description = (f"ACTOR (+input) with {args.weights or 'the shipped weights'} (reference) and "
@@ -650,8 +651,8 @@ def main(argv: list[str] | None = None) -> dict:
     summary = summarize(records)
     n = len({(r["object"], r["reach"], r["cloud"]) for r in records})
     print(f"{n} tactile clouds ({n_clouds} per object and reach, 100-120 points) in "
-          f"{time.perf_counter() - start:.0f} s" + (f"; ACTOR with the aspect canonicalisation and "
-                                                    f"{yaws} yaw hypotheses" if args.canonical_aspect else ""))
+          f"{time.perf_counter() - start:.0f} s; ACTOR {'with' if canonical else 'without'} the aspect "
+          f"canonicalisation, {yaws or YAW_HYPOTHESES} yaw hypotheses")
     print_tables(summary, exact_emd)
     from actor_drake.reconstruction.inference import MERGE_INPUT
 

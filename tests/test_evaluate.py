@@ -428,14 +428,16 @@ def test_the_networks_test_time_options_reach_the_episodes_experiment_1_and_the_
     config = _small_config(canonical_aspect=True, yaw_hypotheses=4)
     assert all(e.reconstruction.canonical_aspect and e.reconstruction.yaw_hypotheses == 4
                for e in config.episode_configs())
-    assert all(not e.reconstruction.canonical_aspect and e.reconstruction.yaw_hypotheses == 1
+    # Not given: reconstruct's default (None), which is on since version 0.4.0.
+    assert all(e.reconstruction.canonical_aspect is None and e.reconstruction.yaw_hypotheses == 1
                for e in _small_config().episode_configs())
     seen = {}
     monkeypatch.setattr("actor_drake.reconstruction.inference.reconstruct",
                         lambda points, category, **options: seen.update(options) or points)
     default_reconstructors(canonical_aspect=True, yaw_hypotheses=4)["actor"](np.zeros((5, 3)), None, "can")
     assert seen["canonical_aspect"] is True and seen["yaw_hypotheses"] == 4 and seen["floor_z_m"] == 0.0
-    assert _test_time_options(config) == " (canonical aspect, 4 yaw hypotheses)"
+    assert _test_time_options(config) == " (4 yaw hypotheses)"  # the aspect is canonical by default
+    assert _test_time_options(_small_config(canonical_aspect=False)) == " (no canonical aspect)"
     assert _test_time_options(_small_config()) == ""
 
 
@@ -541,7 +543,7 @@ def test_finished_episodes_are_kept_and_a_rerun_reuses_them(tmp_path):
     assert _CALLS == []
     # ... but a stored setting away from its default is compared: the option on reruns them.
     _CALLS.clear()
-    run_evaluation(_small_config(seeds=1, canonical_aspect=True), progress=None, episode_task=counting_task,
+    run_evaluation(_small_config(seeds=1, canonical_aspect=False), progress=None, episode_task=counting_task,
                    out_dir=tmp_path)
     assert len(_CALLS) == 4
     _CALLS.clear()

@@ -42,7 +42,7 @@ def test_the_networks_test_time_options_reach_the_reconstruction_system():
     from actor_drake.world.scenario import Scenario
 
     shipped = build_for_explore(explore_config(object="can"), Scenario()).reconstruction.config
-    assert (shipped.canonical_aspect, shipped.yaw_hypotheses) in ((None, None), (False, 1))
+    assert (shipped.canonical_aspect, shipped.yaw_hypotheses) in ((None, None), (None, 1))  # reconstruct's default
     chosen = build_for_explore(explore_config(object="can", category="can", canonical_aspect=True,
                                               yaw_hypotheses=4), Scenario()).reconstruction.config
     assert (chosen.canonical_aspect, chosen.yaw_hypotheses, chosen.category) == (True, 4, "can")

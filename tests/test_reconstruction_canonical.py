@@ -111,10 +111,21 @@ def test_the_options_follow_a_shift_of_the_cloud(tiny_weights):
     np.testing.assert_allclose(moved, dense + [0.5, 0.25, 0.1], atol=1e-5)
 
 
+def test_reconstruct_canonicalises_with_one_turn_by_default(tiny_weights):
+    from actor_drake.reconstruction import inference
+
+    assert (inference.CANONICAL_ASPECT, inference.YAW_HYPOTHESES) == (True, 1)
+    cloud = np.random.default_rng(12).normal(0.0, 0.03, (60, 3)) * [1.0, 0.5, 1.0] + [0.0, 0.0, 0.06]
+    default = reconstruct(cloud, category="can", weights=tiny_weights, floor_z_m=0.0)
+    np.testing.assert_array_equal(default, reconstruct(cloud, category="can", weights=tiny_weights, floor_z_m=0.0,
+                                                       canonical_aspect=True, yaw_hypotheses=1))
+    assert not np.allclose(default, reconstruct(cloud, category="can", weights=tiny_weights, floor_z_m=0.0,
+                                                canonical_aspect=False))
+
 def test_the_shipped_weights_keep_an_oval_tin_to_its_height_only_with_the_canonicalisation():
-    """The held-out oval tin (44 mm tall, 97 mm long) is squatter than any training can; as
-    shipped the network (with the spread) puts an eighth of its points more than 5 mm above or
-    below it (version 0.2.2's weights, a fifth); the canonicalisation keeps nearly all within."""
+    """The held-out oval tin (44 mm tall, 97 mm long) is squatter than any training can;
+    without the canonicalisation the network (with the spread) puts a seventh of its points
+    more than 5 mm above or below it; with it (the default, one turn) less than half as many."""
     from benchmarks.bench_reconstruction import FAMILY_SEED_START, tactile_clouds
     from actor_drake.objects.families import make_family_object
 
@@ -125,11 +136,11 @@ def test_the_shipped_weights_keep_an_oval_tin_to_its_height_only_with_the_canoni
     def share_outside_the_height(dense):
         return float(np.mean((dense[:, 2] < low) | (dense[:, 2] > high)))
 
-    shipped = reconstruct(sparse, "can", floor_z_m=0.0, merge=False)
-    canonical = reconstruct(sparse, "can", floor_z_m=0.0, merge=False, canonical_aspect=True, yaw_hypotheses=4)
-    assert share_outside_the_height(shipped) > 0.08
-    assert share_outside_the_height(canonical) < 0.5 * share_outside_the_height(shipped)
-    assert chamfer(canonical, truth) < 0.8 * chamfer(shipped, truth)
+    plain = reconstruct(sparse, "can", floor_z_m=0.0, merge=False, canonical_aspect=False)
+    canonical = reconstruct(sparse, "can", floor_z_m=0.0, merge=False)
+    assert share_outside_the_height(plain) > 0.08
+    assert share_outside_the_height(canonical) < 0.5 * share_outside_the_height(plain)
+    assert chamfer(canonical, truth) < 0.8 * chamfer(plain, truth)
 
 
 def test_the_ab_benchmark_counts_the_objects_lost_to_the_hull(capsys):
@@ -285,8 +296,9 @@ def test_the_benchmark_names_an_explored_directory_without_episodes_in_one_line(
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--yaw-hypotheses", "2"], "applies with --canonical-aspect or --aspect-ab only"),
-    (["--canonical-aspect", "--yaw-hypotheses", "0"], "must be a positive integer, got 0"),
+    (["--snap-ab", "--yaw-hypotheses", "2"], "apply to the tables (and --yaw-hypotheses to --aspect-ab) only"),
+    (["--aspect-ab", "--no-canonical-aspect"], "apply to the tables (and --yaw-hypotheses to --aspect-ab) only"),
+    (["--yaw-hypotheses", "0"], "must be a positive integer, got 0"),
 ])
 def test_the_benchmark_refuses_yaw_hypotheses_it_would_not_use_in_one_line(argv, message, capsys):
     from benchmarks.bench_reconstruction import main
@@ -311,6 +323,7 @@ def test_the_aspect_ab_and_the_tables_run_the_yaw_hypotheses_asked_for(tiny_weig
     monkeypatch.setattr(inference, "reconstruct", recording)
     sparse = np.random.default_rng(11).normal(0.0, 0.03, (60, 3)) + [0.0, 0.0, 0.06]
     bench.aspect_runs(tiny_weights, 2)["canonical"](sparse, "can")
-    bench.reconstructions(sparse, "can", tiny_weights, 0, canonical_aspect=True, yaw_hypotheses=3)
-    bench.reconstructions(sparse, "can", tiny_weights, 0, canonical_aspect=True)
-    assert seen == [(True, 2)] + 2 * [(True, 3)] + 2 * [(True, bench.ASPECT_YAW_HYPOTHESES)]
+    bench.aspect_runs(tiny_weights)["no canonical"](sparse, "can")
+    bench.reconstructions(sparse, "can", tiny_weights, 0, canonical_aspect=False, yaw_hypotheses=3)
+    bench.reconstructions(sparse, "can", tiny_weights, 0)
+    assert seen == [(True, 2), (False, 1)] + 2 * [(False, 3)] + 2 * [(None, None)]  # None: reconstruct's default

@@ -114,12 +114,18 @@ def test_reconstruct_cli_writes_cloud_and_surface(tmp_path, tiny_weights, cylind
                      "--weights", str(tiny_weights), "--category", "can", "--canonical-aspect", "--yaw-hypotheses", "3"])
     assert code == 0 and read_ply(tmp_path / "canonical.ply").shape == (256, 3)
     assert not np.allclose(read_ply(tmp_path / "canonical.ply"), read_ply(tmp_path / "out.ply"))
+    code = cli_main(["reconstruct", str(tmp_path / "in.ply"), "--out", str(tmp_path / "plain.ply"),
+                     "--weights", str(tiny_weights), "--no-canonical-aspect"])
+    assert code == 0 and not np.allclose(read_ply(tmp_path / "plain.ply"), read_ply(tmp_path / "out.ply"))
     assert cli_main(["reconstruct", str(tmp_path / "in.ply"), "--out", str(tmp_path / "x.ply"),
                      "--yaw-hypotheses", "0"]) == 2
     assert "--yaw-hypotheses: must be a positive integer" in capsys.readouterr().err
     assert cli_main(["reconstruct", str(tmp_path / "in.ply"), "--out", str(tmp_path / "x.ply"),
                      "--method", "gpis", "--canonical-aspect"]) == 2
     assert "--canonical-aspect apply to --method actor only" in capsys.readouterr().err
+    assert cli_main(["reconstruct", str(tmp_path / "in.ply"), "--out", str(tmp_path / "x.ply"),
+                     "--method", "gpis", "--no-canonical-aspect"]) == 2
+    assert "--no-canonical-aspect apply to --method actor only" in capsys.readouterr().err
 
 
 def test_floor_height_is_used_only_by_weights_trained_with_the_floor_normalisation(tmp_path, cylinder_cloud):

@@ -197,3 +197,11 @@ def test_reconstruct_spreads_the_network_points_before_the_snap_by_default(tiny_
     np.testing.assert_allclose(reconstruct(sparse, weights=tiny_weights, merge=False),
                                snap_to_measured(spread_evenly(network), sparse), atol=1e-12)
     assert not np.allclose(spread_evenly(network), network)
+
+
+def test_the_latency_benchmark_times_each_stage_of_a_reconstruction_alone():
+    from benchmarks.bench_reconstruction import inference_latency_s
+
+    latency = inference_latency_s(repeats=1)
+    assert all(latency[f"{stage}_median_s"] > 0.0 for stage in ("actor", "forward", "spread", "snap"))
+    assert latency["num_points"] == 120 and latency["gpis_s"] > 0.0

@@ -57,9 +57,9 @@ def positive_float(text: str) -> float:
 def add_test_time_options(parser) -> None:
     """The network's opt-in test-time options (``ReconstructionSettings``), as ``explore``
     and ``evaluate`` take them (None: the setting as it is)."""
-    parser.add_argument("--canonical-aspect", action="store_true", default=None,
-                        help="the network sees a cloud that surrounds its section stretched into its "
-                             "category's trained proportions (default: as the cloud is)")
+    parser.add_argument("--canonical-aspect", action=argparse.BooleanOptionalAction, default=None,
+                        help="the network sees a cloud that surrounds its section turned to its principal axes "
+                             "and stretched into its category's trained proportions (default: on)")
     parser.add_argument("--yaw-hypotheses", type=positive_int, default=None, metavar="K",
                         help="the network sees K turns of each cloud about z; the answer closest to the "
                              "input is kept (default 1)")

@@ -28,10 +28,10 @@ def register(subparsers) -> None:
                         help="height (m) of the table the object rests on, in the cloud's frame; give it "
                              "for tactile clouds that do not reach the object's bottom (default: the "
                              "lowest input point)")
-    parser.add_argument("--canonical-aspect", action="store_true",
+    parser.add_argument("--canonical-aspect", action=argparse.BooleanOptionalAction, default=None,
                         help="stretch the cloud into its category's trained proportions before the network and "
-                             "back after (needs --category; without one the cloud is only turned to its "
-                             "principal axes)")
+                             "back after (default: on; the stretch needs --category, without one the cloud is "
+                             "only turned to its principal axes)")
     parser.add_argument("--yaw-hypotheses", type=positive_int, default=None, metavar="K",
                         help="ask the network about K turns of the cloud about z and keep the answer closest "
                              "to the input (default 1)")
@@ -58,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
 
         ignored = [name for name, value in (("--floor-z", args.floor_z), ("--category", args.category),
                                             ("--weights", args.weights), ("--yaw-hypotheses", args.yaw_hypotheses),
-                                            ("--canonical-aspect", args.canonical_aspect or None))
+                                            ("--canonical-aspect" if args.canonical_aspect else "--no-canonical-aspect",
+                                             args.canonical_aspect))
                    if value is not None]
         if ignored:
             raise ConfigError(f"{', '.join(ignored)} apply to --method actor only")
@@ -70,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         if args.floor_z is not None:
             check_floor_height(points, args.floor_z)
         dense = reconstruct(points, category=args.category, weights=args.weights, floor_z_m=args.floor_z,
-                            canonical_aspect=args.canonical_aspect or None, yaw_hypotheses=args.yaw_hypotheses)
+                            canonical_aspect=args.canonical_aspect, yaw_hypotheses=args.yaw_hypotheses)
         mesh = surface_from_points(dense) if args.surface else None
     with atomic_paths(*outputs) as temporaries:  # both files or neither
         write_ply(temporaries[0], dense)

@@ -64,8 +64,9 @@ class ReconstructionSettings:
     #: Network weights (None: the shipped ones).
     weights: str | None = None
     #: Stretch a cloud that surrounds its section into its category's trained proportions
-    #: before the network and back after (:mod:`reconstruction.canonical`; off as shipped).
-    canonical_aspect: bool = False
+    #: before the network and back after (:mod:`reconstruction.canonical`); None: as
+    #: ``reconstruct`` does by default (:data:`~actor_drake.reconstruction.inference.CANONICAL_ASPECT`, on).
+    canonical_aspect: bool | None = None
     #: Turns of the cloud about z the network sees; the answer closest to the input is kept.
     yaw_hypotheses: int = 1
 
@@ -126,7 +127,7 @@ def validate_explore(config: ExploreConfig, where: str = "explore") -> ExploreCo
            f"{where}.reconstruction.n_min_points must be a non-negative integer, got {r.n_min_points!r}")
     _check(_is_int(r.from_action) and r.from_action >= 1,
            f"{where}.reconstruction.from_action must be a positive integer, got {r.from_action!r}")
-    _check(isinstance(r.canonical_aspect, bool),
+    _check(r.canonical_aspect is None or isinstance(r.canonical_aspect, bool),
            f"{where}.reconstruction.canonical_aspect must be true or false, got {r.canonical_aspect!r}")
     _check(_is_int(r.yaw_hypotheses) and r.yaw_hypotheses >= 1,
            f"{where}.reconstruction.yaw_hypotheses must be a positive integer, got {r.yaw_hypotheses!r}")

@@ -111,8 +111,9 @@ class EvaluationConfig:
     reconstruct_from_action: int = 4
     #: Network weights (None: the shipped ones).
     weights: str | None = None
-    #: The network's test-time options (ReconstructionSettings'), in the episodes and experiment 1.
-    canonical_aspect: bool = False
+    #: The network's test-time options (ReconstructionSettings'), in the episodes and experiment 1
+    #: (None: ``reconstruct``'s default).
+    canonical_aspect: bool | None = None
     yaw_hypotheses: int = 1
     #: Seed of the analysis draws (cloud cuts, scene subsets, initial poses).
     seed: int = 0
@@ -150,7 +151,7 @@ class EvaluationConfig:
             raise ConfigError(f"pose point counts must be at least 3, got {self.pose_point_counts}")
         if self.max_initial_rotation_rad < 0 or self.max_initial_translation_m < 0:
             raise ConfigError("initial-pose error bounds must be non-negative")
-        if not isinstance(self.canonical_aspect, (bool, np.bool_)):
+        if self.canonical_aspect is not None and not isinstance(self.canonical_aspect, (bool, np.bool_)):
             raise ConfigError(f"canonical_aspect must be true or false, got {self.canonical_aspect!r}")
         if not (isinstance(self.yaw_hypotheses, (int, np.integer)) and self.yaw_hypotheses >= 1):
             raise ConfigError(f"yaw_hypotheses must be a positive integer, got {self.yaw_hypotheses!r}")
@@ -198,7 +199,7 @@ def reconstruction_cloud(points, normals, rng: np.random.Generator, *, min_point
     return points, normals, len(points) < min_points
 
 
-def default_reconstructors(weights: str | None = None, *, canonical_aspect: bool = False,
+def default_reconstructors(weights: str | None = None, *, canonical_aspect: bool | None = None,
                            yaw_hypotheses: int = 1) -> dict[str, Reconstructor]:
     """ACTOR (the network, with ``reconstruct``'s test-time options) and the baselines (GPIS,
     the input's convex hull, the input), by the names of :data:`RECONSTRUCTION_METHODS`."""

@@ -407,6 +407,10 @@ def _json_default(value):
 
 def _test_time_options(config) -> str:
     """The network's test-time options where they are not the default (for the summary)."""
-    options = [name for name, on in (("canonical aspect", config.canonical_aspect),
-                                     (f"{config.yaw_hypotheses} yaw hypotheses", config.yaw_hypotheses != 1)) if on]
+    from actor_drake.reconstruction.inference import CANONICAL_ASPECT, YAW_HYPOTHESES
+
+    canonical = config.canonical_aspect
+    options = [name for name, on in (
+        ("canonical aspect" if canonical else "no canonical aspect", canonical not in (None, CANONICAL_ASPECT)),
+        (f"{config.yaw_hypotheses} yaw hypotheses", config.yaw_hypotheses != YAW_HYPOTHESES)) if on]
     return f" ({', '.join(options)})" if options else ""

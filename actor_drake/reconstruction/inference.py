@@ -101,11 +101,11 @@ MERGE_INPUT = True
 MAX_MERGED_FRACTION = 0.25
 #: Bring the cloud's proportions into its category's training range before the network and
 #: back after, and ask the network about this many turns of the cloud about z, keeping the
-#: answer closest to the input (:mod:`reconstruction.canonical`). Off (False, 1) by default:
-#: the shipped weights' model card and the protocol were measured without them, and four
-#: turns put four clouds through the network (``benchmarks.bench_reconstruction --aspect-ab``
-#: measures both ways).
-CANONICAL_ASPECT = False
+#: answer closest to the input (:mod:`reconstruction.canonical`). On with one turn by default
+#: since version 0.4.0: the shipped weights meet more of their targets with it, and each
+#: further turn puts one more cloud through the network (``benchmarks.bench_reconstruction
+#: --aspect-ab`` measures with and without).
+CANONICAL_ASPECT = True
 YAW_HYPOTHESES = 1
 #: Whether :func:`reconstruct` moves the output points near the measured ones onto the planes
 #: through their nearest measured points by default (:func:`refine.snap_to_measured`).
