@@ -672,8 +672,7 @@ def main(argv: list[str] | None = None) -> dict:
         with open(args.json, "w") as stream:
             json.dump({"records": records, "summary": result, "n_clouds": n_clouds, "exact_emd": exact_emd,
                        "targets": targets, "targets_method": shipped,
-                       "canonical_aspect": args.canonical_aspect,
-                       "yaw_hypotheses": yaws if args.canonical_aspect else 1}, stream, indent=1)
+                       "canonical_aspect": canonical, "yaw_hypotheses": yaws or YAW_HYPOTHESES}, stream, indent=1)
     return result
 
 

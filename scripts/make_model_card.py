@@ -95,7 +95,7 @@ def _families_table() -> list[str]:
     return lines
 
 
-def _validation_tables(val_log: list[dict], shipped: dict, categories) -> list[str]:
+def _validation_tables(val_log: list[dict], shipped: dict, categories, start: dict | None = None) -> list[str]:
     lines = []
     for key, title in ((None, "instance split (training families, unseen seeds)"),
                        ("held_out_families", "held-out family split (families never trained on)")):
@@ -104,18 +104,21 @@ def _validation_tables(val_log: list[dict], shipped: dict, categories) -> list[s
         final = shipped.get(key) if key else shipped
         if final is None:
             continue
+        before = (start.get(key) if key else start) if start else None
         def row(label, cells):
             return "| " + " | ".join([label, *cells]) + " |"
 
-        lines += ["", f"**{title}**", "", row("category", [f"log step {s}" for s, _ in logs] + ["shipped"]),
-                  "|---|" + "---:|" * (len(logs) + 1)]
+        lines += ["", f"**{title}**", "", row("category", [f"log step {s}" for s, _ in logs] + ["shipped"]
+                                                + (["started from"] if before else [])),
+                  "|---|" + "---:|" * (len(logs) + 1 + bool(before))]
         for category in categories:
             lines.append(row(category, [_mm(v["chamfer_m"][category]) for _, v in logs]
-                             + [_mm(final["chamfer_m"][category])]))
+                             + [_mm(final["chamfer_m"][category])]
+                             + ([_mm(before["chamfer_m"][category])] if before else [])))
         lines.append(row("**mean**", [_mm(v["chamfer_m_mean"]) for _, v in logs]
-                         + [f"**{_mm(final['chamfer_m_mean'])}**"]))
+                         + [f"**{_mm(final['chamfer_m_mean'])}**"] + ([_mm(before["chamfer_m_mean"])] if before else [])))
         lines.append(row("tactile-like only", [_mm(v["chamfer_m_tactile"]) for _, v in logs]
-                         + [_mm(final["chamfer_m_tactile"])]))
+                         + [_mm(final["chamfer_m_tactile"])] + ([_mm(before["chamfer_m_tactile"])] if before else [])))
     return lines
 
 
@@ -161,7 +164,11 @@ def benchmark_section(bench: dict, floor: dict, total_steps: int) -> list[str]:
         "100-120 points per object and reach)",
         f"`python -m benchmarks.bench_reconstruction --json ...` (actor-drake {__version__}): tactile-like clouds (reachable surface above the "
         "given height, at random yaw); ACTOR is given the table's height, GPIS the points; the hull is sampled "
-        "with 2048 points on its surface; `actor` is the network's output alone, `actor+input` what `reconstruct` "
+        "with 2048 points on its surface; `actor` is the network's output alone"
+        + (f" (for the cloud canonicalised, as `reconstruct` does by default: turned to its section's principal "
+           f"axes and stretched into its category's trained proportions, {bench.get('yaw_hypotheses', 1)} turn(s), "
+           "the answer mapped back)" if bench.get("canonical_aspect") else " (no canonicalisation)")
+        + ", `actor+input` what `reconstruct` "
         "returns by default: that output spread more evenly within its tangent planes, its points near the measured "
         "ones snapped onto their planes and the input points swapped in for the output points they are matched to; metrics against 2048 surface points. CD floor = Chamfer between two "
         "independent 2048-point samples of the true surface (a perfect reconstruction's score). Held-out family "
@@ -216,9 +223,11 @@ def benchmark_section(bench: dict, floor: dict, total_steps: int) -> list[str]:
 
 
 def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, notes=(), init_weights=None,
-         earlier: tuple[int, float, str] | None = None) -> str:
+         earlier: tuple[int, float, str] | None = None, val_start: dict | None = None) -> str:
     """``earlier``: ``(steps, minutes, what)`` of the training before this run, where the
-    weights it started from do not say (they record their own run only)."""
+    weights it started from do not say (they record their own run only); ``val_start``: the
+    validation of the weights the run started from, on the same sets (a column beside the
+    shipped file's)."""
     import torch
 
     from actor_drake.objects import HELD_OUT_TOLERANCE, TEST_OBJECTS
@@ -375,8 +384,10 @@ def card(run: Path, weights: Path, bench: dict, val_shipped: dict, floor: dict, 
         "",
         "## Validation Chamfer per category (mm, 100-point inputs, each instance once tactile-like, once uniform)",
         "Log = the run's periodic validation (running BN statistics); shipped = the exported file "
-        "(recalibrated BN), measured by the card generator on the same fixed validation sets.",
-        *_validation_tables(val_log, val_shipped, categories),
+        "(recalibrated BN), measured by the card generator on the same fixed validation sets"
+        + (f"; started from = `{init_weights}`, the file the run started from, on the same sets (the sets "
+           "follow the run's data settings, so a card of another run does not compare)." if val_start else "."),
+        *_validation_tables(val_log, val_shipped, categories, val_start),
     ]
     if train_log:
         first, last = train_log[0], train_log[-1]
@@ -442,6 +453,16 @@ def readme_table(bench: dict) -> str:
     return "\n".join(lines)
 
 
+def _start_validation(path: Path, weights: Path, train_config) -> dict | None:
+    """:func:`shipped_validation` of the file a run started from, or None where it is gone or
+    was trained on other categories than ``weights``."""
+    from actor_drake.reconstruction.inference import load_model
+
+    if not path.is_file() or load_model(path).categories != load_model(weights).categories:
+        return None
+    return shipped_validation(path, train_config)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--refresh-benchmark", action="store_true",
@@ -470,9 +491,12 @@ def main(argv=None) -> None:
 
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     config = TrainConfig.from_dict(torch.load(args.weights, map_location="cpu", weights_only=False)["train_config"])
+    start = args.init_weights or config.init_weights
+    val_start = _start_validation(Path(start), args.weights, config) if start else None
     text = card(args.run, args.weights, bench,
                 shipped_validation(args.weights, config), sampling_floor(), args.note, args.init_weights,
-                None if args.earlier is None else (int(args.earlier[0]), float(args.earlier[1]), args.earlier[2]))
+                None if args.earlier is None else (int(args.earlier[0]), float(args.earlier[1]), args.earlier[2]),
+                val_start)
     args.out.write_text(text)
     print(f"wrote {args.out}\n\nREADME table:\n{readme_table(bench)}")
 

@@ -80,3 +80,9 @@ def test_the_card_says_whether_the_network_is_told_the_category_and_gives_the_fl
     assert "not conditioned on the category" in texts["plain"] and "--category-conditioning" not in texts["plain"]
     assert "told the category" in texts["told"] and "not conditioned" not in texts["told"]
     assert "--category-conditioning --category-dropout 0.25 --category-lr-factor 20" in texts["told"]
+    # The benchmark's JSON says whether ACTOR ran with the canonicalisation; the card says so too.
+    canonical = _generator().card(tmp_path / "told", tmp_path / "told.pt", {**_bench(), "canonical_aspect": True,
+                                                                            "yaw_hypotheses": 1}, validation,
+                                  {"can": 0.001, "bottle_1": 0.001}, earlier=(10, 1.0, "before"))
+    assert "for the cloud canonicalised" in canonical and "1 turn(s)" in canonical
+    assert "(no canonicalisation)" in texts["told"] and "canonicalised" not in texts["told"]
