@@ -79,6 +79,8 @@ def test_a_run_repeats_exactly_from_the_scenario_it_wrote(capsys, tmp_path):
     written = load_actor_scenario(first / "scenario.yaml")
     assert (written.explore.planner.strategy, written.explore.actions, written.explore.seed) == ("random", 3, 5)
     assert written.world.object.name == "cup_1"
+    # The file says what ran: reconstruct's default canonicalisation, not "the default".
+    assert written.explore.reconstruction.canonical_aspect is True
     assert main(["explore", "--scenario", str(first / "scenario.yaml"), "--out", str(again)]) == 0
     runs = [json.loads((out / "actions.json").read_text())["actions"] for out in (first, again)]
     assert [a["action"] for a in runs[0]] == [a["action"] for a in runs[1]]
@@ -89,3 +91,13 @@ def test_a_run_repeats_exactly_from_the_scenario_it_wrote(capsys, tmp_path):
     assert main(["explore", "--scenario", str(first / "scenario.yaml"), "--strategy", "uniform", "--actions", "1",
                  "--out", str(tmp_path / "uniform")]) == 0
     assert load_actor_scenario(tmp_path / "uniform" / "scenario.yaml").explore.planner.strategy == "uniform"
+
+
+def test_resolved_defaults_name_the_canonicalisation_only_where_the_network_runs_and_none_was_chosen():
+    from actor_drake.pipeline.config import resolved_defaults
+    from actor_drake.reconstruction.inference import CANONICAL_ASPECT
+
+    assert resolved_defaults(explore_config(object="can")).reconstruction.canonical_aspect is CANONICAL_ASPECT
+    assert resolved_defaults(explore_config(object="can", canonical_aspect=False)).reconstruction.canonical_aspect is False
+    gpis = explore_config(object="can", reconstruction="gpis")
+    assert resolved_defaults(gpis) == gpis  # GPIS has no such option

@@ -175,6 +175,18 @@ def with_settings(config: ExploreConfig, **values) -> ExploreConfig:
     return config
 
 
+def resolved_defaults(config: ExploreConfig) -> ExploreConfig:
+    """``config`` with the settings whose None means "the library's default" set to that
+    default (what the run does, so a written scenario says it): the network's
+    canonicalisation."""
+    r = config.reconstruction
+    if r.method != "actor" or r.canonical_aspect is not None:
+        return config
+    from actor_drake.reconstruction.inference import CANONICAL_ASPECT
+
+    return with_settings(config, canonical_aspect=CANONICAL_ASPECT)
+
+
 def explore_config(**values) -> ExploreConfig:
     """The default :class:`ExploreConfig` with settings given by their flat names
     (``explore_config(object="can", strategy="uniform", actions=5)``)."""
@@ -189,4 +201,4 @@ def _replace_path(node, sections, leaf, value):
 
 
 __all__ = ["FLAT_NAMES", "ExecutorSettings", "EstimatorSettings", "ExploreConfig", "PlannerSettings",
-           "ReconstructionSettings", "explore_config", "validate_explore", "with_settings"]
+           "ReconstructionSettings", "explore_config", "resolved_defaults", "validate_explore", "with_settings"]

@@ -20,7 +20,7 @@ from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError, EstimationError, PointCloudError
 from actor_drake.metrics import (chamfer, hausdorff, instance_pose_errors, placement_error, pose_metrics,
                                  reconstruction_metrics)
-from actor_drake.pipeline.config import ExploreConfig, validate_explore
+from actor_drake.pipeline.config import ExploreConfig, resolved_defaults, validate_explore
 from actor_drake.pipeline.results import ActionRecord, ExploreResult
 from actor_drake.files import write_text
 from actor_drake.pointcloud import write_ply
@@ -163,7 +163,7 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
     if out_dir is not None:  # the run's settings, before any of its results
         from actor_drake.pipeline.scenario import SCENARIO_FILE, ActorScenario, write_actor_scenario
 
-        write_actor_scenario(out_dir / SCENARIO_FILE, ActorScenario(scenario, config))
+        write_actor_scenario(out_dir / SCENARIO_FILE, ActorScenario(scenario, resolved_defaults(config)))
     world = actor.world
     bounds = actor.stack.obstacle
     if meshcat is not None:
