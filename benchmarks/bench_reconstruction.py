@@ -533,6 +533,8 @@ AB_CLOUDS = " (3 clouds per object and reach unless --clouds; approximate EMD)"
 
 
 def main(argv: list[str] | None = None) -> dict:
+    from actor_drake.cli._args import add_test_time_options
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="2 clouds per object and approximate EMD")
     parser.add_argument("--clouds", type=int, default=None, help="clouds per object and reach (default 5)")
@@ -559,12 +561,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--weights-ab", default=None, metavar="FILE",
                         help="only ACTOR with --weights (default: shipped) against FILE's weights, beside the hull "
                              + AB_CLOUDS.lstrip())
-    parser.add_argument("--canonical-aspect", action=argparse.BooleanOptionalAction, default=None,
-                        help="run ACTOR with (or without) the aspect canonicalisation in every table "
-                             "(default: as reconstruct runs by default, with it)")
-    parser.add_argument("--yaw-hypotheses", type=int, default=None, metavar="N",
-                        help="the yaw hypotheses of ACTOR in every table, and of --aspect-ab's canonical run "
-                             "(default: reconstruct's, 1)")
+    add_test_time_options(parser)  # as explore and evaluate take them: every table, and --aspect-ab's turns
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
     comparisons = (args.aspect_ab, args.weights_ab, args.snap_ab, args.spread_ab, args.category_ab)
     if sum(map(bool, comparisons)) > 1:
@@ -573,8 +570,6 @@ def main(argv: list[str] | None = None) -> dict:
             comparisons[1:]) or (args.aspect_ab and args.canonical_aspect is not None):
         parser.error("--canonical-aspect and --yaw-hypotheses apply to the tables (and --yaw-hypotheses to "
                      "--aspect-ab) only")
-    if args.yaw_hypotheses is not None and args.yaw_hypotheses < 1:
-        parser.error(f"--yaw-hypotheses must be a positive integer, got {args.yaw_hypotheses}")
     yaws = args.yaw_hypotheses
     from actor_drake.errors import ActorError
     from actor_drake.reconstruction.inference import CANONICAL_ASPECT, YAW_HYPOTHESES, load_model

@@ -298,7 +298,7 @@ def test_the_benchmark_names_an_explored_directory_without_episodes_in_one_line(
 @pytest.mark.parametrize("argv, message", [
     (["--snap-ab", "--yaw-hypotheses", "2"], "apply to the tables (and --yaw-hypotheses to --aspect-ab) only"),
     (["--aspect-ab", "--no-canonical-aspect"], "apply to the tables (and --yaw-hypotheses to --aspect-ab) only"),
-    (["--yaw-hypotheses", "0"], "must be a positive integer, got 0"),
+    (["--yaw-hypotheses", "0"], "must be a positive integer"),
 ])
 def test_the_benchmark_refuses_yaw_hypotheses_it_would_not_use_in_one_line(argv, message, capsys):
     from benchmarks.bench_reconstruction import main
