@@ -82,17 +82,23 @@ SPREAD_STEP_SPACINGS = 0.5
 SPREAD_RADIUS_SPACINGS = 1.5
 
 
+def _upper_entries(matrices: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The six distinct entries ``a00, a11, a22, a01, a02, a12`` of symmetric ``(M, 3, 3)`` matrices."""
+    return (matrices[:, 0, 0], matrices[:, 1, 1], matrices[:, 2, 2], matrices[:, 0, 1], matrices[:, 0, 2],
+            matrices[:, 1, 2])
+
+
 def symmetric_eigenvalues(matrices: np.ndarray) -> np.ndarray:
     """The eigenvalues ``(M, 3)``, ascending, of each symmetric ``(M, 3, 3)`` matrix, in closed
-    form (the trigonometric solution of the characteristic cubic; NumPy's batched ``eigh``
-    costs more on many small matrices)."""
-    a = np.asarray(matrices, dtype=np.float64)
-    q = np.trace(a, axis1=1, axis2=2) / 3.0
-    off = a[:, 0, 1] ** 2 + a[:, 0, 2] ** 2 + a[:, 1, 2] ** 2
-    diagonal = (a[:, 0, 0] - q) ** 2 + (a[:, 1, 1] - q) ** 2 + (a[:, 2, 2] - q) ** 2
-    p = np.sqrt((diagonal + 2.0 * off) / 6.0)
-    scaled = (a - q[:, None, None] * np.eye(3)) / np.where(p > 0.0, p, 1.0)[:, None, None]
-    phi = np.arccos(np.clip(np.linalg.det(scaled) / 2.0, -1.0, 1.0)) / 3.0
+    form (the trigonometric solution of the characteristic cubic, written out on the six
+    entries: NumPy's batched ``eigh`` and ``det`` cost more on many small matrices)."""
+    a00, a11, a22, a01, a02, a12 = _upper_entries(np.asarray(matrices, dtype=np.float64))
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
+    # det((A - qI) / p) / 2, the cosine of three times the angle below.
+    det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
+    phi = np.arccos(np.clip(det / (2.0 * np.where(p > 0.0, p, 1.0) ** 3), -1.0, 1.0)) / 3.0
     largest = q + 2.0 * p * np.cos(phi)
     smallest = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
     return np.stack([smallest, 3.0 * q - largest - smallest, largest], axis=1)
@@ -107,18 +113,22 @@ def smallest_eigenvectors(matrices: np.ndarray, *, smallest: np.ndarray | None =
     a = np.asarray(matrices, dtype=np.float64)
     if smallest is None:
         smallest = symmetric_eigenvalues(a)[:, 0]
-    rows = a - smallest[:, None, None] * np.eye(3)
-    crosses = np.stack([np.cross(rows[:, 0], rows[:, 1]), np.cross(rows[:, 0], rows[:, 2]),
-                        np.cross(rows[:, 1], rows[:, 2])], axis=1)
-    lengths = np.linalg.norm(crosses, axis=2)
+    a00, a11, a22, r01, r02, r12 = _upper_entries(a)
+    r00, r11, r22 = a00 - smallest, a11 - smallest, a22 - smallest
+    # Rows (r00, r01, r02), (r01, r11, r12), (r02, r12, r22); their three cross products, written out.
+    crosses = np.stack([
+        np.stack([r01 * r12 - r02 * r11, r02 * r01 - r00 * r12, r00 * r11 - r01 * r01], axis=1),
+        np.stack([r01 * r22 - r02 * r12, r02 * r02 - r00 * r22, r00 * r12 - r01 * r02], axis=1),
+        np.stack([r11 * r22 - r12 * r12, r12 * r02 - r01 * r22, r01 * r12 - r11 * r02], axis=1)], axis=1)
+    lengths = np.sqrt(np.einsum("mci,mci->mc", crosses, crosses))
     best = np.argmax(lengths, axis=1)
     vector = crosses[np.arange(len(a)), best]
     length = lengths[np.arange(len(a)), best]
     # A repeated smallest eigenvalue leaves rank-1 rows (or none): a vector orthogonal to them.
     degenerate = length <= 1e-12 * np.maximum(np.abs(a).max(axis=(1, 2)) ** 2, np.finfo(float).tiny)
     if np.any(degenerate):
-        row = rows[degenerate][np.arange(np.count_nonzero(degenerate)),
-                               np.argmax(np.linalg.norm(rows[degenerate], axis=2), axis=1)]
+        rows = a[degenerate] - smallest[degenerate, None, None] * np.eye(3)
+        row = rows[np.arange(len(rows)), np.argmax(np.linalg.norm(rows, axis=2), axis=1)]
         helper = np.where(np.abs(row[:, :1]) < 0.9 * np.linalg.norm(row, axis=1, keepdims=True), [[1.0, 0, 0]],
                           [[0.0, 1, 0]])
         other = np.cross(row, helper)
