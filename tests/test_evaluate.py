@@ -30,6 +30,7 @@ from actor_drake.pipeline.evaluation_tables import exploration_table, headline, 
 from actor_drake.pipeline.config import ExploreConfig, explore_config
 from actor_drake.pipeline.results import ActionRecord, ExploreResult
 from actor_drake.pointcloud import sample_surface
+from actor_drake.reconstruction.inference import CANONICAL_ASPECT
 
 _SURFACES = {}
 
@@ -549,6 +550,18 @@ def test_finished_episodes_are_kept_and_a_rerun_reuses_them(tmp_path):
     _CALLS.clear()
     run_evaluation(config, progress=None, episode_task=counting_task, out_dir=tmp_path)
     assert len(_CALLS) == 4  # the files now hold the option's episodes
+    # The canonicalisation named (as the default is) is the default's episodes, and a
+    # stored key that names it is read the same: reused both ways round.
+    _CALLS.clear()
+    explicit = _small_config(seeds=1, canonical_aspect=CANONICAL_ASPECT)
+    run_evaluation(explicit, progress=None, episode_task=counting_task, out_dir=tmp_path)
+    assert _CALLS == []
+    for path in (tmp_path / "episodes").glob("*.json"):
+        data = json.loads(path.read_text())
+        data["key"]["analysis"]["canonical_aspect"] = CANONICAL_ASPECT
+        path.write_text(json.dumps(data))
+    run_evaluation(config, progress=None, episode_task=counting_task, out_dir=tmp_path)
+    assert _CALLS == []
     # Other settings (another analysis seed) make other numbers: nothing is reused.
     _CALLS.clear()
     run_evaluation(EvaluationConfig(**{**config.__dict__, "seed": 1}), progress=None, episode_task=counting_task,

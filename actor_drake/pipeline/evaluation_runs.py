@@ -81,20 +81,21 @@ class EpisodeStore:
     def _key(self, episode) -> dict:
         from actor_drake import __version__
 
-        return _as_json({"episode": asdict(episode), "analysis": self._settings, "version": __version__})
+        return _resolved({"episode": asdict(episode), "analysis": self._settings, "version": __version__})
 
     def load(self, episode):
         """The stored outcome of ``episode`` if it finished under the same settings, else None.
         A setting missing from the stored key counts as at its current default, so adding a
-        setting (default: the behaviour before it) keeps the stored episodes."""
+        setting (default: the behaviour before it) keeps the stored episodes; a setting left
+        to the library (None) counts as what the library did (see :func:`_resolved`)."""
         path = self.path(episode)
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError):
             return None
-        defaults = {"episode": _as_json(asdict(type(episode)())), "analysis": self._default_settings}
+        defaults = _resolved({"episode": asdict(type(episode)()), "analysis": self._default_settings})
         if not isinstance(data.get("key"), dict) or (
-                _without_defaults(data["key"], defaults) != _without_defaults(self._key(episode), defaults)):
+                _without_defaults(_resolved(data["key"]), defaults) != _without_defaults(self._key(episode), defaults)):
             return None
         outcome = _outcome_from_dict(data["outcome"])
         return None if outcome.failed else outcome
@@ -110,6 +111,22 @@ class EpisodeStore:
 
 def _as_json(value):
     return json.loads(json.dumps(value, default=_json_default))
+
+
+def _resolved(key: dict) -> dict:
+    """``key`` as JSON with the network's canonicalisation left to the library (None) set to
+    the library's default, in the analysis and the episode's reconstruction settings: the
+    same episodes as the setting given explicitly (``--canonical-aspect``). The version in a
+    key keeps this exact: a stored None is read with the default of the version that ran it."""
+    from actor_drake.reconstruction.inference import CANONICAL_ASPECT
+
+    key = _as_json(key)
+    episode = key.get("episode")
+    sections = [key.get("analysis"), episode.get("reconstruction") if isinstance(episode, dict) else None]
+    for section in sections:
+        if isinstance(section, dict) and "canonical_aspect" in section and section["canonical_aspect"] is None:
+            section["canonical_aspect"] = CANONICAL_ASPECT
+    return key
 
 
 def _without_defaults(values: dict, defaults: dict) -> dict:
