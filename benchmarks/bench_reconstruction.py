@@ -6,7 +6,7 @@ and training throughput.
     python -m benchmarks reconstruction            # full protocol (exact EMD, 5 clouds; 3 clouds
                                                    # took 33 min on the busy 2-core machine)
     python -m benchmarks.bench_reconstruction --quick [--json out.json] [--weights PATH]
-    python -m benchmarks.bench_reconstruction --latency     # the inference time alone
+    python -m benchmarks.bench_reconstruction --latency     # the inference time alone, against 20 and 10 ms
     python -m benchmarks.bench_reconstruction --aspect-ab [--yaw-hypotheses N] [--explored DIR]
         # ACTOR without and with the aspect canonicalisation (as shipped), beside the hull (no GPIS)
     python -m benchmarks.bench_reconstruction --weights-ab CANDIDATE.pt [--family-instances 4] [--explored DIR]
@@ -426,8 +426,9 @@ def done_when(summary: dict, actor: str = "actor") -> list[tuple[str, float, flo
     return [(label, measured, required, measured >= required) for label, measured, required in checks]
 
 
-#: Target of one reconstruction from 120 points on the CPU.
-INFERENCE_TARGET_S = 0.010
+#: Bounds on one reconstruction from 120 points on the CPU: the reconstruction issue's, and
+#: the stricter one the benchmarks started with.
+INFERENCE_TARGETS_S = (0.020, 0.010)
 
 
 def inference_latency_s(weights=None, repeats: int = 20) -> dict:
@@ -523,8 +524,9 @@ def _print_latency(latency: dict) -> None:
     print(f"\ninference on the CPU ({latency['num_points']} points, {latency['threads']} torch thread(s)): "
           f"ACTOR {1e3 * latency['actor_median_s']:.1f} ms (median), of which the network's forward pass "
           f"{1e3 * latency['forward_median_s']:.1f} ms, the spread {1e3 * latency['spread_median_s']:.1f} ms, the snap "
-          f"{1e3 * latency['snap_median_s']:.1f} ms; target {1e3 * INFERENCE_TARGET_S:.0f} ms: "
-          f"{'MET' if latency['actor_median_s'] <= INFERENCE_TARGET_S else 'MISSED'}; "
+          f"{1e3 * latency['snap_median_s']:.1f} ms; "
+          + "".join(f"target {1e3 * bound:.0f} ms: {'MET' if latency['actor_median_s'] <= bound else 'MISSED'}; "
+                    for bound in INFERENCE_TARGETS_S) +
           f"GPIS {1e3 * latency['gpis_s']:.0f} ms")
 
 

@@ -205,3 +205,12 @@ def test_the_latency_benchmark_times_each_stage_of_a_reconstruction_alone():
     latency = inference_latency_s(repeats=1)
     assert all(latency[f"{stage}_median_s"] > 0.0 for stage in ("actor", "forward", "spread", "snap"))
     assert latency["num_points"] == 120 and latency["gpis_s"] > 0.0
+
+
+def test_the_latency_line_judges_the_call_against_each_bound(capsys):
+    from benchmarks.bench_reconstruction import _print_latency
+
+    stages = {f"{stage}_median_s": 0.005 for stage in ("forward", "spread", "snap")}
+    _print_latency({"num_points": 120, "threads": 2, "actor_median_s": 0.015, "gpis_s": 1.0, **stages})
+    line = capsys.readouterr().out
+    assert "target 20 ms: MET" in line and "target 10 ms: MISSED" in line
