@@ -16,11 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from actor_drake.errors import ConfigError, EstimationError, PointCloudError
 from actor_drake.metrics.pose import rotation_angle_rad
-from actor_drake.pointcloud import as_points, check_spread
+from actor_drake.pointcloud import NeighbourIndex, as_points, check_spread, nearest_neighbours
 
 # Relative size under which a bounding-box extent counts as zero.
 _DEGENERATE_RELATIVE = 1e-9
@@ -269,7 +268,7 @@ class ScaledModelMatcher:
                                    np.max(np.abs(scale / self._scale - 1.0)) > _TREE_SCALE_TOLERANCE):
             self._scale = scale.copy()
             self._scaled = self.model * self._scale
-            self._tree = cKDTree(self._scaled)
+            self._tree = NeighbourIndex(self._scaled)
         points = (scene - translation) @ rotation
         distances, index = self._tree.query(points)
         if not np.array_equal(scale, self._scale):
@@ -330,7 +329,7 @@ def cloud_normals(points: np.ndarray, neighbours: int = _NORMAL_NEIGHBOURS_N) ->
     """Unsigned unit normals of a dense cloud: the least-variance direction of each
     point's ``neighbours`` nearest points (PCA), vectorised."""
     k = min(neighbours, len(points))
-    _, index = cKDTree(points).query(points, k=k)
+    _, index = nearest_neighbours(points, points, k=k)
     local = points[index] - points[index].mean(axis=1, keepdims=True)
     _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", local, local))
     return vectors[:, :, 0]

@@ -30,6 +30,8 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+# scipy's tree, not pointcloud.NeighbourIndex: coarse_align's approximate (eps) queries give answers
+# that depend on the tree, and the pose benchmarks were measured with this one.
 from scipy.spatial import cKDTree
 
 from actor_drake.errors import ConfigError, EstimationError

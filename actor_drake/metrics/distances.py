@@ -1,4 +1,4 @@
-"""Point-set distances as the paper defines them, on KD-trees (scipy) and exact assignment.
+"""Point-set distances as the paper defines them, on KD-trees and exact assignment.
 
 All take ``(N, 3)`` arrays in metres and return metres.
 """
@@ -7,10 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-from actor_drake.pointcloud import as_points
+from actor_drake.pointcloud import as_points, nearest_neighbours
 
 #: Largest cloud for which :func:`emd` solves the assignment exactly by default.
 EMD_EXACT_MAX_POINTS = 2048
@@ -20,7 +19,7 @@ def nearest_distances(a, b) -> np.ndarray:
     """For every point of ``a``, the Euclidean distance to its nearest point of ``b``."""
     a = as_points(a, "first point cloud")
     b = as_points(b, "second point cloud")
-    distances, _ = cKDTree(b).query(a, k=1, workers=-1)
+    distances, _ = nearest_neighbours(b, a)
     return distances
 
 

@@ -184,9 +184,9 @@ def yaw_turns(hypotheses: int) -> list[np.ndarray]:
 def input_fit_m(dense: np.ndarray, points: np.ndarray) -> float:
     """Mean distance from each measured point to the nearest point of a reconstruction (m):
     how well it explains the input, the only thing known at run time."""
-    from scipy.spatial import cKDTree
+    from actor_drake.pointcloud import nearest_neighbours
 
-    return float(cKDTree(dense).query(points)[0].mean())
+    return float(nearest_neighbours(dense, points)[0].mean())
 
 
 def main() -> None:

@@ -25,11 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
-from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from actor_drake.errors import MeshError, PointCloudError
-from actor_drake.pointcloud import N_IN, UnitCubeNormalization, as_points, check_spread, limit_point_count, sample_surface
+from actor_drake.pointcloud import (N_IN, UnitCubeNormalization, as_points, check_spread, limit_point_count,
+                                    nearest_neighbours, sample_surface)
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ class GpisField:
         self.center = p.mean(axis=0)
         self.radius = float(np.linalg.norm(p - self.center, axis=1).mean())
         d = config.normal_offset
-        centroid_value = -float(cKDTree(p).query(self.center)[0])
+        centroid_value = -float(nearest_neighbours(p, self.center)[0][0])
         self.inputs = np.vstack([p, p + d * n, p - d * n, self.center[None]])
         values = np.concatenate([np.zeros(len(p)), np.full(len(p), d), np.full(len(p), -d), [centroid_value]])
         gram = matern_kernel(self.inputs, self.inputs, config)

@@ -11,7 +11,7 @@ import numpy as np
 
 from actor_drake.errors import ConfigError, MeshError, PointCloudError, UnknownCategoryError, WeightsError
 from actor_drake.pointcloud import (N_IN, UnitCubeNormalization, as_points, check_spread, limit_point_count,
-                                    farthest_point_indices)
+                                    farthest_point_indices, nearest_neighbours)
 
 #: The shipped weights (fp16 state dict + config).
 SHIPPED_WEIGHTS = Path(__file__).resolve().parents[2] / "models" / "reconstruction" / "actor_net.pt"
@@ -204,14 +204,12 @@ def merge_input(dense, sparse, candidates: int = 8) -> np.ndarray:
     first, among each input point's ``candidates`` nearest output points; input points left
     without a free candidate are assigned by an exact minimum-distance matching to the
     output points still free."""
-    from scipy.spatial import cKDTree
-
     dense = as_points(dense, "reconstruction")
     sparse = as_points(sparse, "input point cloud")
     if len(sparse) > len(dense):
         raise PointCloudError(f"cannot merge {len(sparse)} input points into {len(dense)} output points")
     k = min(candidates, len(dense))
-    distances, indices = cKDTree(dense).query(sparse, k=k)
+    distances, indices = nearest_neighbours(dense, sparse, k=k)
     distances, indices = distances.reshape(len(sparse), k), indices.reshape(len(sparse), k)
     target = np.full(len(sparse), -1)
     taken = np.zeros(len(dense), dtype=bool)
@@ -280,13 +278,11 @@ def surface_from_points(points, normals=None, radius_factors=(1.0, 2.0, 4.0)):
     estimated (oriented outward) unless given."""
     import open3d as o3d
     import trimesh
-    from scipy.spatial import cKDTree
-
     p = as_points(points, "point cloud", min_points=4)
     n = estimate_outward_normals(p) if normals is None else as_points(normals, "normals")
     if len(n) != len(p):
         raise PointCloudError(f"{len(n)} normals given for {len(p)} points")
-    spacing = float(cKDTree(p).query(p, k=2)[0][:, 1].mean())
+    spacing = float(nearest_neighbours(p, p, k=2)[0][:, 1].mean())
     if not spacing > 0:
         raise PointCloudError("point cloud has coincident points only")
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
+
+from actor_drake.pointcloud import nearest_neighbours
 
 #: The paper's loss weight: L_rec = alpha * L_CD ("set empirically" for stability).
 CHAMFER_ALPHA = 100.0
@@ -33,7 +34,7 @@ def _pair_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 def _nearest_indices(queries: np.ndarray, references: np.ndarray) -> np.ndarray:
     """Index into each ``references[b]`` of the nearest point to every ``queries[b]``."""
-    return np.stack([cKDTree(ref).query(q, k=1)[1] for q, ref in zip(queries, references)])
+    return np.stack([nearest_neighbours(ref, q)[1] for q, ref in zip(queries, references)])
 
 
 def chamfer_kdtree(prediction: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -97,7 +98,7 @@ def repulsion(prediction: torch.Tensor, radius: float, neighbours: int = 8) -> t
     its gradient pushes apart points closer than ``radius / sqrt(2)``."""
     with torch.no_grad():
         points = prediction.detach().cpu().double().numpy()
-        indices = np.stack([cKDTree(p).query(p, k=neighbours + 1)[1][:, 1:] for p in points])
+        indices = np.stack([nearest_neighbours(p, p, k=neighbours + 1)[1][:, 1:] for p in points])
         indices = torch.as_tensor(indices, device=prediction.device)
     batch = torch.arange(prediction.shape[0], device=prediction.device)[:, None, None]
     distances = _pair_distances(prediction[:, :, None, :], prediction[batch, indices])

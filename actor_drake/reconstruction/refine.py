@@ -30,12 +30,12 @@ MIN_PLANE_SPREAD = 0.01
 def median_spacing_m(points: np.ndarray) -> float:
     """The median distance from each point to its nearest other point at a distinct place
     (0 when all coincide)."""
-    from scipy.spatial import cKDTree
+    from actor_drake.pointcloud import nearest_neighbours
 
     distinct = np.unique(np.asarray(points, dtype=np.float64), axis=0)
     if len(distinct) < 2:
         return 0.0
-    return float(np.median(cKDTree(distinct).query(distinct, k=2)[0][:, 1]))
+    return float(np.median(nearest_neighbours(distinct, distinct, k=2)[0][:, 1]))
 
 
 def snap_to_measured(dense, measured, *, neighbours: int = SNAP_NEIGHBOURS,
@@ -47,9 +47,7 @@ def snap_to_measured(dense, measured, *, neighbours: int = SNAP_NEIGHBOURS,
     ``dense`` unchanged where fewer than three distinct points were measured or a
     neighbourhood spans no plane (:data:`MIN_PLANE_SPREAD`). Raises PointCloudError for a
     cloud that is empty, not ``(N, 3)`` or not finite."""
-    from scipy.spatial import cKDTree
-
-    from actor_drake.pointcloud import as_points
+    from actor_drake.pointcloud import as_points, nearest_neighbours
 
     dense = as_points(dense, "reconstruction")
     measured = np.unique(as_points(measured, "measured points"), axis=0)
@@ -57,7 +55,7 @@ def snap_to_measured(dense, measured, *, neighbours: int = SNAP_NEIGHBOURS,
     k = min(int(neighbours), len(measured))
     if k < 3 or radius <= 0.0:
         return dense.copy()
-    distances, indices = cKDTree(measured).query(dense, k=k, workers=-1)
+    distances, indices = nearest_neighbours(measured, dense, k=k)
     # Neighbouring output points share their neighbourhoods: fit each distinct one once.
     neighbourhood = np.sort(indices, axis=1) @ (len(measured) ** np.arange(k - 1, -1, -1, dtype=np.int64))
     _, first, which = np.unique(neighbourhood, return_index=True, return_inverse=True)
@@ -148,15 +146,13 @@ def spread_evenly(dense, *, neighbours: int = SPREAD_NEIGHBOURS, iterations: int
     array; a cloud of fewer than ``neighbours + 1`` points, or with most of its points
     repeated (a median spacing of 0), is returned as it is.
     Raises PointCloudError for a cloud that is empty, not ``(M, 3)`` or not finite."""
-    from scipy.spatial import cKDTree
-
-    from actor_drake.pointcloud import as_points
+    from actor_drake.pointcloud import as_points, nearest_neighbours
 
     points = as_points(dense, "reconstruction").copy()
     k = int(neighbours)
     if len(points) <= k or iterations < 1:
         return points
-    distances, indices = cKDTree(points).query(points, k=k + 1, workers=-1)
+    distances, indices = nearest_neighbours(points, points, k=k + 1)
     spacing = float(np.median(distances[:, 1]))
     if spacing <= 0.0:
         return points
