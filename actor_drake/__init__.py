@@ -15,4 +15,4 @@ Sub-packages, one concern each:
 - ``pipeline``       the full ACTOR diagram, the explore job and the evaluation
 """
 
-__version__ = "0.4.0"
+__version__ = "0.4.1"
