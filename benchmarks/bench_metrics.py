@@ -4,22 +4,12 @@ matrix Chamfer."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from actor_drake.metrics import chamfer, emd, emd_approx
-
-
-def _best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
+from benchmarks import best_of_s
 
 
 def kdtree_baseline(a, b) -> float:
@@ -36,11 +26,11 @@ def main() -> None:
     a, b = rng.random((2048, 3)) * 0.2, rng.random((2048, 3)) * 0.2
     assert np.isclose(chamfer(a, b), kdtree_baseline(a, b)) and np.isclose(chamfer(a, b), brute_force_baseline(a, b))
     rows = [
-        ("chamfer (actor_drake, KD-tree, all cores)", _best_of(lambda: chamfer(a, b), 20)),
-        ("chamfer baseline: SciPy KD-tree, 1 thread", _best_of(lambda: kdtree_baseline(a, b), 20)),
-        ("chamfer baseline: brute-force cdist", _best_of(lambda: brute_force_baseline(a, b), 5)),
-        ("emd exact (linear_sum_assignment)", _best_of(lambda: emd(a, b, exact=True), 2)),
-        ("emd approx (blockwise assignment, 256)", _best_of(lambda: emd_approx(a, b), 2)),
+        ("chamfer (actor_drake, KD-tree, all cores)", best_of_s(lambda: chamfer(a, b), 20)),
+        ("chamfer baseline: SciPy KD-tree, 1 thread", best_of_s(lambda: kdtree_baseline(a, b), 20)),
+        ("chamfer baseline: brute-force cdist", best_of_s(lambda: brute_force_baseline(a, b), 5)),
+        ("emd exact (linear_sum_assignment)", best_of_s(lambda: emd(a, b, exact=True), 2)),
+        ("emd approx (blockwise assignment, 256)", best_of_s(lambda: emd_approx(a, b), 2)),
     ]
     base = rows[1][1]
     exact, approx = emd(a, b, exact=True), emd_approx(a, b)

@@ -5,7 +5,6 @@ per category (profile, revolve, unions, checks) and of loading a mesh with repai
 from __future__ import annotations
 
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -14,15 +13,7 @@ import trimesh
 from actor_drake.objects import CATEGORIES, TEST_PARAMETERS, load_mesh, make_object, profiles, write_obj
 from actor_drake.objects.cup import SEGMENTS as CUP_SEGMENTS
 from actor_drake.objects.cup import cup_profile
-
-
-def _best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
+from benchmarks import best_of_s
 
 
 def main() -> None:
@@ -30,8 +21,8 @@ def main() -> None:
     ours = profiles.revolve(profile, CUP_SEGMENTS)
     theirs = trimesh.creation.revolve(profile, sections=CUP_SEGMENTS)
     rows = [
-        ("revolve cup_3 profile (actor_drake lathe)", _best_of(lambda: profiles.revolve(profile, CUP_SEGMENTS), 50)),
-        ("baseline: trimesh.creation.revolve", _best_of(lambda: trimesh.creation.revolve(profile, sections=CUP_SEGMENTS), 50)),
+        ("revolve cup_3 profile (actor_drake lathe)", best_of_s(lambda: profiles.revolve(profile, CUP_SEGMENTS), 50)),
+        ("baseline: trimesh.creation.revolve", best_of_s(lambda: trimesh.creation.revolve(profile, sections=CUP_SEGMENTS), 50)),
     ]
     base = rows[1][1]
     print(f"{'operation':46s} {'time ms':>9s} {'x baseline':>11s}  faces  watertight")
@@ -40,7 +31,7 @@ def main() -> None:
 
     print(f"\n{'make_object, one training instance':46s} {'time ms':>9s}  faces (seeds 0-9)")
     for category in CATEGORIES:
-        seconds = _best_of(lambda: [make_object(category, seed) for seed in range(10)], 2) / 10
+        seconds = best_of_s(lambda: [make_object(category, seed) for seed in range(10)], 2) / 10
         faces = [len(make_object(category, seed).faces) for seed in range(10)]
         print(f"{category:46s} {seconds * 1e3:9.2f}  {min(faces)}-{max(faces)}")
 
@@ -49,7 +40,7 @@ def main() -> None:
         soup = trimesh.Trimesh(mesh.vertices[mesh.faces].reshape(-1, 3), np.arange(3 * len(mesh.faces)).reshape(-1, 3),
                                process=False)
         path = write_obj(soup, Path(folder) / "soup.obj")
-        seconds = _best_of(lambda: load_mesh(path), 5)
+        seconds = best_of_s(lambda: load_mesh(path), 5)
     print(f"\nload_mesh + repair of a {len(mesh.faces)}-face triangle soup (OBJ): {seconds * 1e3:.1f} ms")
 
 
