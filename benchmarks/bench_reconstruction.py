@@ -382,19 +382,32 @@ def _reduction(value: float, baseline: float) -> float:
     return 100.0 * (1.0 - value / baseline)
 
 
+def _mean_rows(rows: list[dict], key) -> dict:
+    """``{key(row): {method: {metric: mean}}}`` over the rows."""
+    values: dict = {}
+    for r in rows:
+        values.setdefault(key(r), {}).setdefault(r["method"], []).append([r[m] for m in METRICS])
+    return {name: {method: dict(zip(METRICS, map(float, np.mean(v, axis=0)))) for method, v in methods.items()}
+            for name, methods in values.items()}
+
+
 def summarize(records: list[dict]) -> dict:
     """Per (set, reach): mean metrics per object and method, the means over objects, ACTOR's
-    reduction (%) against GPIS and the hull of those means, and its smallest per-object one."""
+    reduction (%) against GPIS and the hull of those means, and its smallest per-object one.
+    The explore job's clouds are listed one per episode (``<object>_seed<N>``); their smallest
+    per-object reduction is of each object's mean over its episodes, as the tactile-like
+    clouds' is of each object's mean over its clouds, and ``..._worst_cloud_percent`` holds
+    the smallest over single episodes."""
+    from benchmarks.explored_clouds import episode_object
+
     groups: dict = {}
     for r in records:
         groups.setdefault(f"{r['set']}/{r['reach']}", []).append(r)
     summary = {}
     for group, rows in groups.items():
-        per_object: dict = {}
-        for r in rows:
-            per_object.setdefault(r["object"], {}).setdefault(r["method"], []).append([r[m] for m in METRICS])
-        table = {obj: {method: dict(zip(METRICS, map(float, np.mean(v, axis=0)))) for method, v in methods.items()}
-                 for obj, methods in per_object.items()}
+        table = _mean_rows(rows, lambda r: r["object"])
+        explored = group.startswith("explored/")
+        by_object = _mean_rows(rows, lambda r: episode_object(r["object"])) if explored else table
         methods = [m for m in METHODS if all(m in table[o] for o in table)]
         overall = {method: {m: float(np.mean([table[o][method][m] for o in table])) for m in METRICS}
                    for method in methods}
@@ -403,8 +416,9 @@ def summarize(records: list[dict]) -> dict:
             for baseline in ("gpis", "hull"):
                 entry[f"{actor}_vs_{baseline}_percent"] = {
                     m: _reduction(overall[actor][m], overall[baseline][m]) for m in METRICS}
-                entry[f"{actor}_vs_{baseline}_worst_object_percent"] = {
-                    m: min(_reduction(table[o][actor][m], table[o][baseline][m]) for o in table) for m in METRICS}
+                for label, means in (("object", by_object), ("cloud", table)):
+                    entry[f"{actor}_vs_{baseline}_worst_{label}_percent"] = {
+                        m: min(_reduction(means[o][actor][m], means[o][baseline][m]) for o in means) for m in METRICS}
         summary[group] = entry
     return summary
 
@@ -513,6 +527,11 @@ def print_tables(summary: dict, exact_emd: bool) -> None:
         for actor in ("actor", "actor+input"):
             for baseline in ("gpis", "hull"):
                 mean, worst = entry[f"{actor}_vs_{baseline}_percent"], entry[f"{actor}_vs_{baseline}_worst_object_percent"]
+                if subset == "explored":  # one row per episode: the worst episode beside the worst object
+                    cloud = entry[f"{actor}_vs_{baseline}_worst_cloud_percent"]
+                    print(f"  {actor:>11} below {baseline:<4} (mean of episodes | worst object | worst episode): "
+                          + ", ".join(f"{m} {mean[m]:6.1f} % | {worst[m]:6.1f} % | {cloud[m]:6.1f} %" for m in METRICS))
+                    continue
                 print(f"  {actor:>11} below {baseline:<4} (mean of objects | worst object): "
                       + ", ".join(f"{m} {mean[m]:6.1f} % | {worst[m]:6.1f} %" for m in METRICS))
         if subset == "test" and reach == "robot":

@@ -1,6 +1,7 @@
 """Robot-explored clouds for the reconstruction benchmark: one NBT episode of the explore job
-per test object (20 actions, seed 0, no replay), its final tactile cloud and true surface
-saved to ``DIR/<object>.npz`` (``points``, ``normals``, ``truth``, ``category``).
+per test object and seed (20 actions, seeds 0 to N - 1, no replay), its final tactile cloud and
+true surface saved to ``DIR/<object>_seed<seed>.npz`` (``points``, ``normals``, ``truth``,
+``category``).
 
     .venv/bin/python -m benchmarks.explored_clouds --out out/explored [--objects can cup_1] [--seeds 1]
 
@@ -43,6 +44,12 @@ def record(out_dir: Path, objects, seeds: int = 1, actions: int = 20) -> list[Pa
             print(f"{name} seed {seed}: {len(result.tactile_points_W)} points in {time.perf_counter() - start:.0f} s",
                   flush=True)
     return written
+
+
+def episode_object(name: str) -> str:
+    """The test object of a recorded episode's name (``<object>_seed<seed>``, the file's stem)."""
+    stem, separator, seed = name.rpartition("_seed")
+    return stem if separator and seed.isdigit() else name
 
 
 def load(directory) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
