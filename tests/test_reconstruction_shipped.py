@@ -2,7 +2,10 @@
 the model card says, and beat GPIS and the convex hull of their input over the nine held-out
 test objects."""
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 import torch
 
 from actor_drake.metrics import chamfer
@@ -64,3 +67,38 @@ def test_shipped_weights_beat_the_hull_of_their_input_over_the_test_objects():
         hull.append(chamfer(hull_reconstruct(sparse, seed=0), truth))
     assert np.mean(actor) < np.mean(hull), (f"ACTOR {1e3 * np.mean(actor):.2f} mm vs hull "
                                             f"{1e3 * np.mean(hull):.2f} mm")
+
+
+#: ``reconstruct``'s output with the shipped weights and its default options on the robot-reach
+#: clouds of :func:`_clouds`, every GOLDEN_STRIDE-th point, pinned before speed-ups of the
+#: refinements (which must pass unchanged). Regenerate ONLY for a deliberate change of what
+#: ``reconstruct`` answers (new weights, a new refinement): ``pytest
+#: tests/test_reconstruction_shipped.py --regenerate-golden``.
+GOLDEN_RECONSTRUCTIONS = Path(__file__).parent / "golden" / "reconstructions.json"
+GOLDEN_STRIDE = 16
+#: Far below any refinement's effect (tenths of a millimetre) and above float32 differences
+#: between CPUs' network kernels (about 1e-7 of the unit cube).
+GOLDEN_TOLERANCE_M = 1e-6
+
+
+def test_reconstruct_gives_the_golden_outputs_on_fixed_clouds(request):
+    import json
+
+    outputs = {name: reconstruct(sparse, category=TEST_OBJECTS[name], floor_z_m=0.0)[::GOLDEN_STRIDE]
+               for name, _, sparse in _clouds(REACH_FLOOR_M)}
+    if request.config.getoption("--regenerate-golden"):
+        GOLDEN_RECONSTRUCTIONS.write_text(json.dumps(
+            {"weights_sha256_prefix": _weights_digest(), "stride": GOLDEN_STRIDE,
+             "points_m": {name: np.round(points, 10).tolist() for name, points in outputs.items()}}, indent=0))
+        pytest.skip(f"regenerated {GOLDEN_RECONSTRUCTIONS}")
+    golden = json.loads(GOLDEN_RECONSTRUCTIONS.read_text())
+    assert golden["weights_sha256_prefix"] == _weights_digest(), "new weights: regenerate the golden outputs"
+    assert golden["stride"] == GOLDEN_STRIDE and set(golden["points_m"]) == set(outputs)
+    worst = {name: float(np.abs(np.asarray(golden["points_m"][name]) - points).max()) for name, points in outputs.items()}
+    assert max(worst.values()) <= GOLDEN_TOLERANCE_M, {name: f"{1e3 * d:.4f} mm" for name, d in worst.items()}
+
+
+def _weights_digest() -> str:
+    import hashlib
+
+    return hashlib.sha256(SHIPPED_WEIGHTS.read_bytes()).hexdigest()[:16]
