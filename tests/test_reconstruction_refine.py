@@ -214,3 +214,17 @@ def test_the_latency_line_judges_the_call_against_each_bound(capsys):
     _print_latency({"num_points": 120, "threads": 2, "actor_median_s": 0.015, "gpis_s": 1.0, **stages})
     line = capsys.readouterr().out
     assert "target 20 ms: MET" in line and "target 10 ms: MISSED" in line
+
+
+def test_covariance_entries_of_coordinate_first_neighbourhoods_are_the_scatter_matrices():
+    from actor_drake.reconstruction.refine import covariance_entries
+
+    rng = np.random.default_rng(8)
+    near = rng.normal(size=(300, 7, 3)) * rng.uniform(0.001, 1.0, (300, 1, 3))
+    centred = near - near.mean(axis=1, keepdims=True)
+    matrices = np.swapaxes(centred, 1, 2) @ centred
+    entries = covariance_entries(np.ascontiguousarray(np.moveaxis(centred, 2, 0)))
+    expected = (matrices[:, 0, 0], matrices[:, 1, 1], matrices[:, 2, 2], matrices[:, 0, 1], matrices[:, 0, 2],
+                matrices[:, 1, 2])
+    for entry, value in zip(entries, expected):
+        np.testing.assert_allclose(entry, value, rtol=1e-12, atol=1e-15)

@@ -59,16 +59,15 @@ def snap_to_measured(dense, measured, *, neighbours: int = SNAP_NEIGHBOURS,
     # Neighbouring output points share their neighbourhoods: fit each distinct one once.
     neighbourhood = np.sort(indices, axis=1) @ (len(measured) ** np.arange(k - 1, -1, -1, dtype=np.int64))
     _, first, which = np.unique(neighbourhood, return_index=True, return_inverse=True)
-    near = np.take(measured, indices[first], axis=0)  # (distinct neighbourhoods, k, 3)
-    centre = np.einsum("mki->mi", near) / k
-    spread = near - centre[:, None, :]
-    covariance = np.swapaxes(spread, 1, 2) @ spread
-    eigenvalues = symmetric_eigenvalues(covariance)
-    normal = smallest_eigenvectors(covariance, smallest=eigenvalues[:, 0])  # the direction of least spread
+    near = np.take(np.ascontiguousarray(measured.T), indices[first], axis=1)  # (3, distinct neighbourhoods, k)
+    centre = near.sum(axis=2) / k
+    entries = covariance_entries(near - centre[:, :, None])
+    eigenvalues = eigenvalues_from_entries(entries)
+    normal = smallest_eigenvectors_from_entries(entries, eigenvalues[:, 0])  # the direction of least spread
     total = np.maximum(eigenvalues.sum(axis=1), np.finfo(float).tiny)
     spans_plane = (eigenvalues[:, 1] >= MIN_PLANE_SPREAD * total)[which]
     weight = np.where(spans_plane, np.exp(-(distances[:, 0] / radius) ** 2), 0.0)
-    offset = np.einsum("mi,mi->m", dense - centre[which], normal[which])
+    offset = np.einsum("mi,mi->m", dense - centre.T[which], normal[which])
     return dense - (weight * offset)[:, None] * normal[which]
 
 #: Nearest other points that give each point its tangent plane and push it.
@@ -86,11 +85,22 @@ def _upper_entries(matrices: np.ndarray) -> tuple[np.ndarray, ...]:
             matrices[:, 1, 2])
 
 
-def symmetric_eigenvalues(matrices: np.ndarray) -> np.ndarray:
-    """The eigenvalues ``(M, 3)``, ascending, of each symmetric ``(M, 3, 3)`` matrix, in closed
-    form (the trigonometric solution of the characteristic cubic, written out on the six
-    entries: NumPy's batched ``eigh`` and ``det`` cost more on many small matrices)."""
-    a00, a11, a22, a01, a02, a12 = _upper_entries(np.asarray(matrices, dtype=np.float64))
+def covariance_entries(centred: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The six distinct entries (as :func:`_upper_entries` orders them) of the scatter matrices
+    of ``centred`` neighbourhoods given coordinate-first, ``(3, M, K)``: each an ``(M,)``
+    array. Coordinate-first, every entry is one product of two contiguous ``(M, K)`` arrays
+    summed over ``K``, several times faster than a batched ``(3, K) @ (K, 3)`` product."""
+    x, y, z = centred
+    return (np.einsum("mk,mk->m", x, x), np.einsum("mk,mk->m", y, y), np.einsum("mk,mk->m", z, z),
+            np.einsum("mk,mk->m", x, y), np.einsum("mk,mk->m", x, z), np.einsum("mk,mk->m", y, z))
+
+
+def eigenvalues_from_entries(entries: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The eigenvalues ``(M, 3)``, ascending, of the symmetric matrices with the six distinct
+    ``entries`` (``a00, a11, a22, a01, a02, a12``, each ``(M,)``), in closed form: the
+    trigonometric solution of the characteristic cubic (NumPy's batched ``eigh`` and ``det``
+    cost more on many small matrices)."""
+    a00, a11, a22, a01, a02, a12 = entries
     q = (a00 + a11 + a22) / 3.0
     b00, b11, b22 = a00 - q, a11 - q, a22 - q
     p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
@@ -102,30 +112,30 @@ def symmetric_eigenvalues(matrices: np.ndarray) -> np.ndarray:
     return np.stack([smallest, 3.0 * q - largest - smallest, largest], axis=1)
 
 
-def smallest_eigenvectors(matrices: np.ndarray, *, smallest: np.ndarray | None = None) -> np.ndarray:
-    """Unit eigenvectors ``(M, 3)`` of the smallest eigenvalue of each symmetric ``(M, 3, 3)``
-    matrix, in closed form: the eigenvalue from :func:`symmetric_eigenvalues` (or ``smallest``,
-    ``(M,)``, where the caller has it), the vector as the largest cross product of two rows of
-    ``A - lambda I``. Where the smallest eigenvalue is repeated (no unique direction) any
-    unit vector of its eigenspace."""
-    a = np.asarray(matrices, dtype=np.float64)
-    if smallest is None:
-        smallest = symmetric_eigenvalues(a)[:, 0]
-    a00, a11, a22, r01, r02, r12 = _upper_entries(a)
+def smallest_eigenvectors_from_entries(entries: tuple[np.ndarray, ...], smallest: np.ndarray) -> np.ndarray:
+    """Unit eigenvectors ``(M, 3)`` of the ``smallest`` eigenvalues ``(M,)`` of the symmetric
+    matrices with the six distinct ``entries`` (as :func:`eigenvalues_from_entries` takes
+    them): the largest cross product of two rows of ``A - lambda I``. Where the smallest
+    eigenvalue is repeated (no unique direction) any unit vector of its eigenspace."""
+    a00, a11, a22, r01, r02, r12 = entries
     r00, r11, r22 = a00 - smallest, a11 - smallest, a22 - smallest
-    # Rows (r00, r01, r02), (r01, r11, r12), (r02, r12, r22); their three cross products, written out.
-    crosses = np.stack([
-        np.stack([r01 * r12 - r02 * r11, r02 * r01 - r00 * r12, r00 * r11 - r01 * r01], axis=1),
-        np.stack([r01 * r22 - r02 * r12, r02 * r02 - r00 * r22, r00 * r12 - r01 * r02], axis=1),
-        np.stack([r11 * r22 - r12 * r12, r12 * r02 - r01 * r22, r01 * r12 - r11 * r02], axis=1)], axis=1)
-    lengths = np.sqrt(np.einsum("mci,mci->mc", crosses, crosses))
-    best = np.argmax(lengths, axis=1)
-    vector = crosses[np.arange(len(a)), best]
-    length = lengths[np.arange(len(a)), best]
+    # Rows (r00, r01, r02), (r01, r11, r12), (r02, r12, r22); their three cross products,
+    # written out: (cross, component, M).
+    crosses = np.array([
+        [r01 * r12 - r02 * r11, r02 * r01 - r00 * r12, r00 * r11 - r01 * r01],
+        [r01 * r22 - r02 * r12, r02 * r02 - r00 * r22, r00 * r12 - r01 * r02],
+        [r11 * r22 - r12 * r12, r12 * r02 - r01 * r22, r01 * r12 - r11 * r02]])
+    lengths = np.sqrt(crosses[:, 0] * crosses[:, 0] + crosses[:, 1] * crosses[:, 1] + crosses[:, 2] * crosses[:, 2])
+    best = np.argmax(lengths, axis=0)
+    columns = np.arange(len(best))
+    vector = crosses[best, :, columns]  # (M, 3)
+    length = lengths[best, columns]
     # A repeated smallest eigenvalue leaves rank-1 rows (or none): a vector orthogonal to them.
-    degenerate = length <= 1e-12 * np.maximum(np.abs(a).max(axis=(1, 2)) ** 2, np.finfo(float).tiny)
+    largest_entry = np.max(np.abs(np.stack(entries)), axis=0)
+    degenerate = length <= 1e-12 * np.maximum(largest_entry ** 2, np.finfo(float).tiny)
     if np.any(degenerate):
-        rows = a[degenerate] - smallest[degenerate, None, None] * np.eye(3)
+        rows = np.stack([np.stack([r00, r01, r02], axis=1), np.stack([r01, r11, r12], axis=1),
+                         np.stack([r02, r12, r22], axis=1)], axis=1)[degenerate]
         row = rows[np.arange(len(rows)), np.argmax(np.linalg.norm(rows, axis=2), axis=1)]
         helper = np.where(np.abs(row[:, :1]) < 0.9 * np.linalg.norm(row, axis=1, keepdims=True), [[1.0, 0, 0]],
                           [[0.0, 1, 0]])
@@ -133,6 +143,22 @@ def smallest_eigenvectors(matrices: np.ndarray, *, smallest: np.ndarray | None =
         other[np.linalg.norm(row, axis=1) == 0.0] = [0.0, 0.0, 1.0]
         vector[degenerate], length[degenerate] = other, np.linalg.norm(other, axis=1)
     return vector / length[:, None]
+
+
+def symmetric_eigenvalues(matrices: np.ndarray) -> np.ndarray:
+    """The eigenvalues ``(M, 3)``, ascending, of each symmetric ``(M, 3, 3)`` matrix, in closed
+    form (:func:`eigenvalues_from_entries`)."""
+    return eigenvalues_from_entries(_upper_entries(np.asarray(matrices, dtype=np.float64)))
+
+
+def smallest_eigenvectors(matrices: np.ndarray, *, smallest: np.ndarray | None = None) -> np.ndarray:
+    """Unit eigenvectors ``(M, 3)`` of the smallest eigenvalue of each symmetric ``(M, 3, 3)``
+    matrix, in closed form (:func:`smallest_eigenvectors_from_entries`); ``smallest``
+    ``(M,)``: the eigenvalues, where the caller has them."""
+    entries = _upper_entries(np.asarray(matrices, dtype=np.float64))
+    if smallest is None:
+        smallest = eigenvalues_from_entries(entries)[:, 0]
+    return smallest_eigenvectors_from_entries(entries, smallest)
 
 
 def spread_evenly(dense, *, neighbours: int = SPREAD_NEIGHBOURS, iterations: int = SPREAD_ITERATIONS,
@@ -156,22 +182,25 @@ def spread_evenly(dense, *, neighbours: int = SPREAD_NEIGHBOURS, iterations: int
     spacing = float(np.median(distances[:, 1]))
     if spacing <= 0.0:
         return points
+    # Coordinate-first (3, M) and (3, M, k) arrays: every step below is a few operations on
+    # contiguous (M, k) blocks, several times faster than on (M, k, 3) ones.
+    coordinates = np.ascontiguousarray(points.T)
+    near = np.take(coordinates, indices, axis=1)
+    entries = covariance_entries(near - near.sum(axis=2, keepdims=True) / (k + 1))
+    normal = smallest_eigenvectors_from_entries(entries, eigenvalues_from_entries(entries)[:, 0]).T
     others = indices[:, 1:]  # the same neighbours throughout: the points move a spacing or less
-    # np.take and a summing einsum: several times faster than fancy indexing and .mean here.
-    near = np.take(points, indices, axis=0)
-    around = near - np.einsum("mki->mi", near)[:, None, :] / (k + 1)
-    normal = smallest_eigenvectors(np.swapaxes(around, 1, 2) @ around)
     width2, largest = (radius_spacings * spacing) ** 2, step_spacings * spacing
     for _ in range(int(iterations)):
-        away = points[:, None, :] - np.take(points, others, axis=0)
-        weight = np.exp(-np.einsum("mki,mki->mk", away, away) / width2)
-        push = np.einsum("mk,mki->mi", weight, away) / np.maximum(weight.sum(axis=1), np.finfo(float).tiny)[:, None]
-        push -= np.einsum("mi,mi->m", push, normal)[:, None] * normal
-        length = np.linalg.norm(push, axis=1)
-        points += push * np.minimum(1.0, largest / np.maximum(length, np.finfo(float).tiny))[:, None]
-    return points
+        away = coordinates[:, :, None] - np.take(coordinates, others, axis=1)
+        weight = np.exp(-(away[0] * away[0] + away[1] * away[1] + away[2] * away[2]) / width2)
+        push = np.einsum("mk,cmk->cm", weight, away) / np.maximum(weight.sum(axis=1), np.finfo(float).tiny)
+        push -= (push[0] * normal[0] + push[1] * normal[1] + push[2] * normal[2]) * normal
+        length = np.sqrt(push[0] * push[0] + push[1] * push[1] + push[2] * push[2])
+        coordinates += push * np.minimum(1.0, largest / np.maximum(length, np.finfo(float).tiny))
+    return np.ascontiguousarray(coordinates.T)
 
 
 __all__ = ["MIN_PLANE_SPREAD", "SNAP_NEIGHBOURS", "SNAP_RADIUS_SPACINGS", "SPREAD_ITERATIONS", "SPREAD_NEIGHBOURS",
-           "SPREAD_RADIUS_SPACINGS", "SPREAD_STEP_SPACINGS", "median_spacing_m", "smallest_eigenvectors", "symmetric_eigenvalues",
-           "snap_to_measured", "spread_evenly"]
+           "SPREAD_RADIUS_SPACINGS", "SPREAD_STEP_SPACINGS", "covariance_entries", "eigenvalues_from_entries",
+           "median_spacing_m", "smallest_eigenvectors", "smallest_eigenvectors_from_entries", "snap_to_measured",
+           "spread_evenly", "symmetric_eigenvalues"]
