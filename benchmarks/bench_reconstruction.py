@@ -7,6 +7,7 @@ and training throughput.
                                                    # took 33 min on the busy 2-core machine)
     python -m benchmarks.bench_reconstruction --quick [--json out.json] [--weights PATH]
     python -m benchmarks.bench_reconstruction --latency     # the inference time alone, against 20 and 10 ms
+    python -m benchmarks.bench_reconstruction --training    # the training throughput alone (steps/s)
     python -m benchmarks.bench_reconstruction --aspect-ab [--yaw-hypotheses N] [--explored DIR]
         # ACTOR without and with the aspect canonicalisation (as shipped), beside the hull (no GPIS)
     python -m benchmarks.bench_reconstruction --weights-ab CANDIDATE.pt [--family-instances 4] [--explored DIR]
@@ -549,6 +550,12 @@ def _print_latency(latency: dict) -> None:
           f"GPIS {1e3 * latency['gpis_s']:.0f} ms")
 
 
+def _print_training(training: dict) -> None:
+    print(f"training, batch 8, one thread: {training['kdtree_steps_per_s']:.2f} steps/s with the KD-tree Chamfer, "
+          f"{training['kdtree+sliced_steps_per_s']:.2f} with the sliced-Wasserstein term added, "
+          f"{training['cdist_steps_per_s']:.2f} with brute-force cdist")
+
+
 #: What every A/B table scores, in the flags' help.
 AB_CLOUDS = " (3 clouds per object and reach unless --clouds; approximate EMD)"
 
@@ -567,6 +574,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--weights", default=None)
     parser.add_argument("--json", default=None, metavar="PATH", help="also write all records and the summary")
     parser.add_argument("--latency", action="store_true", help="only the inference latency")
+    parser.add_argument("--training", action="store_true", help="only the training throughput (8 timed steps each)")
     parser.add_argument("--aspect-ab", action="store_true",
                         help="only ACTOR without and with the aspect canonicalisation (as shipped; with "
                              "--yaw-hypotheses turns), beside the hull" + AB_CLOUDS)
@@ -660,6 +668,10 @@ def main(argv: list[str] | None = None) -> dict:
         latency = inference_latency_s(args.weights)
         _print_latency(latency)
         return {"latency": latency}
+    if args.training:
+        training = training_steps_per_s()
+        _print_training(training)
+        return {"training": training}
     start = time.perf_counter()
     records = evaluate(n_clouds, exact_emd, args.weights, sets=tuple(args.sets), reaches=tuple(args.reaches),
                        family_instances=args.family_instances, explored=args.explored,
@@ -680,9 +692,7 @@ def main(argv: list[str] | None = None) -> dict:
     latency = inference_latency_s(args.weights)
     training = training_steps_per_s(4 if args.quick else 8)
     _print_latency(latency)
-    print(f"training, batch 8, one thread: {training['kdtree_steps_per_s']:.2f} steps/s with the KD-tree Chamfer, "
-          f"{training['kdtree+sliced_steps_per_s']:.2f} with the sliced-Wasserstein term added, "
-          f"{training['cdist_steps_per_s']:.2f} with brute-force cdist")
+    _print_training(training)
     result = {"groups": summary, "latency": latency, "training": training}
     if args.json:
         with open(args.json, "w") as stream:

@@ -131,6 +131,27 @@ def test_sliced_wasserstein_sees_density_that_chamfer_misses():
         sliced_wasserstein(a, b[:, :100], directions)
 
 
+def test_sliced_wasserstein_value_and_gradient_are_those_of_torch_sorted_projections():
+    """The CPU path sorts with NumPy and gathers by its order: the same value and gradient as
+    sorting the projections with torch (the definition), with and without a gradient."""
+    from actor_drake.reconstruction.losses import random_directions, sliced_wasserstein
+
+    generator = torch.Generator().manual_seed(3)
+    prediction = torch.rand(3, 300, 3, generator=generator, requires_grad=True)
+    target = torch.rand(3, 300, 3, generator=generator)
+    directions = random_directions(8, generator)
+    sorted_prediction = torch.sort(prediction @ directions, dim=1).values
+    expected = (sorted_prediction - torch.sort(target @ directions, dim=1).values).abs().mean(dim=(1, 2))
+    expected.sum().backward()
+    expected_gradient, prediction.grad = prediction.grad.clone(), None
+    value = sliced_wasserstein(prediction, target, directions)
+    value.sum().backward()
+    torch.testing.assert_close(value, expected, rtol=1e-6, atol=1e-9)
+    torch.testing.assert_close(prediction.grad, expected_gradient, rtol=1e-6, atol=1e-9)
+    with torch.no_grad():
+        torch.testing.assert_close(sliced_wasserstein(prediction, target, directions), expected, rtol=1e-6, atol=1e-9)
+
+
 def test_repulsion_pushes_crowded_points_apart():
     from actor_drake.reconstruction.losses import repulsion
 

@@ -81,9 +81,24 @@ def sliced_wasserstein(prediction: torch.Tensor, target: torch.Tensor, direction
     if prediction.shape[1] != target.shape[1]:
         raise ValueError(f"sliced Wasserstein needs clouds of equal size, got {prediction.shape[1]} "
                          f"and {target.shape[1]} points")
-    projected_prediction = torch.sort(prediction @ directions, dim=1).values
-    projected_target = torch.sort(target @ directions, dim=1).values
+    # (B, K, P): each direction's projections contiguous, sorted along the points.
+    projected_prediction = _sorted_rows((prediction @ directions).transpose(1, 2).contiguous())
+    with torch.no_grad():
+        projected_target = _sorted_rows((target @ directions).transpose(1, 2).contiguous())
     return (projected_prediction - projected_target).abs().mean(dim=(1, 2))
+
+
+def _sorted_rows(values: torch.Tensor) -> torch.Tensor:
+    """``values`` sorted along the last dimension, differentiable where they need a gradient.
+    On the CPU NumPy sorts (several times faster than torch there): the values alone when no
+    gradient is needed, else gathered by NumPy's order, which is also the gradient of a sort
+    (ties aside, which carry none)."""
+    if values.device.type != "cpu":
+        return torch.sort(values, dim=-1).values
+    if not values.requires_grad:
+        return torch.from_numpy(np.sort(values.numpy(), axis=-1))
+    order = np.argsort(values.detach().numpy(), axis=-1)
+    return torch.gather(values, -1, torch.from_numpy(order))
 
 
 def random_directions(count: int, generator: torch.Generator, device=None) -> torch.Tensor:
