@@ -424,3 +424,46 @@ def test_a_resumed_conditioned_run_equals_an_uninterrupted_one(tmp_path):
                     cache_dir=tmp_path / "cache", progress=False)
     for (name, a), b in zip(straight.model.state_dict().items(), resumed.model.state_dict().values()):
         assert torch.equal(a, b), name
+
+
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+def test_an_interrupted_run_checkpoints_the_step_it_finished_and_resumes_as_if_uninterrupted(
+        tmp_path, monkeypatch, signal_name):
+    """A Ctrl-C or a kill arriving mid-step (here while step 4's loss is computed): the step is
+    finished and checkpointed before the run stops, and resuming it gives the uninterrupted run."""
+    import signal
+
+    import actor_drake.reconstruction.train as train_module
+
+    config = replace(TINY, learning_rate=1e-3, checkpoint_every_s=1e9)  # no periodic checkpoint
+    straight = train(config, tmp_path / "a", factory=primitive_factory, cache_dir=tmp_path / "cache", progress=False)
+    loss = train_module.training_loss
+
+    def interrupted_at_step_4(prediction, target, config, step):
+        if step == 4:
+            os.kill(os.getpid(), getattr(signal, signal_name))
+        return loss(prediction, target, config, step)
+
+    def stop_here(signum, frame):  # what a stray SIGTERM does to this test process instead of killing it
+        raise RuntimeError("the signal reached the process's own handler mid-step")
+
+    monkeypatch.setattr(train_module, "training_loss", interrupted_at_step_4)
+    previous = signal.signal(signal.SIGTERM, stop_here)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            train(config, tmp_path / "b", factory=primitive_factory, cache_dir=tmp_path / "cache", progress=False)
+        assert signal.getsignal(signal.SIGTERM) is stop_here  # the handlers are given back
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["step"] == 5
+    from actor_drake.cli.train import _kept_checkpoint  # what `actor-drake train` says when interrupted
+
+    assert _kept_checkpoint(tmp_path / "b" / "checkpoint.pt").startswith("kept step 5 in ")
+    assert _kept_checkpoint(tmp_path / "none" / "checkpoint.pt") == f"no checkpoint in {tmp_path / 'none'}/"
+    monkeypatch.setattr(train_module, "training_loss", loss)
+    resumed = train(config, tmp_path / "b", resume=True, factory=primitive_factory, cache_dir=tmp_path / "cache",
+                    progress=False)
+    assert resumed.step == straight.step == 6
+    for (name, a), b in zip(straight.model.state_dict().items(), resumed.model.state_dict().values()):
+        assert torch.equal(a, b), name

@@ -184,7 +184,13 @@ def run(args: argparse.Namespace) -> int:
         if not torch.cuda.is_available():
             raise ConfigError("--device cuda was asked for but no CUDA device is available")
     cache_dir = Path(args.cache_dir) if args.cache_dir else DEFAULT_CACHE_DIR
-    result = train(config, args.out, resume=args.resume, cache_dir=cache_dir, progress=not args.no_progress)
+    try:
+        result = train(config, args.out, resume=args.resume, cache_dir=cache_dir, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        import sys
+
+        print(f"actor-drake train: interrupted; {_kept_checkpoint(Path(args.out) / CHECKPOINT_NAME)}", file=sys.stderr)
+        return 130
     if result.rank == 0:
         summary = result.summary()
         if args.export:
@@ -192,3 +198,15 @@ def run(args: argparse.Namespace) -> int:
             summary["exported"] = args.export
         print(json.dumps(summary, indent=2))
     return 0
+
+
+def _kept_checkpoint(path) -> str:
+    """What an interrupted run left to resume from."""
+    import torch
+
+    try:
+        step = torch.load(path, map_location="cpu", weights_only=False)["step"]
+    except Exception:  # none written yet, or cut short by a second signal
+        return f"no checkpoint in {path.parent}/"
+    return f"kept step {step} in {path} (continue with --resume)"
+

@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import signal
 import threading
 import time
 import warnings
@@ -259,6 +260,30 @@ def _agree(decision: bool, dist_info: _Dist, device: str = "cpu") -> bool:
     return bool(flag.item())
 
 
+class _StopRequest:
+    """While entered (in the main thread): SIGINT and SIGTERM are noted instead of stopping
+    the process mid-step, so that the loop can checkpoint the step it finished and stop
+    (:attr:`requested`); a second signal stops at once."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous: dict = {}
+
+    def _note(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self) -> "_StopRequest":
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {number: signal.signal(number, self._note) for number in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+
 # -- data ---------------------------------------------------------------------------------------
 
 class _BatchStream:
@@ -468,51 +493,58 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
     running, running_n, running_terms = 0.0, 0, {}
     last_val: dict = {}
     try:
-        while step < config.steps:
-            inputs, targets, _, codes = stream.next()
-            set_batch_norm_momentum(model, bn_momentum_at(step, config))
-            for group in optimiser.param_groups:
-                group["lr"] = learning_rate_at(step, config) * group.get("lr_factor", 1.0)  # none in older checkpoints
-            x = torch.as_tensor(inputs, device=device)
-            y = torch.as_tensor(targets, device=device)
-            terms = training_loss(net(x, _as_codes(codes, device)), y, config, step)
-            optimiser.zero_grad(set_to_none=True)
-            terms["total"].backward()
-            optimiser.step()
-            step += 1
-            elapsed_s = time.perf_counter() - started
-            running += float(terms["total"].detach())
-            for name, value in terms.items():
-                if name != "total":
-                    running_terms[name] = running_terms.get(name, 0.0) + float(value.detach())
-            running_n += 1
-            if bar is not None:
-                bar.update(1)
-            if dist_info.is_main and (step % config.log_every_steps == 0 or step == config.steps):
-                record = {"kind": "train", "step": step, "time_s": round(elapsed_s, 2), "loss": running / running_n,
-                          "bn_momentum": bn_momentum_at(step, config), "lr": learning_rate_at(step - 1, config)}
-                if len(running_terms) > 1:
-                    record["terms"] = {name: value / running_n for name, value in running_terms.items()}
-                _log(metrics_path, record)
+        with _StopRequest() as stop:
+            while step < config.steps:
+                inputs, targets, _, codes = stream.next()
+                set_batch_norm_momentum(model, bn_momentum_at(step, config))
+                for group in optimiser.param_groups:
+                    # No lr_factor in older checkpoints.
+                    group["lr"] = learning_rate_at(step, config) * group.get("lr_factor", 1.0)
+                x = torch.as_tensor(inputs, device=device)
+                y = torch.as_tensor(targets, device=device)
+                terms = training_loss(net(x, _as_codes(codes, device)), y, config, step)
+                optimiser.zero_grad(set_to_none=True)
+                terms["total"].backward()
+                optimiser.step()
+                step += 1
+                elapsed_s = time.perf_counter() - started
+                running += float(terms["total"].detach())
+                for name, value in terms.items():
+                    if name != "total":
+                        running_terms[name] = running_terms.get(name, 0.0) + float(value.detach())
+                running_n += 1
                 if bar is not None:
-                    bar.set_postfix(loss=f"{record['loss']:.3f}", val_cd_mm=f"{best * 1e3:.2f}")
-                running, running_n, running_terms = 0.0, 0, {}
-            if step % config.val_every_steps == 0 or step == config.steps:
-                _broadcast_buffers(model, dist_info)
-                if dist_info.is_main:
-                    last_val = validate(model, val, categories, device)
-                    if val_family is not None:
-                        last_val["held_out_families"] = validate(model, val_family, categories, device)
-                    _log(metrics_path, {"kind": "val", "step": step, "time_s": round(elapsed_s, 2), **last_val})
-                    if last_val["chamfer_m_mean"] < best:
-                        best = last_val["chamfer_m_mean"]
-                        _save_atomic({"model": model.state_dict(), "step": step, "config": config.to_dict(),
-                                      "categories": list(categories), "val": last_val}, out_dir / BEST_NAME)
-            if step % config.log_every_steps == 0 and _agree(
-                    time.perf_counter() - last_checkpoint > config.checkpoint_every_s, dist_info, device):
-                checkpoint()
-                last_checkpoint = time.perf_counter()
-        checkpoint()
+                    bar.update(1)
+                if dist_info.is_main and (step % config.log_every_steps == 0 or step == config.steps):
+                    record = {"kind": "train", "step": step, "time_s": round(elapsed_s, 2), "loss": running / running_n,
+                              "bn_momentum": bn_momentum_at(step, config), "lr": learning_rate_at(step - 1, config)}
+                    if len(running_terms) > 1:
+                        record["terms"] = {name: value / running_n for name, value in running_terms.items()}
+                    _log(metrics_path, record)
+                    if bar is not None:
+                        bar.set_postfix(loss=f"{record['loss']:.3f}", val_cd_mm=f"{best * 1e3:.2f}")
+                    running, running_n, running_terms = 0.0, 0, {}
+                if step % config.val_every_steps == 0 or step == config.steps:
+                    _broadcast_buffers(model, dist_info)
+                    if dist_info.is_main:
+                        last_val = validate(model, val, categories, device)
+                        if val_family is not None:
+                            last_val["held_out_families"] = validate(model, val_family, categories, device)
+                        _log(metrics_path, {"kind": "val", "step": step, "time_s": round(elapsed_s, 2), **last_val})
+                        if last_val["chamfer_m_mean"] < best:
+                            best = last_val["chamfer_m_mean"]
+                            _save_atomic({"model": model.state_dict(), "step": step, "config": config.to_dict(),
+                                          "categories": list(categories), "val": last_val}, out_dir / BEST_NAME)
+                if step % config.log_every_steps == 0 and _agree(
+                        time.perf_counter() - last_checkpoint > config.checkpoint_every_s, dist_info, device):
+                    checkpoint()
+                    last_checkpoint = time.perf_counter()
+                # Interrupted (Ctrl-C, kill): keep this finished step. Several processes stop together, at a log step.
+                if (stop.requested if dist_info.world_size <= 1 else
+                        step % config.log_every_steps == 0 and _agree(stop.requested, dist_info, device)):
+                    checkpoint()
+                    raise KeyboardInterrupt
+            checkpoint()
     finally:
         stream.close()
         if bar is not None:
