@@ -41,3 +41,32 @@ def test_quick_evaluation_runs_every_experiment_and_writes_every_file(quick):
     assert summary and (out / "summary.md").read_text().startswith("# ACTOR evaluation")
     for plot in ("reconstruction.png", "exploration.png", "pose.png"):
         assert (out / plot).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_rerun_that_changes_only_the_analysis_recomputes_the_rows_from_the_stored_simulations(
+        quick, tmp_path, monkeypatch):
+    """Other weights (here a copy of the shipped file: the same network under another name)
+    change the episodes' settings but not their simulations: the re-run analyses each stored
+    trace again, simulates nothing, and gets the rows the simulating run got."""
+    import shutil
+
+    import actor_drake.pipeline.explore as explore
+    from actor_drake.reconstruction.inference import SHIPPED_WEIGHTS
+
+    _, _, first = quick
+    out = tmp_path / "evaluation"
+    shutil.copytree(first, out)
+    assert len(list((out / "episodes").glob("*.trace.pickle"))) == 6
+    weights = tmp_path / "same_network.pt"
+    shutil.copy(SHIPPED_WEIGHTS, weights)
+    monkeypatch.setattr(explore, "run_explore", lambda *args, **kwargs: pytest.fail("an episode was simulated again"))
+    code, printed = run_cli(["evaluate", "--quick", "--out", str(out), "--weights", str(weights), "--workers", "1"])
+    assert code == 0
+    assert "6 analysed again from their simulations" in printed
+    timings = {"seconds", "analysis_wall_s"}
+    for table in ("episodes.csv", "exploration_raw.csv", "reconstruction_raw.csv", "pose_raw.csv"):
+        before, after = csv_rows(first / table), csv_rows(out / table)
+        assert len(before) == len(after) > 0, table
+        for old, new in zip(before, after):
+            assert {k: v for k, v in old.items() if k not in timings} == \
+                   {k: v for k, v in new.items() if k not in timings}, table

@@ -70,12 +70,13 @@ def test_ball_pivoting_surface_lies_on_the_points(cylinder_cloud):
 
 
 def test_system_reconstructs_once_per_new_cloud_above_n_min(tiny_weights, cylinder_cloud, monkeypatch):
+    from actor_drake.reconstruction import inference
     from actor_drake.reconstruction.system import ReconstructionSystem, ReconstructionSystemConfig
 
     system = ReconstructionSystem(ReconstructionSystemConfig(n_min=20, weights=str(tiny_weights)))
     calls = []
-    original = system._reconstruct
-    monkeypatch.setattr(system, "_reconstruct", lambda cloud: calls.append(len(cloud)) or original(cloud))
+    original = inference.reconstruct
+    monkeypatch.setattr(inference, "reconstruct", lambda cloud, **kwargs: calls.append(len(cloud)) or original(cloud, **kwargs))
     context = system.CreateDefaultContext()
     port = system.GetInputPort("tactile_points")
     output = system.GetOutputPort("reconstruction")

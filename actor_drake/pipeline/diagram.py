@@ -199,21 +199,27 @@ def build_from_scenario(actor_scenario, meshcat=None) -> ActorDiagram:
     return build_for_explore(actor_scenario.explore, actor_scenario.world, meshcat)
 
 
+def reconstruction_system_config(config: ExploreConfig) -> ReconstructionSystemConfig:
+    """The reconstruction system's settings for an explore job's."""
+    r = config.reconstruction
+    return ReconstructionSystemConfig(n_min=r.n_min_points, method=r.method, category=config.category,
+                                      weights=r.weights, canonical_aspect=r.canonical_aspect,
+                                      yaw_hypotheses=r.yaw_hypotheses)
+
+
 def build_for_explore(config: ExploreConfig, scenario, meshcat=None, *,
                       planner_base: PlannerConfig | None = None) -> ActorDiagram:
     """The ACTOR diagram for an explore job's settings (each section of the tree configures
     its system). ``planner_base`` holds planner settings the job does not name (default:
     PlannerConfig's); the job's strategy, seed and random draw rule override it."""
-    p, r = config.planner, config.reconstruction
+    p = config.planner
     planner = replace(planner_base or PlannerConfig(), strategy=p.strategy, seed=config.seed,
                       random_with_replacement=p.random_with_replacement)
     if p.grid_height_m is not None:
         planner = replace(planner, grid_height_m=p.grid_height_m)
     return build_actor_diagram(
         scenario, planner_config=planner,
-        reconstruction_config=ReconstructionSystemConfig(
-            n_min=r.n_min_points, method=r.method, category=config.category, weights=r.weights,
-            canonical_aspect=r.canonical_aspect, yaw_hypotheses=r.yaw_hypotheses),
+        reconstruction_config=reconstruction_system_config(config),
         estimator_config=EstimatorConfig(method=config.estimator.method, estimate_scale=True,
                                          support_z_m=TABLE_TOP_Z_M),
         model_seed=config.seed,

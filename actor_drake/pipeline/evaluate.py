@@ -9,7 +9,11 @@ Episodes
     worker processes (``spawn``) or as tasks on Ray, and each finished one is kept under
     ``<out>/episodes/`` for a re-run to reuse (:mod:`actor_drake.pipeline.evaluation_runs`);
     each NBT episode is analysed for experiments 1 and 3 by the worker that simulated it,
-    so its cloud is reused, never simulated twice.
+    so its cloud is reused, never simulated twice. Beside each episode's rows its trace is
+    kept (:mod:`actor_drake.pipeline.episode_trace`): a re-run whose settings differ from
+    the stored ones only in what the analysis reads (the reconstruction's and the pose
+    methods' settings, the weights, their code) recomputes the rows from the trace instead of
+    simulating again, as long as the simulation's code and settings are those it was made with.
 
 1. Reconstruction (ACTOR vs GPIS, the convex hull of the input, and the input)
     The final tactile cloud of each NBT episode, cut to a random size in
@@ -367,10 +371,21 @@ class EpisodeOutcome:
     exploration: list[dict] = field(default_factory=list)
     reconstruction: list[dict] = field(default_factory=list)
     pose: list[dict] = field(default_factory=list)
+    #: The simulated episode, for a later analysis (:func:`episode_trace.trace_of`); kept in
+    #: a file of its own beside the rows, never in them.
+    trace: ExploreResult | None = field(default=None, repr=False, compare=False)
 
     @property
     def failed(self) -> bool:
         return bool(self.episode.get("error"))
+
+
+@dataclass(frozen=True)
+class Reanalysis:
+    """A job for a worker: analyse ``episode`` again from its stored ``trace``."""
+
+    episode: ExploreConfig
+    trace: ExploreResult
 
 
 def _episode_row(episode: ExploreConfig, **values) -> dict:
@@ -409,11 +424,27 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
 
 def run_episode(episode: ExploreConfig, config: EvaluationConfig) -> EpisodeOutcome:
     """Simulate one episode and analyse it (the task of a worker process)."""
+    from actor_drake.pipeline.episode_trace import trace_of
     from actor_drake.pipeline.explore import run_explore
 
     result = run_explore(replace(episode, html=False), out_dir=None)
-    return analyse_episode(result, config, default_reconstructors(
-        config.weights, canonical_aspect=config.canonical_aspect, yaw_hypotheses=config.yaw_hypotheses))
+    outcome = analyse_episode(result, config, _reconstructors(config))
+    outcome.trace = trace_of(result)
+    return outcome
+
+
+def reanalyse_episode(job: Reanalysis, config: EvaluationConfig) -> EpisodeOutcome:
+    """Analyse a simulated episode again from its trace (the task of a worker process)."""
+    from actor_drake.pipeline.episode_trace import replayed_result
+
+    outcome = analyse_episode(replayed_result(job.trace, job.episode), config, _reconstructors(config))
+    outcome.trace = job.trace
+    return outcome
+
+
+def _reconstructors(config: EvaluationConfig) -> dict[str, Reconstructor]:
+    return default_reconstructors(config.weights, canonical_aspect=config.canonical_aspect,
+                                  yaw_hypotheses=config.yaw_hypotheses)
 
 
 @dataclass
@@ -480,18 +511,23 @@ def run_evaluation(config: EvaluationConfig, progress: Callable[[str], None] | N
     start = time.perf_counter()
     store = EpisodeStore(out_dir, config) if out_dir is not None else None
     done: dict[int, EpisodeOutcome] = {}
+    reanalyses = []
     if store is not None:
         for index, episode in enumerate(episodes):
             outcome = store.load(episode)
             if outcome is not None:
                 done[index] = outcome
-    jobs = [(index, episode) for index, episode in enumerate(episodes) if index not in done]
+            elif (trace := store.load_trace(episode)) is not None:
+                reanalyses.append((index, Reanalysis(episode, trace)))
+    again = {index for index, _ in reanalyses}
+    jobs = [(index, episode) for index, episode in enumerate(episodes) if index not in done and index not in again]
     where = (f"Ray at {ray_address}" if ray_address else f"a local Ray with {workers} CPU(s)") if backend == "ray" \
         else f"{min(workers, max(1, len(jobs)))} worker(s)"
     tracker = Progress(len(episodes), len(done), progress, bar)
     tracker.line(f"evaluate: {len(episodes)} episodes ({len(config.objects)} objects x {config.seeds} seeds x "
                  f"{len(config.strategies)} strategies, {config.actions} actions) on {where}"
-                 + (f"; {len(done)} reused from {store.directory}" if done else ""))
+                 + (f"; {len(done)} reused from {store.directory}" if done else "")
+                 + (f"; {len(reanalyses)} analysed again from their simulations there" if reanalyses else ""))
 
     def finished(index: int, outcome: EpisodeOutcome) -> None:
         done[index] = outcome
@@ -500,9 +536,10 @@ def run_evaluation(config: EvaluationConfig, progress: Callable[[str], None] | N
         tracker.finished(format_outcome(outcome), outcome.failed)
 
     try:
-        if jobs:
-            run_tasks(jobs, config, episode_task, backend=backend, workers=min(workers, len(jobs)),
-                      ray_address=ray_address, on_done=finished)
+        for tasks, task in ((reanalyses, reanalyse_episode), (jobs, episode_task)):
+            if tasks:
+                run_tasks(tasks, config, task, backend=backend, workers=min(workers, len(tasks)),
+                          ray_address=ray_address, on_done=finished)
     finally:
         tracker.close()
     outcomes = [done[index] for index in range(len(episodes))]

@@ -9,8 +9,11 @@
   every worker runs one thread.
 - :class:`EpisodeStore`: every finished episode is written to ``<out>/episodes/`` as soon as
   it arrives (atomically, by the process that started the run, so cluster workers need no
-  shared disk). A run with the same ``out`` reuses the episodes whose settings match and
-  runs the others, failed ones included; an interrupted run loses only the episodes in flight.
+  shared disk): its rows (``.json``) and its simulation (``.trace.pickle``, see
+  :mod:`actor_drake.pipeline.episode_trace`). A run with the same ``out`` reuses the episodes
+  whose settings match, analyses again from its trace an episode whose simulation still
+  matches, and runs the others, failed ones included; an interrupted run loses only the
+  episodes in flight.
 - A failed episode (an exception in its task, or a worker that died) is recorded with its
   error and the others go on.
 - :class:`Progress`: one line per finished episode and a bar (episodes done, failures, ETA).
@@ -42,7 +45,7 @@ def limit_threads() -> None:
 # --- the files of finished episodes -------------------------------------------------------------
 
 def _outcome_to_dict(outcome) -> dict:
-    return asdict(outcome)
+    return {name: getattr(outcome, name) for name in ("episode", "exploration", "reconstruction", "pose")}
 
 
 def _outcome_from_dict(data: dict):
@@ -78,6 +81,9 @@ class EpisodeStore:
     def path(self, episode) -> Path:
         return self.directory / f"{episode.planner.strategy}-{episode.object}-seed{episode.seed}.json"
 
+    def trace_path(self, episode) -> Path:
+        return self.path(episode).with_suffix(".trace.pickle")
+
     def _key(self, episode) -> dict:
         from actor_drake import __version__
 
@@ -100,7 +106,19 @@ class EpisodeStore:
         outcome = _outcome_from_dict(data["outcome"])
         return None if outcome.failed else outcome
 
+    def load_trace(self, episode):
+        """The stored simulation of ``episode`` if its code and settings are this run's
+        (:func:`~actor_drake.pipeline.episode_trace.read_trace`), else None."""
+        from actor_drake.pipeline.episode_trace import read_trace
+
+        return read_trace(self.trace_path(episode), episode)
+
     def save(self, episode, outcome) -> Path:
+        """Write the outcome's rows and, when it carries one, its trace."""
+        if outcome.trace is not None and not outcome.failed:
+            from actor_drake.pipeline.episode_trace import write_trace
+
+            write_trace(self.trace_path(episode), episode, outcome.trace)
         path = self.path(episode)
         temporary = path.with_name(f".{path.name}.tmp")
         temporary.write_text(json.dumps({"key": self._key(episode), "outcome": _outcome_to_dict(outcome)},
@@ -201,8 +219,10 @@ class Progress:
 
 def failed_outcome(episode, error: BaseException, wall_s: float = 0.0):
     """An episode that did not finish: its row with the error's first line."""
-    from actor_drake.pipeline.evaluate import EpisodeOutcome, _episode_row
+    from actor_drake.pipeline.evaluate import EpisodeOutcome, Reanalysis, _episode_row
 
+    if isinstance(episode, Reanalysis):  # an analysis from a stored trace
+        episode = episode.episode
     message = f"{type(error).__name__}: {error}".splitlines()[0]
     return EpisodeOutcome(_episode_row(episode, episode_wall_s=wall_s, error=message))
 

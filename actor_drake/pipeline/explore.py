@@ -219,15 +219,13 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
             num_points = sum(len(r.contact_points_W) for r in results[:len(records) + 1])
             records.append(ActionRecord(index=len(records), result=result, num_points=num_points,
                                         end_time_s=context.get_time(),
-                                        object_displacement_m=peak_moved_m))
+                                        object_displacement_m=peak_moved_m, end_of_poll=False))
             peak_moved_m = _moved_m(object_pose(), model_O, truth_W)
+        records[-1].end_of_poll = True
         points_W = port("tactile_points").Eval(context)
-        # Reconstruction metrics after this action (the paper infers from the 4th on).
-        if executed >= config.reconstruction.from_action and len(points_W) > config.reconstruction.n_min_points:
+        if measures_reconstruction(config, executed, len(points_W)):
             t0 = time.perf_counter()
-            recon = port("reconstruction").Eval(context)
-            if len(recon):
-                records[-1].metrics = {"chamfer": chamfer(recon, truth_W), "hausdorff": hausdorff(recon, truth_W)}
+            records[-1].metrics = checkpoint_metrics(port("reconstruction").Eval(context), truth_W)
             stage["reconstruction_metrics"] += time.perf_counter() - t0
         if out_dir is not None:
             write_progress(out_dir, config, category, records, points_W, port("tactile_normals").Eval(context))
@@ -289,6 +287,19 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
     if out_dir is not None:
         write_outputs(result, out_dir, meshcat=meshcat)
     return result
+
+
+def measures_reconstruction(config: ExploreConfig, executed: int, num_points: int) -> bool:
+    """Whether the run loop measures the reconstruction after a poll that left ``executed``
+    actions and ``num_points`` tactile points (the paper infers from the 4th action on)."""
+    return executed >= config.reconstruction.from_action and num_points > config.reconstruction.n_min_points
+
+
+def checkpoint_metrics(reconstruction_W: np.ndarray, truth_W: np.ndarray) -> dict[str, float] | None:
+    """An action record's reconstruction metrics, or None for no reconstruction (too few points)."""
+    if not len(reconstruction_W):
+        return None
+    return {"chamfer": chamfer(reconstruction_W, truth_W), "hausdorff": hausdorff(reconstruction_W, truth_W)}
 
 
 def _moved_m(X_WO_now: RigidTransform, model_O: np.ndarray, start_W: np.ndarray) -> float:

@@ -39,6 +39,9 @@ class ActionRecord:
     #: is; the truth every metric uses is its start pose; a pinch can tip an object that
     #: falls back once it is released).
     object_displacement_m: float = 0.0
+    #: Whether this was the last of the results the run loop took in at one poll: the loop
+    #: measures the reconstruction after the last of them only.
+    end_of_poll: bool = True
 
 
 @dataclass

@@ -60,20 +60,24 @@ class ReconstructionSystem(LeafSystem):
     def config(self) -> ReconstructionSystemConfig:
         return self._config
 
-    def _reconstruct(self, cloud: np.ndarray) -> np.ndarray:
-        if self._config.method == "gpis":
-            from actor_drake.reconstruction.gpis import gpis_reconstruct
-
-            return gpis_reconstruct(cloud)
-        from actor_drake.reconstruction.inference import reconstruct
-
-        return reconstruct(cloud, category=self._config.category, weights=self._config.weights,
-                           floor_z_m=self._config.floor_z_m, canonical_aspect=self._config.canonical_aspect,
-                           yaw_hypotheses=self._config.yaw_hypotheses)
-
     def _calc_reconstruction(self, context, output) -> None:
         cloud = np.asarray(self._input.Eval(context), dtype=np.float64).reshape(-1, 3)
-        output.set_value(self._reconstruct(cloud) if len(cloud) > self._config.n_min else np.zeros((0, 3)))
+        output.set_value(reconstruct_cloud(cloud, self._config))
 
 
-__all__ = ["ReconstructionSystem", "ReconstructionSystemConfig"]
+def reconstruct_cloud(cloud: np.ndarray, config: ReconstructionSystemConfig) -> np.ndarray:
+    """What the system outputs for a tactile ``cloud`` ``(N, 3)``: its reconstruction by
+    ``config.method``, or ``(0, 3)`` while it has ``config.n_min`` points or fewer."""
+    if len(cloud) <= config.n_min:
+        return np.zeros((0, 3))
+    if config.method == "gpis":
+        from actor_drake.reconstruction.gpis import gpis_reconstruct
+
+        return gpis_reconstruct(cloud)
+    from actor_drake.reconstruction.inference import reconstruct
+
+    return reconstruct(cloud, category=config.category, weights=config.weights, floor_z_m=config.floor_z_m,
+                       canonical_aspect=config.canonical_aspect, yaw_hypotheses=config.yaw_hypotheses)
+
+
+__all__ = ["ReconstructionSystem", "ReconstructionSystemConfig", "reconstruct_cloud"]
