@@ -522,7 +522,7 @@ def run_evaluation(config: EvaluationConfig, progress: Callable[[str], None] | N
     again = {index for index, _ in reanalyses}
     jobs = [(index, episode) for index, episode in enumerate(episodes) if index not in done and index not in again]
     where = (f"Ray at {ray_address}" if ray_address else f"a local Ray with {workers} CPU(s)") if backend == "ray" \
-        else f"{min(workers, max(1, len(jobs)))} worker(s)"
+        else f"{min(workers, max(1, len(jobs) + len(reanalyses)))} worker(s)"
     tracker = Progress(len(episodes), len(done), progress, bar)
     tracker.line(f"evaluate: {len(episodes)} episodes ({len(config.objects)} objects x {config.seeds} seeds x "
                  f"{len(config.strategies)} strategies, {config.actions} actions) on {where}"
