@@ -448,14 +448,21 @@ def test_an_interrupted_run_checkpoints_the_step_it_finished_and_resumes_as_if_u
         raise RuntimeError("the signal reached the process's own handler mid-step")
 
     monkeypatch.setattr(train_module, "training_loss", interrupted_at_step_4)
-    previous = signal.signal(signal.SIGTERM, stop_here)
+    # (a test run started in the background has SIGINT ignored: give both signals a handler)
+    previous = {number: signal.signal(number, stop_here) for number in (signal.SIGINT, signal.SIGTERM)}
     try:
         with pytest.raises(KeyboardInterrupt):
             train(config, tmp_path / "b", factory=primitive_factory, cache_dir=tmp_path / "cache", progress=False)
-        assert signal.getsignal(signal.SIGTERM) is stop_here  # the handlers are given back
+        for number in previous:
+            assert signal.getsignal(number) is stop_here  # the handlers are given back
+        # An ignored signal (SIGINT under `nohup ... &`) stays ignored: the run goes on to its end.
+        signal.signal(getattr(signal, signal_name), signal.SIG_IGN)
+        assert train(config, tmp_path / "ignored", factory=primitive_factory, cache_dir=tmp_path / "cache",
+                     progress=False).step == 6
+        assert signal.getsignal(getattr(signal, signal_name)) is signal.SIG_IGN
     finally:
-        signal.signal(signal.SIGTERM, previous)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        for number, handler in previous.items():
+            signal.signal(number, handler)
     assert torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["step"] == 5
     from actor_drake.cli.train import _kept_checkpoint  # what `actor-drake train` says when interrupted
 

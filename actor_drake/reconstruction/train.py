@@ -263,7 +263,8 @@ def _agree(decision: bool, dist_info: _Dist, device: str = "cpu") -> bool:
 class _StopRequest:
     """While entered (in the main thread): SIGINT and SIGTERM are noted instead of stopping
     the process mid-step, so that the loop can checkpoint the step it finished and stop
-    (:attr:`requested`); a second signal stops at once."""
+    (:attr:`requested`); a second signal stops at once. A signal the process ignores (SIGINT
+    under ``nohup ... &``) stays ignored."""
 
     def __init__(self):
         self.requested = False
@@ -276,7 +277,8 @@ class _StopRequest:
 
     def __enter__(self) -> "_StopRequest":
         if threading.current_thread() is threading.main_thread():
-            self._previous = {number: signal.signal(number, self._note) for number in (signal.SIGINT, signal.SIGTERM)}
+            self._previous = {number: signal.signal(number, self._note) for number in (signal.SIGINT, signal.SIGTERM)
+                              if signal.getsignal(number) is not signal.SIG_IGN}
         return self
 
     def __exit__(self, *exc) -> None:
