@@ -50,7 +50,8 @@ def test_a_trace_is_read_back_only_under_the_settings_it_was_simulated_with(tmp_
 
 
 def test_the_simulation_digest_follows_the_simulation_code_not_the_networks(tmp_path, monkeypatch):
-    package, models = tmp_path / "actor_drake", tmp_path / "models"
+    root = tmp_path / "reconstruction"  # a checkout in a folder of that name: its models still count
+    package, models = root / "actor_drake", root / "models"
     for relative in ("planning/nbt.py", "reconstruction/inference.py", "pipeline/evaluate.py",
                      "pipeline/explore.py"):
         (package / relative).parent.mkdir(parents=True, exist_ok=True)

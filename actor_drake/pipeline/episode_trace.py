@@ -51,7 +51,8 @@ def simulation_digest() -> str:
     digest = hashlib.sha256()
     sources = sorted(p for p in PACKAGE_DIR.rglob("*.py")
                      if not p.relative_to(PACKAGE_DIR).as_posix().startswith(OUTSIDE_SIMULATION))
-    models = sorted(p for p in MODELS_DIR.rglob("*") if p.is_file() and "reconstruction" not in p.parts)
+    models = sorted(p for p in MODELS_DIR.rglob("*")
+                    if p.is_file() and "reconstruction" not in p.relative_to(MODELS_DIR).parts)
     for path in sources + models:
         digest.update(path.relative_to(PACKAGE_DIR.parent).as_posix().encode())
         digest.update(hashlib.sha256(path.read_bytes()).digest())
