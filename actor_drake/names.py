@@ -9,3 +9,11 @@ RECONSTRUCTION_METHODS = ("actor", "gpis")
 RECONSTRUCTION_BASELINES = ("hull", "input")
 #: Pose estimation: the paper's TIQF and its ICP and Sparse ICP baselines.
 POSE_METHODS = ("tiqf", "icp", "sparse-icp")
+#: How actions execute contact: on the plant's hydroelastic step, or placed kinematically
+#: with each stop found by a search on the contact reading (actions.quasi_static).
+CONTACT_MODES = ("dynamic", "quasi_static")
+
+
+def contact_mode(text: str) -> str:
+    """A contact mode as the command line spells it (``quasi-static`` or ``quasi_static``)."""
+    return text.replace("-", "_")

@@ -181,7 +181,7 @@ def test_a_pinch_whose_descent_stopped_on_a_fingertip_rises_off_it_before_closin
         assert ramp.at(t_up)[0] == ramp.q0_m and ramp.at(t_up + 0.01)[0] < ramp.q0_m
     # The inner pads' closing sweeps start where the lift ends.
     start = state.recording.sweep_start_W[("left", "inner")]
-    lifted = sequencer._taxels_W(ExecutorInputs(t, action, stopping, np.array([*end.p_WG, end.yaw_rad, 0.0, 0.0]),
+    lifted = sequencer.taxels_W(ExecutorInputs(t, action, stopping, np.array([*end.p_WG, end.yaw_rad, 0.0, 0.0]),
                                                 np.full(2, state.fingers[0].q0_m)), ("left", "inner"))
     np.testing.assert_allclose(start, lifted, atol=1e-12)
 

@@ -76,11 +76,19 @@ def plan_action(action: TouchAction | PinchAction, current: GripperPose, current
     else:
         raise TypeError(f"not a tactile action: {type(action).__name__}")
     if kinematics is not None and q_now is not None:
-        whole = _chain(plan.transit, plan.guarded, plan.retreat_from(plan.guarded.end, config))
-        tracked = kinematics.track(q_now, whole)
-        if not tracked.ok:
-            raise MotionRejected(f"unreachable: {tracked.reason}")
+        check_reachable(plan, kinematics, q_now, config)
     return plan
+
+
+def check_reachable(plan: ActionPlan, kinematics, q_now: np.ndarray, config: MotionConfig, *,
+                    samples: list | None = None) -> None:
+    """Raise MotionRejected unless the arm, from joint angles ``q_now``, follows the whole
+    plan (transit, guarded line, retreat from its end) by differential IK; ``samples``
+    receives the tracked ``(t, q)`` (see ArmKinematics.track)."""
+    whole = _chain(plan.transit, plan.guarded, plan.retreat_from(plan.guarded.end, config))
+    tracked = kinematics.track(q_now, whole) if samples is None else kinematics.track(q_now, whole, samples=samples)
+    if not tracked.ok:
+        raise MotionRejected(f"unreachable: {tracked.reason}")
 
 
 def _plan_touch(action: TouchAction, current: GripperPose, current_opening_m: float,

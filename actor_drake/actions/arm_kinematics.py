@@ -77,14 +77,18 @@ class ArmKinematics:
         return self.frame_G.CalcPoseInWorld(self._context).GetAsMatrix4()
 
     def track(self, q0: np.ndarray, path: CartesianPath, time_step_s: float = 0.01,
-              tolerance_m: float = 0.003) -> TrackResult:
+              tolerance_m: float = 0.003, *, samples: list | None = None) -> TrackResult:
         """Follow ``path`` by differential IK from ``q0``; fail if it strays by ``tolerance_m``
-        or if the solver reports no solution or gets stuck (a limit or a singularity)."""
+        or if the solver reports no solution or gets stuck (a limit or a singularity).
+        ``samples``, if given, receives ``(time after the path's start, q)`` at every step,
+        the start included (the joint path a kinematic execution follows)."""
         params = diff_ik_parameters(self.plant, time_step_s, self.config)
         q = np.asarray(q0, dtype=float).copy()
         v = np.zeros_like(q)
         max_error = 0.0
         steps = int(np.ceil(path.duration_s / time_step_s)) + 1
+        if samples is not None:
+            samples.append((0.0, q.copy()))
         for k in range(1, steps + 1):
             target = path.pose_at(path.t0_s + min(k * time_step_s, path.duration_s))
             self.plant.SetPositions(self._context, q)
@@ -96,6 +100,8 @@ class ArmKinematics:
                                    f"{np.round(target.p_WG, 3).tolist()}", q, max_error)
             v = np.asarray(result.joint_velocities).reshape(-1)
             q = q + v * time_step_s
+            if samples is not None:
+                samples.append((min(k * time_step_s, path.duration_s), q.copy()))
             p = self.X_WG(q)[:3, 3]
             max_error = max(max_error, float(np.linalg.norm(p - target.p_WG)))
             if max_error > tolerance_m and k * time_step_s >= 0.05:

@@ -34,9 +34,11 @@ import numpy as np
 
 from actor_drake.actions.free_space import FreeSpaceConfig, FreeSpaceShortcut, reached_termination
 from actor_drake.actions.motion import Aabb, GripperEnvelope, MotionConfig
+from actor_drake.actions.quasi_static import QuasiStaticConfig
 from actor_drake.actions.sequencer import ExecutorConfig
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
+from actor_drake.names import CONTACT_MODES
 from actor_drake.tactile.layout import DEFAULT_GRIPPER
 
 if TYPE_CHECKING:  # imported where the stack is built, to keep this module light
@@ -67,6 +69,17 @@ class EpisodeConfig:
     #: Free motion driven kinematically (see actions.free_space); ``enabled=False`` runs
     #: every step on the full physics.
     free_space: FreeSpaceConfig = field(default_factory=FreeSpaceConfig)
+    #: How contact is executed (:data:`CONTACT_MODES`): ``dynamic``, every touch on the
+    #: plant's hydroelastic step (the reference), or ``quasi_static``, the robot placed
+    #: kinematically and each stop found by a search on the contact reading at a
+    #: configuration (actions.quasi_static; the object does not move).
+    contact: str = "dynamic"
+    #: The quasi-static mode's search.
+    quasi_static: QuasiStaticConfig = field(default_factory=QuasiStaticConfig)
+
+    def __post_init__(self):
+        if self.contact not in CONTACT_MODES:
+            raise ConfigError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {self.contact!r}")
 
 
 def object_bounds_W(world) -> Aabb:
@@ -115,9 +128,11 @@ class ActionStack:
     diagram: Diagram
     config: EpisodeConfig
     world: World
+    #: The ActionExecutor (dynamic) or the QuasiStaticExecutor.
     executor: ActionExecutor
-    diff_ik: DifferentialInverseKinematicsIntegrator
-    interpolator: StateInterpolatorWithDiscreteDerivative
+    #: The arm's command chain; None in the quasi-static stack, which has no plant to drive.
+    diff_ik: DifferentialInverseKinematicsIntegrator | None
+    interpolator: StateInterpolatorWithDiscreteDerivative | None
     obstacle: Aabb
     envelope: GripperEnvelope
     kinematics: ArmKinematics
@@ -128,6 +143,8 @@ class ActionStack:
         ``Simulator.Initialize``)."""
         from actor_drake.world.ur5 import UR5_HOME_Q
 
+        if self.diff_ik is None:
+            return
         q0 = np.asarray(UR5_HOME_Q, dtype=float)
         self.diff_ik.SetPositions(self.diff_ik.GetMyMutableContextFromRoot(root_context), q0)
         self.interpolator.set_initial_position(
@@ -179,6 +196,10 @@ def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, mes
     from actor_drake.world.ur5 import UR5_HOME_Q
 
     config = config or EpisodeConfig()
+    if config.contact == "quasi_static":
+        from actor_drake.actions.quasi_static_stack import make_quasi_static_stack
+
+        return make_quasi_static_stack(scenario, config=config, meshcat=meshcat)
     builder = DiagramBuilder()
     scenario = copy.deepcopy(scenario) if scenario is not None else Scenario()  # the caller's stays as it is
     scenario.robot = "ur5"
@@ -250,7 +271,9 @@ class Episode:
         self._action_port.FixValue(context, None)
         self.stack.initialize(context)
         self.simulator.Initialize()
-        self.plant_context = self.world.plant.GetMyContextFromRoot(context)
+        # The quasi-static stack's plant is its probe's, outside the diagram: the object is welded.
+        self.plant_context = (self.world.plant.GetMyContextFromRoot(context)
+                              if self.stack.diff_ik is not None else None)
         self._num_actions = 0
         self._X_WO_start = self.world.X_WO(self.plant_context)
         # The object's extreme points: a rigid motion moves no point of it farther than these.

@@ -320,7 +320,7 @@ class ActionSequencer:
         fingers_ready = all(t >= ramp.end_time_s for ramp in state.fingers)
         if t < state.motion.end_time_s or not fingers_ready:
             return state
-        sweep = {pad: self._taxels_W(inputs, pad) for pad in self._swept_pads(state.action)}
+        sweep = {pad: self.taxels_W(inputs, pad) for pad in self._swept_pads(state.action)}
         return replace(state, phase=Phase.GUARDED, motion=state.plan.guarded.starting_at(t),
                        recording=replace(state.recording, sweep_start_W=sweep))
 
@@ -352,9 +352,9 @@ class ActionSequencer:
                 hold = CartesianPath.through(stop, [(stop.moved(lift), self._config.descent_speed_m_per_s)],
                                              self._config).starting_at(t)
             # The descent's rays end here; the closing sweeps start where the lift ends.
-            ends = {pad: self._taxels_W(inputs, pad) for pad in TIP_PADS}
+            ends = {pad: self.taxels_W(inputs, pad) for pad in TIP_PADS}
             starts = dict(recording.sweep_start_W)
-            starts.update({pad: self._taxels_W(inputs, pad) + lift for pad in INNER_PADS})
+            starts.update({pad: self.taxels_W(inputs, pad) + lift for pad in INNER_PADS})
             recording = replace(recording, sweep_start_W=starts, sweep_end_W=ends)
             # Fast to the box's margin, at the guarded speed across the box.
             segments = closing_segments(stop.p_WG, stop.yaw_rad, tuple(ramp.at(t)[0] for ramp in state.fingers),
@@ -430,7 +430,7 @@ class ActionSequencer:
             return self._stop_closing(replace(state, blocked=True), t, "the closing stopped where something no "
                                       f"taxel senses pushed back (a finger's side or a pad's rim; "
                                       f"{inputs.unsensed_force_n:.1f} N)")
-        pushing_n, limit_n = self._net_push(inputs.frame, excluding=("inner",))
+        pushing_n, limit_n = self.net_push(inputs.frame, excluding=("inner",))
         if pushing_n > limit_n:
             # Fingertips or outer pads, not the closing faces, push the object sideways (a
             # tip that the descent left on it, dragged by the closing): stop both fingers
@@ -449,7 +449,7 @@ class ActionSequencer:
                 fingers[i], stopped[i], touching[i], plan[i] = fingers[i].stopped(t), True, True, ()
                 # Keep this reading: the grasp may still shift while the other finger moves.
                 recording = replace(recording, stops=recording.stops + ((inputs.frame, (pad,)),),
-                                    sweep_end_W={**recording.sweep_end_W, pad: self._taxels_W(inputs, pad)})
+                                    sweep_end_W={**recording.sweep_end_W, pad: self.taxels_W(inputs, pad)})
             elif t >= fingers[i].end_time_s and plan[i] and not squeezing:
                 # The next segment of the closing (slower across the box, faster past it).
                 (q_m, speed), plan[i] = plan[i][0], plan[i][1:]
@@ -494,7 +494,7 @@ class ActionSequencer:
                 return replace(state, recording=replace(state.recording,
                                                         stops=state.recording.stops + ((inputs.frame, None),)))
             return state
-        result = self._record(state, inputs)
+        result = self.record(state, inputs)
         if isinstance(state.action, PinchAction):
             open_q = self._geometry.stroke_m / 2.0
             speed = self._config.finger_speed_m_per_s / 2.0
@@ -571,7 +571,7 @@ class ActionSequencer:
             return (LEADING_PAD,)
         return TIP_PADS
 
-    def _taxels_W(self, inputs: ExecutorInputs, pad: tuple[str, str]) -> np.ndarray:
+    def taxels_W(self, inputs: ExecutorInputs, pad: tuple[str, str]) -> np.ndarray:
         """Taxel centres of one pad in W, from the measured arm and finger positions."""
         finger = FINGERS.index(pad[0])
         X_WG = self._kinematics.X_WG(inputs.q_arm)
@@ -584,7 +584,7 @@ class ActionSequencer:
             return 0.0
         return float(frame.forces_P[frame.pad(*pad), 2].sum())
 
-    def _net_push(self, frame, *, excluding: tuple[str, ...]) -> tuple[float, float]:
+    def net_push(self, frame, *, excluding: tuple[str, ...]) -> tuple[float, float]:
         """The horizontal part of the total force that the pads not named in ``excluding``
         apply to the object, and ``MotionConfig.touch_force_limit_n`` at the height of
         their highest taxel contact (0, inf where none of them touches)."""
@@ -606,7 +606,7 @@ class ActionSequencer:
             return 0.0
         return float(np.linalg.norm(frame.forces_W.sum(axis=0)))
 
-    def _record(self, state: ExecutorState, inputs: ExecutorInputs) -> ActionResult:
+    def record(self, state: ExecutorState, inputs: ExecutorInputs) -> ActionResult:
         """Contact points, normals and swept rays of the action.
 
         Every taxel in contact gives one point and normal: from the settled reading, or,
@@ -624,7 +624,7 @@ class ActionSequencer:
         origins, ends, hits = [], [], []
         for pad, start in recording.sweep_start_W.items():
             end = recording.sweep_end_W.get(pad)
-            end = (self._taxels_W(inputs, pad) if end is None else end).copy()
+            end = (self.taxels_W(inputs, pad) if end is None else end).copy()
             taxels = readings[0][0].pad(*pad) if readings else slice(0, 0)
             hit = in_contact[taxels] if readings else np.zeros(len(start), dtype=bool)
             end[hit] = points[taxels][hit]
@@ -657,7 +657,7 @@ class ActionSequencer:
             if start is None:
                 continue
             end = state.recording.sweep_end_W.get(pad)
-            end = self._taxels_W(inputs, pad) if end is None else end
+            end = self.taxels_W(inputs, pad) if end is None else end
             travel = end.mean(axis=0) - start.mean(axis=0)
             if np.linalg.norm(travel) < 1e-3:
                 continue

@@ -7,7 +7,7 @@ from actor_drake.cli._args import add_test_time_options, positive_int, seed
 
 
 def register(subparsers) -> None:
-    from actor_drake.names import POSE_METHODS, RECONSTRUCTION_METHODS, STRATEGIES
+    from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_METHODS, STRATEGIES, contact_mode
 
     parser = subparsers.add_parser(
         "explore", help="explore an object by touch, reconstruct it and estimate its pose",
@@ -38,6 +38,10 @@ def register(subparsers) -> None:
     parser.add_argument("--weights", default=None, metavar="PATH",
                         help="network weights (default: the shipped ones)")
     add_test_time_options(parser)
+    parser.add_argument("--contact", type=contact_mode, choices=CONTACT_MODES, default=None,
+                        help="dynamic: every touch on the 1 ms hydroelastic step (default); quasi-static "
+                             "(or quasi_static): the robot placed kinematically, each stop found by a search "
+                             "on the contact reading, the object held still (much faster; see the README)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.add_argument("--no-html", action="store_true", help="skip the Meshcat replay")
     parser.set_defaults(func=run)
@@ -65,7 +69,7 @@ def run(args) -> int:
                            seed=args.seed, reconstruction=args.reconstruction, pose_method=args.pose_method,
                            weights=args.weights, random_with_replacement=args.random_with_replacement,
                            canonical_aspect=args.canonical_aspect, yaw_hypotheses=args.yaw_hypotheses,
-                           html=False if args.no_html else None)
+                           contact=args.contact, html=False if args.no_html else None)
     try:
         result = run_explore(config, args.out, scenario=world,
                              progress=lambda record: print(format_record(record, config.actions), flush=True))

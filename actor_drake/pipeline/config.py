@@ -5,6 +5,7 @@ scenario (:mod:`actor_drake.pipeline.scenario`), read and written by ``pydrake.c
       object: bottle_1
       actions: 20
       seed: 0
+      contact: dynamic
       planner: {strategy: nbt}
       executor: {full_physics: false}
       reconstruction: {method: actor, n_min_points: 20, from_action: 4}
@@ -22,7 +23,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from actor_drake.errors import ConfigError
-from actor_drake.names import POSE_METHODS, RECONSTRUCTION_METHODS, STRATEGIES
+from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_METHODS, STRATEGIES
 
 
 @dataclass
@@ -92,6 +93,11 @@ class ExploreConfig:
     seed: int = 0
     #: Record a Meshcat replay (replay.html).
     html: bool = True
+    #: How touches and pinches execute contact (:data:`~actor_drake.names.CONTACT_MODES`):
+    #: ``dynamic`` on the plant's 1 ms hydroelastic step (the reference), ``quasi_static``
+    #: with the robot placed kinematically and each stop found by a search on the contact
+    #: reading at a configuration (actions.quasi_static: the object does not move).
+    contact: str = "dynamic"
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     executor: ExecutorSettings = field(default_factory=ExecutorSettings)
     reconstruction: ReconstructionSettings = field(default_factory=ReconstructionSettings)
@@ -114,6 +120,8 @@ def validate_explore(config: ExploreConfig, where: str = "explore") -> ExploreCo
            f"{where}.actions (the action budget) must be a positive integer, got {config.actions!r}")
     _check(_is_int(config.seed) and config.seed >= 0,
            f"{where}.seed must be a non-negative integer, got {config.seed!r}")
+    _check(config.contact in CONTACT_MODES,
+           f"{where}.contact: unknown contact mode {config.contact!r}; choose one of {', '.join(CONTACT_MODES)}")
     p = config.planner
     _check(p.strategy in STRATEGIES,
            f"{where}.planner.strategy: unknown strategy {p.strategy!r}; choose one of {', '.join(STRATEGIES)}")
@@ -148,6 +156,7 @@ FLAT_NAMES = {
     "actions": ("actions",),
     "seed": ("seed",),
     "html": ("html",),
+    "contact": ("contact",),
     "strategy": ("planner", "strategy"),
     "random_with_replacement": ("planner", "random_with_replacement"),
     "grid_height_m": ("planner", "grid_height_m"),

@@ -223,7 +223,8 @@ def build_for_explore(config: ExploreConfig, scenario, meshcat=None, *,
         estimator_config=EstimatorConfig(method=config.estimator.method, estimate_scale=True,
                                          support_z_m=TABLE_TOP_Z_M),
         model_seed=config.seed,
-        episode_config=EpisodeConfig(free_space=FreeSpaceConfig(enabled=not config.executor.full_physics)),
+        episode_config=EpisodeConfig(contact=config.contact,
+                                     free_space=FreeSpaceConfig(enabled=not config.executor.full_physics)),
         meshcat=meshcat,
         grid_margin_above_m=GRID_MARGIN_ABOVE_M if p.grid_height_m is None else None)
 

@@ -124,18 +124,48 @@ class TactileFrame:
 
 
 def gather_faces(contact_results, pad_of_geometry: dict):
-    """Face arrays of every contact surface (and point contact) that touches a pad.
+    """Face arrays of every contact surface (and point contact) in the plant's
+    ``contact_results`` that touches a pad, with the force Drake applied to each.
 
     Returns ``pad (F,)``, ``contact (F,)``, ``area (F,)``, ``centroid_W (F,3)``,
     ``normal_into_pad_W (F,3)``, ``pressure (F,)``, the pad pressure's slope along that
     normal ``slope (F,)`` and, per contact, its ``pad (C,)`` and the force on the pad
     ``F_pad_W (C,3)``.
     """
-    face_pad, face_contact, areas, centroids, normals, pressures, slopes = [], [], [], [], [], [], []
-    contact_pad, contact_force = [], []
+    surfaces = []
     for i in range(contact_results.num_hydroelastic_contacts()):
         info = contact_results.hydroelastic_contact_info(i)
-        surface = info.contact_surface()
+        surfaces.append((info.contact_surface(), info.F_Ac_W().translational()))
+    points = []
+    for i in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(i)
+        pair = info.point_pair()
+        points.append((pair.id_A, pair.id_B, np.asarray(info.contact_force()), info.contact_point()))
+    return _gather(surfaces, points, pad_of_geometry)
+
+
+def gather_query_faces(surfaces, point_pairs, pad_of_geometry: dict, point_stiffness_n_per_m: float):
+    """What :func:`gather_faces` returns, from SceneGraph's contact queries at a
+    configuration, with no dynamics (``QueryObject.ComputeContactSurfacesWithFallback``):
+    each surface's force is its pressure field's integral (the elastic force at rest: no
+    damping, and no friction, which a configuration alone does not fix), and a point
+    contact's is ``point_stiffness_n_per_m`` times its depth."""
+    hydroelastic = [(surface, None) for surface in surfaces]
+    points = []
+    for pair in point_pairs:
+        # nhat_BA_W points out of B into A; the force on B pushes it away from A.
+        force_on_B = -point_stiffness_n_per_m * float(pair.depth) * np.asarray(pair.nhat_BA_W)
+        points.append((pair.id_A, pair.id_B, force_on_B, (np.asarray(pair.p_WCa) + np.asarray(pair.p_WCb)) / 2.0))
+    return _gather(hydroelastic, points, pad_of_geometry)
+
+
+def _gather(surfaces, point_contacts, pad_of_geometry: dict):
+    """The face arrays of :func:`gather_faces` from ``surfaces`` (``(ContactSurface,
+    F_Ac_W or None)``: None, the pressure integral) and ``point_contacts`` (``(id_A, id_B,
+    force on B (3,), point (3,))``)."""
+    face_pad, face_contact, areas, centroids, normals, pressures, slopes = [], [], [], [], [], [], []
+    contact_pad, contact_force = [], []
+    for surface, F_Ac_W in surfaces:
         # Drake's face normals point out of N into M, and F_Ac_W acts on M.
         if surface.id_M() in pad_of_geometry:
             pad, sign = pad_of_geometry[surface.id_M()], 1.0
@@ -147,8 +177,6 @@ def gather_faces(contact_results, pad_of_geometry: dict):
         if n == 0:
             continue
         c = len(contact_pad)
-        contact_pad.append(pad)
-        contact_force.append(sign * info.F_Ac_W().translational())
         face_centroids = [surface.centroid(f) for f in range(n)]
         if surface.is_triangle():
             field = surface.tri_e_MN()
@@ -158,23 +186,31 @@ def gather_faces(contact_results, pad_of_geometry: dict):
             p = [field.EvaluateCartesian(f, x) for f, x in zip(range(n), face_centroids)]
         gradient = surface.EvaluateGradE_M_W if sign > 0 else surface.EvaluateGradE_N_W
         normal_into_pad = sign * np.asarray([surface.face_normal(f) for f in range(n)])
-        slopes.append(np.einsum("ij,ij->i", np.asarray([gradient(f) for f in range(n)]), normal_into_pad))
+        slope = np.einsum("ij,ij->i", np.asarray([gradient(f) for f in range(n)]), normal_into_pad)
+        area = [surface.area(f) for f in range(n)]
+        if F_Ac_W is None:
+            # The force the pressure field puts on the pad, over the faces that push (see compute_taxels).
+            weight = np.where(slope > 0.0, np.clip(np.asarray(p, float), 0.0, None) * np.asarray(area, float), 0.0)
+            F_pad = weight @ normal_into_pad
+        else:
+            F_pad = sign * np.asarray(F_Ac_W)
+        contact_pad.append(pad)
+        contact_force.append(F_pad)
+        slopes.append(slope)
         face_pad.append(np.full(n, pad))
         face_contact.append(np.full(n, c))
-        areas.append([surface.area(f) for f in range(n)])
+        areas.append(area)
         centroids.append(face_centroids)
         normals.append(normal_into_pad)
         pressures.append(p)
     # Drake falls back to point contact where hydroelastic contact is unsupported (a pad
     # on the compliant table). Each such contact is one face of unit area whose
     # "pressure" is its force, so it is binned, and matched to itself, like the others.
-    for i in range(contact_results.num_point_pair_contacts()):
-        info = contact_results.point_pair_contact_info(i)
-        pair = info.point_pair()
-        if pair.id_B in pad_of_geometry:  # contact_force() acts on B
-            pad, F_pad = pad_of_geometry[pair.id_B], np.asarray(info.contact_force())
-        elif pair.id_A in pad_of_geometry:
-            pad, F_pad = pad_of_geometry[pair.id_A], -np.asarray(info.contact_force())
+    for id_A, id_B, force_on_B, point in point_contacts:
+        if id_B in pad_of_geometry:
+            pad, F_pad = pad_of_geometry[id_B], np.asarray(force_on_B)
+        elif id_A in pad_of_geometry:
+            pad, F_pad = pad_of_geometry[id_A], -np.asarray(force_on_B)
         else:
             continue
         magnitude = float(np.linalg.norm(F_pad))
@@ -185,7 +221,7 @@ def gather_faces(contact_results, pad_of_geometry: dict):
         contact_pad.append(pad)
         contact_force.append(F_pad)
         areas.append([1.0])
-        centroids.append([info.contact_point()])
+        centroids.append([point])
         normals.append([F_pad / magnitude])
         pressures.append([magnitude])
         slopes.append([1.0])
@@ -224,6 +260,35 @@ def compute_taxels(grid: TaxelGrid, R_WP: np.ndarray, p_WP: np.ndarray, faces) -
     force_P = np.einsum("tji,tj->ti", R_taxel, bins.force)
     return {"force_on_pad_W": bins.force, "force_on_pad_P": force_P, "weight": bins.weight,
             "centroid_W": bins.centroid}
+
+
+def taxel_state(grid: TaxelGrid, R_WP: np.ndarray, p_WP: np.ndarray, faces) -> np.ndarray:
+    """The sensor's state ``(9N,)`` from gathered faces: the force each taxel applies to
+    what it touches (compression along +z_P) in P (3N) and in W (3N), and the taxels'
+    contact centroids in W (3N). An empty ``faces`` gives the untouched state."""
+    n = grid.num_taxels
+    if len(faces[0]) == 0:  # no pad touches anything: what compute_taxels gives for no faces
+        return np.concatenate([-np.zeros(6 * n), np.zeros(3 * n)])
+    taxels = compute_taxels(grid, R_WP, p_WP, faces)
+    return np.concatenate([(-taxels["force_on_pad_P"]).ravel(), (-taxels["force_on_pad_W"]).ravel(),
+                           taxels["centroid_W"].ravel()])
+
+
+def frame_from_state(x: np.ndarray, *, time_s: float, pad_keys, pad_slices,
+                     config: "TactileSensorConfig") -> TactileFrame:
+    """The :class:`TactileFrame` of a sensor state (see :func:`taxel_state`)."""
+    n = len(x) // 9
+    forces_P = x[:3 * n].reshape(n, 3)
+    forces_W = x[3 * n:6 * n].reshape(n, 3)
+    magnitude = np.linalg.norm(forces_P, axis=1)
+    signal = normalised_signal(magnitude, config.baseline_force_n)
+    contact = contact_flags(signal, config.tau_f)
+    points = np.where(contact[:, None], x[6 * n:].reshape(n, 3), 0.0)
+    safe = np.where(magnitude > 0, magnitude, 1.0)
+    normals = np.where(contact[:, None], -forces_W / safe[:, None], 0.0)
+    return TactileFrame(time_s=time_s, pad_keys=pad_keys, pad_slices=pad_slices,
+                        forces_P=forces_P.copy(), forces_W=forces_W.copy(), signal=signal,
+                        contact=contact, points_W=points, normals_W=normals)
 
 
 class TactileSensor(LeafSystem):
@@ -290,35 +355,18 @@ class TactileSensor(LeafSystem):
         return (np.stack([x.rotation().matrix() for x in X]), np.stack([x.translation() for x in X]))
 
     def _update(self, context, discrete_state):
-        results = self._contact_results_port.Eval(context)
-        faces = gather_faces(results, self._pad_of_geometry)
-        if len(faces[0]) == 0:  # no pad touches anything: what compute_taxels gives for no faces
+        faces = gather_faces(self._contact_results_port.Eval(context), self._pad_of_geometry)
+        if len(faces[0]) == 0:
             discrete_state.set_value(self._state, self._untouched_state)
             return
         R_WP, p_WP = self.pad_poses_W(self._body_poses_port.Eval(context))
-        taxels = compute_taxels(self._grid, R_WP, p_WP, faces)
-        # Report the force the taxel applies to what it touches (compression along +z_P).
-        state = np.concatenate([(-taxels["force_on_pad_P"]).ravel(),
-                                (-taxels["force_on_pad_W"]).ravel(),
-                                taxels["centroid_W"].ravel()])
-        discrete_state.set_value(self._state, state)
+        discrete_state.set_value(self._state, taxel_state(self._grid, R_WP, p_WP, faces))
 
     # -- outputs ----------------------------------------------------------------------
 
     def _read(self, context) -> TactileFrame:
-        x = context.get_discrete_state(self._state).get_value()
-        n = self._n
-        forces_P = x[:3 * n].reshape(n, 3)
-        forces_W = x[3 * n:6 * n].reshape(n, 3)
-        magnitude = np.linalg.norm(forces_P, axis=1)
-        signal = normalised_signal(magnitude, self._config.baseline_force_n)
-        contact = contact_flags(signal, self._config.tau_f)
-        points = np.where(contact[:, None], x[6 * n:].reshape(n, 3), 0.0)
-        safe = np.where(magnitude > 0, magnitude, 1.0)
-        normals = np.where(contact[:, None], -forces_W / safe[:, None], 0.0)
-        return TactileFrame(time_s=context.get_time(), pad_keys=self._pad_keys, pad_slices=self._pad_slices,
-                            forces_P=forces_P.copy(), forces_W=forces_W.copy(), signal=signal,
-                            contact=contact, points_W=points, normals_W=normals)
+        return frame_from_state(context.get_discrete_state(self._state).get_value(), time_s=context.get_time(),
+                                pad_keys=self._pad_keys, pad_slices=self._pad_slices, config=self._config)
 
     def _empty_frame(self) -> TactileFrame:
         return TactileFrame.at_rest(self._pad_keys, self._pad_slices, self._n)
