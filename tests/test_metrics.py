@@ -7,7 +7,8 @@ from scipy.spatial.transform import Rotation
 
 from actor_drake.cli import main
 from actor_drake.errors import PointCloudError
-from actor_drake.metrics import adi, chamfer, emd, emd_approx, hausdorff
+from actor_drake.metrics import (FSCORE_THRESHOLDS_M, adi, chamfer, emd, emd_approx, fscore, fscore_from_distances,
+                                 hausdorff, reconstruction_metrics, surface_metrics)
 from actor_drake.pointcloud import write_ply
 
 
@@ -20,6 +21,52 @@ def test_chamfer_and_hausdorff_match_brute_force(rng):
     assert chamfer(a, b) == pytest.approx(brute_nearest(a, b).mean() + brute_nearest(b, a).mean())
     assert hausdorff(a, b) == pytest.approx(max(brute_nearest(a, b).max(), brute_nearest(b, a).max()))
     assert chamfer(a, a) == 0.0 and hausdorff(a, a) == 0.0
+
+
+def _grid(n):
+    """``n`` points 10 cm apart on a line: every nearest neighbour across two such clouds
+    shifted by millimetres is the shifted twin."""
+    return np.stack([0.1 * np.arange(n), np.zeros(n), np.zeros(n)], axis=1)
+
+
+def test_fscore_of_identical_and_shifted_clouds():
+    cloud = _grid(10)
+    assert fscore(cloud, cloud, 0.005) == 1.0
+    shifted = cloud + [0.0, 0.007, 0.0]  # 7 mm: outside 5 mm, inside 10 mm, both ways
+    assert fscore(shifted, cloud, 0.005) == 0.0
+    assert fscore(shifted, cloud, 0.010) == 1.0
+    assert fscore(cloud + [0.0, 0.0, 1.0], cloud, 0.010) == 0.0  # precision and recall both 0
+
+
+def test_fscore_of_partial_coverage_is_the_harmonic_mean():
+    truth = _grid(10)
+    # 4 of the 10 truth points found exactly, and 2 far outliers: precision 4/6, recall 4/10.
+    reconstruction = np.concatenate([truth[:4], [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]])
+    precision, recall = 4 / 6, 4 / 10
+    expected = 2 * precision * recall / (precision + recall)
+    assert expected == pytest.approx(0.5)
+    assert fscore(reconstruction, truth, 0.005) == pytest.approx(expected)
+    assert fscore(truth, reconstruction, 0.005) == pytest.approx(expected)  # symmetric
+
+
+def test_fscore_from_distances_is_vectorised_over_thresholds_and_strict():
+    to_truth = np.array([0.001, 0.004, 0.008, 0.05])
+    to_reconstruction = np.array([0.002, 0.009])
+    # 5 mm: precision 2/4, recall 1/2 -> 0.5; 10 mm: 3/4 and 2/2 -> 6/7; 1 mm (strict): 0 and 0.
+    np.testing.assert_allclose(fscore_from_distances(to_truth, to_reconstruction, [0.005, 0.010, 0.001]),
+                               [0.5, 6 / 7, 0.0])
+    assert fscore_from_distances(to_truth, to_reconstruction, 0.005).shape == ()
+
+
+def test_reconstruction_metrics_carry_fscores_from_the_same_distances(rng):
+    a, b = rng.random((200, 3)) * 0.05, rng.random((150, 3)) * 0.05
+    metrics = reconstruction_metrics(a, b)
+    assert set(metrics) == {"chamfer", "hausdorff", "emd", "fscore_5mm", "fscore_10mm"}
+    assert FSCORE_THRESHOLDS_M == (0.005, 0.010)
+    assert metrics["chamfer"] == chamfer(a, b) and metrics["hausdorff"] == hausdorff(a, b)
+    assert metrics["fscore_5mm"] == fscore(a, b, 0.005) and metrics["fscore_10mm"] == fscore(a, b, 0.010)
+    assert 0.0 < metrics["fscore_5mm"] < metrics["fscore_10mm"] <= 1.0
+    assert set(surface_metrics(a, b, fscore_thresholds_m=(0.0025,))) == {"chamfer", "hausdorff", "fscore_2.5mm"}
 
 
 def test_emd_matches_brute_force_permutations(rng):
@@ -65,9 +112,19 @@ def test_metrics_cli_prints_json(tmp_path, rng, capsys):
     write_ply(tmp_path / "b.ply", b)
     assert main(["metrics", str(tmp_path / "a.ply"), str(tmp_path / "b.ply")]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result) >= {"chamfer", "hausdorff", "emd"}
+    assert set(result) >= {"chamfer", "hausdorff", "emd", "fscore_5mm", "fscore_10mm"}
     a32, b32 = a.astype(np.float32).astype(float), b.astype(np.float32).astype(float)
     assert result["chamfer"] == pytest.approx(chamfer(a32, b32))
+    assert result["fscore_10mm"] == pytest.approx(fscore(a32, b32, 0.010))
+
+
+def test_metrics_cli_prints_the_fscore_of_a_shifted_cloud(tmp_path, capsys):
+    cloud = _grid(10)
+    write_ply(tmp_path / "a.ply", cloud)
+    write_ply(tmp_path / "b.ply", cloud + [0.0, 0.007, 0.0])
+    assert main(["metrics", str(tmp_path / "a.ply"), str(tmp_path / "b.ply")]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert (result["fscore_5mm"], result["fscore_10mm"]) == (0.0, 1.0)
 
 
 def test_metrics_cli_bad_input_is_one_line(tmp_path, capsys):

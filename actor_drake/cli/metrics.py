@@ -1,10 +1,12 @@
-"""``actor-drake metrics A.ply B.ply``: Chamfer, Hausdorff and EMD (metres) as JSON."""
+"""``actor-drake metrics A.ply B.ply``: Chamfer, Hausdorff and EMD (metres) and the F-score at
+5 and 10 mm (``fscore_5mm``, ``fscore_10mm``: fractions 0..1) as JSON."""
 
 import json
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("metrics", help="Chamfer, Hausdorff and EMD between two point clouds (JSON, metres)")
+    parser = subparsers.add_parser("metrics", help="Chamfer, Hausdorff and EMD (metres) and F-score at 5 and 10 mm (fractions) "
+                                                 "between two point clouds (JSON)")
     parser.add_argument("a", help="first point cloud (PLY)")
     parser.add_argument("b", help="second point cloud (PLY)")
     parser.add_argument("--approx-emd", action="store_true",

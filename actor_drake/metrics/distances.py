@@ -1,6 +1,7 @@
-"""Point-set distances as the paper defines them, on KD-trees and exact assignment.
+"""Point-set distances as the paper defines them, on KD-trees and exact assignment, and the
+F-score the field reports beside them.
 
-All take ``(N, 3)`` arrays in metres and return metres.
+All take ``(N, 3)`` arrays in metres and return metres (the F-score: a fraction in [0, 1]).
 """
 
 from __future__ import annotations
@@ -13,6 +14,11 @@ from actor_drake.pointcloud import as_points, nearest_neighbours
 
 #: Largest cloud for which :func:`emd` solves the assignment exactly by default.
 EMD_EXACT_MAX_POINTS = 2048
+
+#: Distances (metres) at which :func:`reconstruction_metrics` reports the F-score: 5 and 10 mm,
+#: the scale of the objects' details. Chamfer averages distances, so a few far outliers and
+#: uniformly mediocre points can look alike; the F-score counts the share within a tolerance.
+FSCORE_THRESHOLDS_M = (0.005, 0.010)
 
 
 def nearest_distances(a, b) -> np.ndarray:
@@ -32,6 +38,48 @@ def chamfer(a, b) -> float:
 def hausdorff(a, b) -> float:
     """Symmetric Hausdorff distance: the larger of the two directed maxima."""
     return float(max(nearest_distances(a, b).max(), nearest_distances(b, a).max()))
+
+
+def fscore_key(threshold_m: float) -> str:
+    """The metrics key of the F-score at ``threshold_m`` metres: ``fscore_5mm`` for 0.005."""
+    return f"fscore_{1e3 * threshold_m:g}mm"
+
+
+def fscore_from_distances(reconstruction_to_truth, truth_to_reconstruction, thresholds_m) -> np.ndarray:
+    """The F-score at each of ``thresholds_m`` from the two directed nearest distances.
+
+    Precision is the share of reconstruction points closer than the threshold to the truth,
+    recall the share of truth points closer than it to the reconstruction (strictly closer,
+    as in Tatarchenko et al. 2019 and Tanks and Temples); the F-score is their harmonic mean,
+    0 where both are 0. Returns an array shaped like ``thresholds_m`` (a scalar gives ``()``).
+    """
+    thresholds = np.asarray(thresholds_m, dtype=float)
+    # One comparison per (threshold, point), so any number of thresholds costs one pass each way.
+    within = thresholds[..., None]
+    precision = (np.asarray(reconstruction_to_truth, dtype=float) < within).mean(axis=-1)
+    recall = (np.asarray(truth_to_reconstruction, dtype=float) < within).mean(axis=-1)
+    total = precision + recall
+    return np.divide(2.0 * precision * recall, total, out=np.zeros_like(total), where=total > 0)
+
+
+def fscore(reconstruction, truth, threshold_m: float) -> float:
+    """The F-score of ``reconstruction`` against ``truth`` at ``threshold_m`` metres
+    (:func:`fscore_from_distances`); symmetric in its two clouds."""
+    return float(fscore_from_distances(nearest_distances(reconstruction, truth),
+                                       nearest_distances(truth, reconstruction), threshold_m))
+
+
+def surface_metrics(reconstruction, truth, fscore_thresholds_m=FSCORE_THRESHOLDS_M) -> dict[str, float]:
+    """``chamfer`` and ``hausdorff`` (metres) and the F-score at each threshold
+    (``fscore_5mm``, ...: fractions) from one nearest-neighbour query each way (the
+    functions one by one would query each direction once per metric)."""
+    to_truth = nearest_distances(reconstruction, truth)
+    to_reconstruction = nearest_distances(truth, reconstruction)
+    thresholds = np.asarray(fscore_thresholds_m, dtype=float).reshape(-1)
+    scores = fscore_from_distances(to_truth, to_reconstruction, thresholds)
+    return {"chamfer": float(to_truth.mean() + to_reconstruction.mean()),
+            "hausdorff": float(max(to_truth.max(), to_reconstruction.max())),
+            **{fscore_key(t): float(score) for t, score in zip(thresholds, scores)}}
 
 
 def emd(a, b, exact: bool | None = None, seed: int = 0) -> float:
@@ -108,9 +156,6 @@ def adi(model_points, rotation_true, translation_true, rotation_est, translation
 
 
 def reconstruction_metrics(reconstruction, truth, exact_emd: bool | None = None) -> dict[str, float]:
-    """``chamfer``, ``hausdorff`` and ``emd`` (metres) of a reconstruction against the truth."""
-    return {
-        "chamfer": chamfer(reconstruction, truth),
-        "hausdorff": hausdorff(reconstruction, truth),
-        "emd": emd(reconstruction, truth, exact=exact_emd),
-    }
+    """``chamfer``, ``hausdorff`` and ``emd`` (metres) of a reconstruction against the truth,
+    and the F-scores at :data:`FSCORE_THRESHOLDS_M` (``fscore_5mm``, ``fscore_10mm``: fractions)."""
+    return {**surface_metrics(reconstruction, truth), "emd": emd(reconstruction, truth, exact=exact_emd)}
