@@ -18,8 +18,8 @@ import numpy as np
 
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError, EstimationError, PointCloudError
-from actor_drake.metrics import (chamfer, hausdorff, instance_pose_errors, placement_error, pose_metrics,
-                                 reconstruction_metrics)
+from actor_drake.metrics import (instance_pose_errors, placement_error, pose_metrics, reconstruction_metrics,
+                                 surface_metrics)
 from actor_drake.pipeline.config import ExploreConfig, resolved_defaults, validate_explore
 from actor_drake.pipeline.results import ActionRecord, ExploreResult
 from actor_drake.files import write_text
@@ -296,10 +296,12 @@ def measures_reconstruction(config: ExploreConfig, executed: int, num_points: in
 
 
 def checkpoint_metrics(reconstruction_W: np.ndarray, truth_W: np.ndarray) -> dict[str, float] | None:
-    """An action record's reconstruction metrics, or None for no reconstruction (too few points)."""
+    """An action record's reconstruction metrics, or None for no reconstruction (too few points):
+    Chamfer, Hausdorff and the F-scores, not EMD (after every poll, its exact assignment would
+    cost far more than the neighbour queries)."""
     if not len(reconstruction_W):
         return None
-    return {"chamfer": chamfer(reconstruction_W, truth_W), "hausdorff": hausdorff(reconstruction_W, truth_W)}
+    return surface_metrics(reconstruction_W, truth_W)
 
 
 def _moved_m(X_WO_now: RigidTransform, model_O: np.ndarray, start_W: np.ndarray) -> float:
@@ -385,7 +387,8 @@ def format_summary(result: ExploreResult, out_dir: str | Path | None = None) -> 
              f"simulated {m['sim_time_s']:.1f} s in {m['wall_time_s']:.1f} s wall"]
     if "chamfer" in m:
         lines.append(f"reconstruction: CD {m['chamfer'] * 1e3:.2f} mm, HD {m['hausdorff'] * 1e3:.2f} mm, "
-                     f"EMD {m['emd'] * 1e3:.2f} mm")
+                     f"EMD {m['emd'] * 1e3:.2f} mm, F-score {100 * m['fscore_5mm']:.1f} % at 5 mm, "
+                     f"{100 * m['fscore_10mm']:.1f} % at 10 mm")
     else:
         lines.append("reconstruction: none (too few tactile points)")
     for level in ("instance", "category"):
