@@ -460,6 +460,109 @@ def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows
     assert (nbt["moved_episodes"], random_["moved_episodes"]) == (1, 0)
 
 
+# --- F-scores beside Chamfer --------------------------------------------------------------------
+
+def test_reconstruction_rows_and_table_carry_the_fscores():
+    from actor_drake.metrics import fscore
+
+    results = [synthetic_result(name, seed=s) for name in ("can", "cup_1") for s in range(2)]
+    rec = [row for result in results for row in reconstruction_rows(
+        result, fake_reconstructors(result.truth_points_W), np.random.default_rng(result.config.seed))]
+    actor_can = [r for r in rec if r["method"] == "actor" and r["object"] == "can"]
+    # The fake ACTOR is the truth with 1 mm noise: every point within 5 mm both ways.
+    assert [r["fscore_5mm"] for r in actor_can] == [1.0, 1.0]
+    gpis = next(r for r in rec if r["method"] == "gpis")
+    truth = results[0].truth_points_W
+    centre = truth.mean(axis=0)
+    assert gpis["fscore_10mm"] == pytest.approx(fscore(centre + 1.2 * (truth - centre), truth, 0.010))
+    table = reconstruction_table(rec, ["can", "cup_1"])
+    can, cup, mean = table
+    assert can["actor_fscore_5mm"] == 1.0 and can["actor_fscore_5mm_std"] == 0.0
+    assert can["gpis_fscore_10mm"] == pytest.approx(np.mean([r["fscore_10mm"] for r in rec
+                                                             if r["method"] == "gpis" and r["object"] == "can"]))
+    assert mean["gpis_fscore_10mm"] == pytest.approx(np.mean([can["gpis_fscore_10mm"], cup["gpis_fscore_10mm"]]))
+    assert "fscore_5mm_improvement" not in mean  # a ratio of shares is not a distance's reduction
+    head = headline(table, [], [], ("nbt",), ("tiqf",))
+    assert head["reconstruction"]["fscore_mean"]["gpis"]["fscore_10mm"] == mean["gpis_fscore_10mm"]
+
+
+def _explo_row(name, strategy, seed, actions, chamfer_m, f5=None, f10=None):
+    row = {"object": name, "strategy": strategy, "seed": seed, "actions": actions, "chamfer_m": chamfer_m,
+           "num_points": 40}
+    if f5 is not None:
+        row.update(fscore_5mm=f5, fscore_10mm=f10)
+    return row
+
+
+def test_exploration_table_averages_the_fscores_like_chamfer():
+    rows = [_explo_row("can", "nbt", 0, 6, 0.004, 0.5, 0.9), _explo_row("can", "nbt", 1, 6, 0.006, 0.3, 0.7),
+            _explo_row("cup_1", "nbt", 0, 6, 0.008, 0.1, 0.5),
+            _explo_row("cup_1", "nbt", 1, 6, 0.010)]  # stored before the F-scores: Chamfer only
+    table = exploration_table(rows, ["can", "cup_1"], ["nbt"])
+    can, cup, mean = table
+    assert can["fscore_5mm_mean"] == pytest.approx(0.4) and can["fscore_5mm_std"] == pytest.approx(0.1)
+    assert (cup["n"], cup["fscore_10mm_mean"]) == (2, pytest.approx(0.5))
+    # Per seed over objects first, on the seeds every object has: only seed 0 for the F-scores.
+    assert mean["n"] == 2 and mean["fscore_5mm_mean"] == pytest.approx(0.3) and mean["fscore_5mm_std"] == 0.0
+    old = exploration_table([_explo_row("can", "nbt", 0, 6, 0.004)], ["can"], ["nbt"])
+    assert old[0]["chamfer_mean_m"] == 0.004 and old[0]["fscore_5mm_mean"] is None
+
+
+def test_final_tables_average_the_final_fscores_and_read_old_and_csv_rows():
+    from actor_drake.pipeline.evaluation_tables import final_by_object_table, final_table
+
+    rows = [{"object": "can", "strategy": "nbt", "final_chamfer_m": 0.010, "num_points": 40, "error": "",
+             "final_fscore_5mm": 0.6, "final_fscore_10mm": 0.9},
+            {"object": "can", "strategy": "nbt", "final_chamfer_m": "0.020", "num_points": "30", "error": "",
+             "final_fscore_5mm": "0.2", "final_fscore_10mm": "0.5"},
+            {"object": "cup_1", "strategy": "nbt", "final_chamfer_m": 0.030, "num_points": 50, "error": ""}]
+    (nbt,) = final_table(rows, ("nbt",))
+    assert nbt["final_fscore_5mm_mean"] == pytest.approx(0.4) and nbt["final_fscore_10mm_mean"] == pytest.approx(0.7)
+    can, cup = final_by_object_table(rows, ("can", "cup_1"), ("nbt",))
+    assert can["final_fscore_5mm_mean"] == pytest.approx(0.4) and cup["final_fscore_5mm_mean"] is None
+
+
+def test_a_reanalysis_from_the_trace_measures_the_fscores_after_each_action(monkeypatch):
+    from actor_drake.metrics import fscore
+    from actor_drake.pipeline.episode_trace import replayed_result, trace_of
+
+    # The reconstruction is the cloud itself: no network, and the numbers can be checked.
+    monkeypatch.setattr("actor_drake.reconstruction.system.reconstruct_cloud", lambda points, system: points)
+    result = synthetic_result()
+    replayed = replayed_result(trace_of(result), result.config)
+    outcome = analyse_episode(replayed, _small_config(), fake_reconstructors(result.truth_points_W))
+    last = outcome.exploration[-1]
+    cloud = result.tactile_points_W[:replayed.records[-1].num_points]
+    assert last["fscore_10mm"] == pytest.approx(fscore(cloud, result.truth_points_W, 0.010)) and last["fscore_10mm"] > 0
+    assert all(row["fscore_5mm"] is not None for row in outcome.exploration)
+    assert outcome.episode["final_fscore_10mm"] == last["fscore_10mm"]
+    assert all(row["fscore_5mm"] is not None for row in outcome.reconstruction)
+
+
+def test_the_summary_shows_the_fscores_and_a_dash_for_rows_stored_before_them(tmp_path):
+    from actor_drake.pipeline.evaluation_report import short_table
+
+    evaluation = run_evaluation(_small_config(seeds=1), progress=None, episode_task=fake_episode_task)
+    _, summary = write_report(evaluation, tmp_path / "new")
+    text = (tmp_path / "new" / "summary.md").read_text()
+    assert "| object | ACTOR F@5mm / F@10mm | GPIS F@5mm / F@10mm |" in text
+    assert "| mean | 100.0 / 100.0 | " in text  # the fake ACTOR: the truth with 1 mm noise
+    assert "ACTOR vs GPIS F@5mm       100.0 % vs" in short_table(summary["headline"], 60.0)
+    # The synthetic episodes' records, like those measured before the F-scores, have none.
+    assert "| can | - / - | - / - |" in text
+    # Rows stored by an earlier version lack every F-score key: the tables show dashes.
+    for outcome in evaluation.outcomes:
+        for row in outcome.reconstruction + outcome.exploration:
+            for name in ("fscore_5mm", "fscore_10mm"):
+                row.pop(name)
+        for name in ("final_fscore_5mm", "final_fscore_10mm"):
+            outcome.episode.pop(name)
+    _, old = write_report(evaluation, tmp_path / "old")
+    old_text = (tmp_path / "old" / "summary.md").read_text()
+    assert "| mean | - / - | - / - | - / - | - / - |" in old_text
+    assert "| can | 1 (0) | " in old_text  # the Chamfer table as before
+    assert "F@10mm - / - %" in short_table(old["headline"], 60.0)
+
 def test_exploration_plot_keeps_each_strategys_colour_where_another_has_no_data(tmp_path, monkeypatch):
     import actor_drake.pipeline.evaluation_report as report
 

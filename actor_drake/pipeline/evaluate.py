@@ -22,14 +22,15 @@ Episodes
     (:func:`actor_drake.reconstruction.inference.reconstruct`), by GPIS
     (:func:`actor_drake.reconstruction.gpis.gpis_reconstruct`, with the tactile normals)
     and by the baselines of :mod:`actor_drake.reconstruction.baselines` (2048 points on the
-    input's convex hull; the input as it is); Chamfer, Hausdorff and EMD are taken against
-    the episode's true surface samples. The relative improvement of a metric is
+    input's convex hull; the input as it is); Chamfer, Hausdorff and EMD, and the F-score at
+    5 and 10 mm (:data:`FSCORE_NAMES`), are taken against the episode's true surface
+    samples. The relative improvement of a distance is
     ``1 - ACTOR / GPIS`` (and ``1 - ACTOR / hull``) of the per-object means, averaged over
     objects (the paper's "x % lower than GPIS"). Only clouds that every method
     reconstructed enter the comparison; failures are counted.
 
 2. Active exploration
-    The episode's reconstruction Chamfer after each executed action (the explore job
+    The episode's reconstruction Chamfer and F-scores after each executed action (the explore job
     infers from the ``reconstruct_from_action``-th action on, once the cloud has more
     than ``n_min`` points). Rejected (unreachable) proposals do not count as actions.
 
@@ -66,7 +67,8 @@ import numpy as np
 
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError
-from actor_drake.metrics import instance_pose_errors, placement_error, pose_errors, rotation_angle_deg
+from actor_drake.metrics import (FSCORE_THRESHOLDS_M, fscore_key, instance_pose_errors, placement_error,
+                                 pose_errors, rotation_angle_deg)
 from actor_drake.names import POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
 from actor_drake.names import RECONSTRUCTION_METHODS as PIPELINE_RECONSTRUCTIONS
 from actor_drake.objects import TEST_OBJECTS
@@ -76,6 +78,9 @@ from actor_drake.pipeline.results import ExploreResult
 #: Experiment 1 compares the pipeline's reconstructions and the baselines.
 RECONSTRUCTION_METHODS = (*PIPELINE_RECONSTRUCTIONS, *RECONSTRUCTION_BASELINES)
 METRIC_NAMES = ("chamfer", "hausdorff", "emd")
+#: The F-scores beside them (fractions, higher is better; rows keep them under these names).
+#: Rows stored before they existed lack them, and the tables read them as missing.
+FSCORE_NAMES = tuple(fscore_key(threshold) for threshold in FSCORE_THRESHOLDS_M)
 
 #: Quick mode (CI): two objects, one seed, ten actions, two pose trials at 20 and 40
 #: points; every experiment still runs and every file is written.
@@ -240,7 +245,8 @@ def _usable_normals(normals: np.ndarray) -> np.ndarray | None:
 
 def reconstruction_rows(result: ExploreResult, reconstructors: dict[str, Reconstructor],
                         rng: np.random.Generator, *, min_points: int = 100, max_points: int = 120) -> list[dict]:
-    """Experiment 1 on one episode: one row per method with CD, HD and EMD (metres)."""
+    """Experiment 1 on one episode: one row per method with CD, HD and EMD (metres) and the
+    F-scores (fractions)."""
     from actor_drake.metrics import reconstruction_metrics
 
     points, normals, short = reconstruction_cloud(result.tactile_points_W, result.tactile_normals_W, rng,
@@ -249,7 +255,8 @@ def reconstruction_rows(result: ExploreResult, reconstructors: dict[str, Reconst
             "num_points": len(points), "short": short}
     rows = []
     for method, reconstruct in reconstructors.items():
-        row = {**base, "method": method, **{f"{m}_m": None for m in METRIC_NAMES}, "seconds": None, "error": ""}
+        row = {**base, "method": method, **{f"{m}_m": None for m in METRIC_NAMES},
+               **dict.fromkeys(FSCORE_NAMES), "seconds": None, "error": ""}
         start = time.perf_counter()
         try:
             dense = reconstruct(points, _usable_normals(normals), result.category)
@@ -258,6 +265,7 @@ def reconstruction_rows(result: ExploreResult, reconstructors: dict[str, Reconst
             row["error"] = f"{type(error).__name__}: {error}"
         else:
             row.update({f"{m}_m": metrics[m] for m in METRIC_NAMES})
+            row.update({name: metrics[name] for name in FSCORE_NAMES})
         row["seconds"] = time.perf_counter() - start
         rows.append(row)
     return rows
@@ -267,7 +275,8 @@ def reconstruction_rows(result: ExploreResult, reconstructors: dict[str, Reconst
 
 def exploration_rows(result: ExploreResult) -> list[dict]:
     """Experiment 2 on one episode: the reconstruction metrics after each executed action
-    that has them (the last record at each action count; rejected proposals are not actions)."""
+    that has them (the last record at each action count; rejected proposals are not actions).
+    F-scores a record lacks (measured before they existed) are None."""
     executed = 0
     by_count: dict[int, dict] = {}
     for record in result.records:
@@ -275,7 +284,8 @@ def exploration_rows(result: ExploreResult) -> list[dict]:
             executed += 1
         if record.metrics:
             by_count[executed] = {"num_points": record.num_points,
-                                  **{f"{m}_m": record.metrics.get(m) for m in METRIC_NAMES}}
+                                  **{f"{m}_m": record.metrics.get(m) for m in METRIC_NAMES},
+                                  **{name: record.metrics.get(name) for name in FSCORE_NAMES}}
     return [{"object": result.config.object, "category": result.category, "strategy": result.config.planner.strategy,
              "seed": result.config.seed, "actions": count, **values}
             for count, values in sorted(by_count.items())]
@@ -391,7 +401,8 @@ class Reanalysis:
 def _episode_row(episode: ExploreConfig, **values) -> dict:
     row = {"object": episode.object, "category": episode.category, "strategy": episode.planner.strategy,
            "seed": episode.seed, "actions": None, "num_points": None, "final_chamfer_m": None,
-           "final_hausdorff_m": None, "final_emd_m": None, "max_object_displacement_m": None,
+           "final_hausdorff_m": None, "final_emd_m": None,
+           **{f"final_{name}": None for name in FSCORE_NAMES}, "max_object_displacement_m": None,
            "sim_time_s": None, "episode_wall_s": None, "analysis_wall_s": None, "error": ""}
     row.update(values)
     return row
@@ -415,7 +426,7 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
     final = exploration[-1] if exploration else {}
     row = _episode_row(episode, actions=executed, num_points=len(result.tactile_points_W),
                        final_chamfer_m=final.get("chamfer_m"), final_hausdorff_m=final.get("hausdorff_m"),
-                       final_emd_m=final.get("emd_m"),
+                       final_emd_m=final.get("emd_m"), **{f"final_{name}": final.get(name) for name in FSCORE_NAMES},
                        max_object_displacement_m=max((r.object_displacement_m for r in result.records), default=0.0),
                        sim_time_s=result.sim_time_s,
                        episode_wall_s=result.wall_time_s, analysis_wall_s=time.perf_counter() - start)

@@ -13,6 +13,9 @@ Written into the output directory:
   the interquartile band, instance- and category-level);
 - ``summary.md`` and ``summary.json``.
 
+Beside each Chamfer table, ``summary.md`` has the F-score at 5 and 10 mm (in %) in one of the
+same layout; a cell without data (rows stored before the F-scores existed) shows a dash.
+
 Plots draw on ``matplotlib.figure.Figure`` with the Agg canvas (no pyplot state, no display).
 """
 
@@ -26,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from actor_drake.metrics import POSE_LEVELS
-from actor_drake.pipeline.evaluate import METRIC_NAMES, RECONSTRUCTION_METHODS, Evaluation
+from actor_drake.pipeline.evaluate import FSCORE_NAMES, METRIC_NAMES, RECONSTRUCTION_METHODS, Evaluation
 from actor_drake.pipeline.evaluation_tables import (
     PAPER,
     exploration_table,
@@ -38,6 +41,8 @@ from actor_drake.pipeline.evaluation_tables import (
 )
 
 METRIC_LABELS = {"chamfer": "Chamfer", "hausdorff": "Hausdorff", "emd": "EMD"}
+#: ``fscore_5mm`` -> ``F@5mm``.
+FSCORE_LABELS = {name: f"F@{name.removeprefix('fscore_')}" for name in FSCORE_NAMES}
 METHOD_LABELS = {"actor": "ACTOR", "gpis": "GPIS", "hull": "convex hull", "input": "input", "tiqf": "TIQF", "icp": "ICP", "sparse-icp": "Sparse ICP",
                  "nbt": "NBT", "uniform": "uniform", "random": "random"}
 
@@ -170,6 +175,13 @@ def _pct(value) -> str:
     return "-" if value is None else f"{100 * value:.1f} %"
 
 
+def _fscores_text(row: dict, key: str = "{}") -> str:
+    """The row's F-scores as ``61.2 / 88.0`` (%, in :data:`FSCORE_NAMES` order; a dash for none);
+    ``key`` turns a name into the row's key (``"final_{}_mean"``)."""
+    return " / ".join("-" if row.get(key.format(name)) is None else f"{100 * row[key.format(name)]:.1f}"
+                      for name in FSCORE_NAMES)
+
+
 def _mm_text(value) -> str:
     return "-" if value is None else f"{1e3 * value:.2f}"
 
@@ -241,6 +253,7 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
                           for m in METRIC_NAMES) + "; over the convex hull of the input: "
               + ", ".join(f"{METRIC_LABELS[m]} {_pct((rec.get('improvement_vs_hull') or {}).get(m))}"
                           for m in METRIC_NAMES) + ".", ""]
+    lines += _fscore_reconstruction_lines(tables["reconstruction"])
 
     explo = head["exploration"]
     lines += ["## 2. Active exploration", "",
@@ -260,6 +273,8 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
             cells.append("-" if row is None else
                          f"{_mm_text(row['chamfer_mean_m'])} +- {_mm_text(row['chamfer_std_m'])} (n {row['n']})")
         lines.append(f"| {METHOD_LABELS[strategy]} | " + " | ".join(cells) + " |")
+    if explo["first_actions"] is not None:
+        lines += _fscore_exploration_lines(averaged, config.strategies, explo["first_actions"], explo["final_actions"])
     lines += ["", "After the last action, over all episodes of each strategy (Chamfer in mm; episodes whose "
               "cloud never exceeded n_min points have no reconstruction):", "",
               "| strategy | episodes | reconstructed | final CD mean | final CD median | tactile points "
@@ -282,6 +297,7 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
         lines.append(f"| {name} | " + " | ".join(
             f"{_mm_text(c['final_chamfer_mean_m'])} ({c['reconstructed']}/{c['episodes']}, "
             f"{_count_text(c['num_points_mean'])})" for c in cells) + " |")
+    lines += _fscore_final_lines(by_object, tables["final"], config.objects, config.strategies)
     if explo["nbt_versus"]:
         lines += ["", "NBT against each baseline after the last action, over the objects on which both have a "
                       "reconstruction then (mean over objects of the per-object mean Chamfer over seeds):", "",
@@ -337,6 +353,47 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _fscore_header() -> str:
+    return " / ".join(FSCORE_LABELS[name] for name in FSCORE_NAMES)
+
+
+def _fscore_reconstruction_lines(table: list[dict]) -> list[str]:
+    """Experiment 1's F-scores, per object and method, over the clouds of the Chamfer table."""
+    lines = [f"F-score ({_fscore_header()}, %, higher is better): the harmonic mean of precision (the share of "
+             "reconstruction points within that distance of the true surface samples) and recall (the share of "
+             "true samples within it of the reconstruction); mean over the same clouds.", "",
+             "| object | " + " | ".join(f"{METHOD_LABELS[m]} {_fscore_header()}" for m in RECONSTRUCTION_METHODS)
+             + " |", "|---|" + "---|" * len(RECONSTRUCTION_METHODS)]
+    for row in table:
+        cells = [_fscores_text(row, f"{method}_{{}}") for method in RECONSTRUCTION_METHODS]
+        lines.append(f"| {row['object']} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _fscore_exploration_lines(averaged: dict, strategies, first: int, final: int) -> list[str]:
+    """Experiment 2's F-scores after the first and last common action count (object means)."""
+    lines = ["", f"F-score ({_fscore_header()}, %, mean over objects, then mean over seeds) at the same action "
+                 "counts:", "", f"| strategy | after {first} | after {final} |", "|---|---|---|"]
+    for strategy in strategies:
+        cells = [_fscores_text(averaged.get((strategy, count), {}), "{}_mean") for count in (first, final)]
+        lines.append(f"| {METHOD_LABELS[strategy]} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _fscore_final_lines(by_object: dict, final: list[dict], objects, strategies) -> list[str]:
+    """Experiment 2's F-scores after the last action, per object and over all episodes."""
+    lines = ["", f"F-score after the last action ({_fscore_header()}, %, mean over the seeds with a "
+                 "reconstruction), per object and over all episodes of each strategy:", "",
+             "| object | " + " | ".join(METHOD_LABELS[s] for s in strategies) + " |",
+             "|---|" + "---|" * len(strategies)]
+    for name in objects:
+        lines.append(f"| {name} | " + " | ".join(_fscores_text(by_object[(name, s)], "final_{}_mean")
+                                                  for s in strategies) + " |")
+    overall = {row["strategy"]: row for row in final}
+    lines.append("| all | " + " | ".join(_fscores_text(overall.get(s, {}), "final_{}_mean") for s in strategies) + " |")
+    return lines
+
+
 def short_table(head: dict, wall_time_s: float) -> str:
     """The few lines printed at the end of ``evaluate``."""
     rec = head["reconstruction"]
@@ -345,6 +402,10 @@ def short_table(head: dict, wall_time_s: float) -> str:
     for metric in METRIC_NAMES:
         lines.append(f"ACTOR vs GPIS {METRIC_LABELS[metric]:10s} {_pct(rec['improvement'][metric]):>8s} lower"
                      f"    {_pct(rec['paper_improvement'][metric])} lower")
+    fscores = rec.get("fscore_mean", {})
+    for name in FSCORE_NAMES:
+        lines.append(f"ACTOR vs GPIS {FSCORE_LABELS[name]:10s} {_pct(fscores.get('actor', {}).get(name)):>8s} vs "
+                     f"{_pct(fscores.get('gpis', {}).get(name))}")
     explo = head["exploration"]
     for strategy, value in explo["final_chamfer_mean_m"].items():
         lines.append(f"CD after {explo['final_actions']} actions {METHOD_LABELS[strategy]:8s} {_mm_text(value):>6s} mm")
@@ -354,7 +415,8 @@ def short_table(head: dict, wall_time_s: float) -> str:
                      f"{v['actions_to_reach'] if v['actions_to_reach'] is not None else '-'} actions")
     for row in head.get("final", ()):
         lines.append(f"final CD {METHOD_LABELS[row['strategy']]:8s} {_mm_text(row['final_chamfer_mean_m']):>6s} mm "
-                     f"({row['reconstructed']}/{row['episodes']} episodes reconstructed)")
+                     f"({row['reconstructed']}/{row['episodes']} episodes reconstructed), "
+                     f"{_fscore_header()} {_fscores_text(row, 'final_{}_mean')} %")
     for level, claim in head["pose"].items():
         if claim.get("num_points") is None:
             continue

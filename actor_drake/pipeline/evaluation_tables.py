@@ -2,8 +2,10 @@
 :mod:`actor_drake.pipeline.evaluate`), the paper's numbers, and the headline comparison.
 
 A table is a list of dict rows with fixed keys; values are floats in metres (``_m``),
-fractions (``_improvement``, ``_reduction``: 0.45 means 45 % lower than the baseline),
-counts, or None where a cell has no data (never NaN).
+fractions (``_improvement``, ``_reduction``: 0.45 means 45 % lower than the baseline; the
+F-scores ``fscore_5mm``, ``fscore_10mm``: 0.6 means 60 % of the points within the distance),
+counts, or None where a cell has no data (never NaN; rows stored before the F-scores existed
+give None there).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from collections import defaultdict
 import numpy as np
 
 from actor_drake.metrics import POSE_LEVELS
-from actor_drake.pipeline.evaluate import METRIC_NAMES, RECONSTRUCTION_METHODS
+from actor_drake.pipeline.evaluate import FSCORE_NAMES, METRIC_NAMES, RECONSTRUCTION_METHODS
 
 #: What the paper reports (``actor.tex``: reconstruction, active exploration and pose results).
 PAPER = {
@@ -57,8 +59,10 @@ def _ratio_reduction(ours: float | None, baseline: float | None) -> float | None
 def reconstruction_table(rows: list[dict], objects) -> list[dict]:
     """Per object: clouds compared (those every method reconstructed), short clouds,
     failures per method, mean and std of each metric per method, and the improvement
-    ``1 - ACTOR / GPIS`` of the means. Last row ``mean``: the per-object means and
-    improvements averaged over the objects that have clouds."""
+    ``1 - ACTOR / GPIS`` of the means; then mean and std of each F-score per method
+    (``actor_fscore_5mm``, ``actor_fscore_5mm_std``; no improvement: higher is better, and a
+    ratio of shares says little). Last row ``mean``: the per-object means and improvements
+    averaged over the objects that have clouds."""
     actor, gpis, hull = "actor", "gpis", "hull"
     # ACTOR and GPIS always; the other baselines when the rows have them.
     present = [m for m in RECONSTRUCTION_METHODS if m in (actor, gpis) or any(row["method"] == m for row in rows)]
@@ -89,12 +93,16 @@ def reconstruction_table(rows: list[dict], objects) -> list[dict]:
             if hull in present:
                 entry[f"{metric}_improvement_vs_hull"] = _ratio_reduction(entry[f"{actor}_{metric}_m"],
                                                                           entry[f"{hull}_{metric}_m"])
+        for method in present:
+            for name in FSCORE_NAMES:
+                stats = _stats([by_seed[s][method].get(name) for s in complete])
+                entry[f"{method}_{name}"], entry[f"{method}_{name}_std"] = stats["mean"], stats["std"]
         table.append(entry)
     mean = {"object": "mean", "category": "", "clouds": sum(e["clouds"] for e in table),
             "short_clouds": sum(e["short_clouds"] for e in table),
             **{f"{m}_failures": sum(e[f"{m}_failures"] for e in table) for m in present}}
     for key in table[0] if table else ():
-        if key.endswith("_m") or "_improvement" in key:
+        if key.endswith("_m") or "_improvement" in key or "_fscore_" in key:
             mean[key] = _mean_or_none(e[key] for e in table)
     return table + [mean]
 
@@ -103,40 +111,53 @@ def reconstruction_table(rows: list[dict], objects) -> list[dict]:
 
 def exploration_table(rows: list[dict], objects, strategies) -> list[dict]:
     """Chamfer vs executed actions per object and strategy over seeds (n, mean, std,
-    median, quartiles, mean cloud size). Rows with object ``mean`` average the objects
-    per seed first (only seeds where every object has a value at that action count),
-    so their spread is the spread over seeds of the object-averaged Chamfer."""
+    median, quartiles, mean cloud size), and the mean and std of each F-score over the
+    seeds that have it (``fscore_5mm_mean``, ``fscore_5mm_std``). Rows with object ``mean``
+    average the objects per seed first (only seeds where every object has a value at that
+    action count), so their spread is the spread over seeds of the object-averaged metric."""
     values: dict[tuple, dict[int, float]] = defaultdict(dict)
+    fscores: dict[str, dict[tuple, dict[int, float]]] = {name: defaultdict(dict) for name in FSCORE_NAMES}
     points: dict[tuple, list[int]] = defaultdict(list)
     for row in rows:
         if row["chamfer_m"] is None:
             continue
         key = (row["object"], row["strategy"], row["actions"])
         values[key][row["seed"]] = row["chamfer_m"]
+        for name in FSCORE_NAMES:
+            if row.get(name) is not None:  # rows stored before the F-scores lack them
+                fscores[name][key][row["seed"]] = row[name]
         points[key].append(row["num_points"])
     action_counts = sorted({key[2] for key in values})
     table = []
 
-    def add(name, strategy, count, samples, sizes):
+    def add(name, strategy, count, samples, sizes, fscore_samples):
         stats = _stats(samples)
         if stats["n"]:
+            fscore_stats = {f: _stats(fscore_samples[f]) for f in FSCORE_NAMES}
             table.append({"object": name, "strategy": strategy, "actions": count,
                           **{f"chamfer_{k}_m" if k != "n" else "n": v for k, v in stats.items()},
-                          "num_points_mean": _mean_or_none(sizes)})
+                          "num_points_mean": _mean_or_none(sizes),
+                          **{f"{f}_{k}": fscore_stats[f][k] for f in FSCORE_NAMES for k in ("mean", "std")}})
 
     for name in objects:
         for strategy in strategies:
             for count in action_counts:
                 key = (name, strategy, count)
-                add(name, strategy, count, list(values[key].values()), points[key])
+                add(name, strategy, count, list(values[key].values()), points[key],
+                    {f: list(fscores[f][key].values()) for f in FSCORE_NAMES})
     for strategy in strategies:
         for count in action_counts:
-            per_object = [values[(name, strategy, count)] for name in objects]
-            seeds = set.intersection(*(set(v) for v in per_object)) if per_object else set()
-            averaged = [float(np.mean([v[seed] for v in per_object])) for seed in sorted(seeds)]
-            add("mean", strategy, count, averaged,
-                [p for name in objects for p in points[(name, strategy, count)]])
+            keys = [(name, strategy, count) for name in objects]
+            add("mean", strategy, count, _object_average_per_seed([values[key] for key in keys]),
+                [p for key in keys for p in points[key]],
+                {f: _object_average_per_seed([fscores[f][key] for key in keys]) for f in FSCORE_NAMES})
     return table
+
+
+def _object_average_per_seed(per_object: list[dict[int, float]]) -> list[float]:
+    """The mean over objects of each seed's values, for the seeds every object has."""
+    seeds = set.intersection(*(set(v) for v in per_object)) if per_object else set()
+    return [float(np.mean([v[seed] for v in per_object])) for seed in sorted(seeds)]
 
 
 # --- experiment 3 -----------------------------------------------------------------------------
@@ -184,6 +205,9 @@ def _final_row(rows: list[dict]) -> dict:
     displacement = [_float_or_none(r.get("max_object_displacement_m")) or 0.0 for r in rows]
     return {"episodes": len(rows), "reconstructed": chamfer["n"],
             "final_chamfer_mean_m": chamfer["mean"], "final_chamfer_median_m": chamfer["median"],
+            # Episode rows stored before the F-scores lack them (None, as without a reconstruction).
+            **{f"final_{name}_mean": _mean_or_none(_float_or_none(r.get(f"final_{name}")) for r in rows)
+               for name in FSCORE_NAMES},
             "num_points_mean": _mean_or_none(_float_or_none(r["num_points"]) for r in rows),
             "moved_episodes": sum(d > MOVED_THRESHOLD_M for d in displacement),
             "max_object_displacement_m": max(displacement, default=None),
@@ -194,7 +218,8 @@ def _final_row(rows: list[dict]) -> dict:
 
 def final_table(episode_rows: list[dict], strategies) -> list[dict]:
     """Per strategy, over all its episodes: the reconstruction Chamfer after the last action
-    (mean, median; episodes without a reconstruction are counted, not averaged), the
+    (mean, median; episodes without a reconstruction are counted, not averaged) and the mean
+    F-scores then (``final_fscore_5mm_mean``, over the episodes that have them), the
     tactile points gathered, how many episodes moved their object more than
     :data:`MOVED_THRESHOLD_M` during an action and the most any did, and the median wall
     and robot time of an episode. Unlike the per-action means it needs no action count
@@ -262,20 +287,23 @@ def headline(reconstruction: list[dict], exploration: list[dict], pose: list[dic
         "paper_improvement": dict(PAPER["reconstruction_improvement"]),
         **{f"{method}_mean_m": {m: mean.get(f"{method}_{m}_m") for m in METRIC_NAMES}
            for method in RECONSTRUCTION_METHODS},
+        "fscore_mean": {method: {name: mean.get(f"{method}_{name}") for name in FSCORE_NAMES}
+                        for method in RECONSTRUCTION_METHODS},
     }}
     averaged = [row for row in exploration if row["object"] == "mean"]
     common = [count for count in sorted({r["actions"] for r in averaged})
               if {r["strategy"] for r in averaged if r["actions"] == count} >= set(strategies)]
     versus = nbt_against_baselines(exploration, strategies)
     explo = {"paper": PAPER["exploration"], "first_actions": None, "final_actions": None,
-             "first_chamfer_mean_m": {}, "final_chamfer_mean_m": {}, "nbt_versus": versus,
+             "first_chamfer_mean_m": {}, "final_chamfer_mean_m": {}, "final_fscore_mean": {}, "nbt_versus": versus,
              "nbt_lowest_at_final": (all(v["nbt_m"] <= v["other_m"] for v in versus.values())
                                      if versus and all(v["objects"] for v in versus.values()) else None)}
     if common:
-        def at(count):
-            return {r["strategy"]: r["chamfer_mean_m"] for r in averaged if r["actions"] == count}
+        def at(count, key="chamfer_mean_m"):
+            return {r["strategy"]: r[key] for r in averaged if r["actions"] == count}
         explo.update(first_actions=common[0], final_actions=common[-1], first_chamfer_mean_m=at(common[0]),
-                     final_chamfer_mean_m=at(common[-1]))
+                     final_chamfer_mean_m=at(common[-1]),
+                     final_fscore_mean={name: at(common[-1], f"{name}_mean") for name in FSCORE_NAMES})
     out["exploration"] = explo
     out["pose"] = {}
     for level in POSE_LEVELS:
