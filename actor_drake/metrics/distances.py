@@ -54,7 +54,7 @@ def fscore_from_distances(reconstruction_to_truth, truth_to_reconstruction, thre
     0 where both are 0. Returns an array shaped like ``thresholds_m`` (a scalar gives ``()``).
     """
     thresholds = np.asarray(thresholds_m, dtype=float)
-    # One comparison per (threshold, point), so any number of thresholds costs one pass each way.
+    # Broadcast as (threshold, point): every threshold reuses the same two neighbour queries.
     within = thresholds[..., None]
     precision = (np.asarray(reconstruction_to_truth, dtype=float) < within).mean(axis=-1)
     recall = (np.asarray(truth_to_reconstruction, dtype=float) < within).mean(axis=-1)

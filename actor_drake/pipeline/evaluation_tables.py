@@ -3,7 +3,7 @@
 
 A table is a list of dict rows with fixed keys; values are floats in metres (``_m``),
 fractions (``_improvement``, ``_reduction``: 0.45 means 45 % lower than the baseline; the
-F-scores ``fscore_5mm``, ``fscore_10mm``: 0.6 means 60 % of the points within the distance),
+F-scores ``fscore_5mm``, ``fscore_10mm`` in [0, 1], higher is better),
 counts, or None where a cell has no data (never NaN; rows stored before the F-scores existed
 give None there).
 """
@@ -60,8 +60,8 @@ def reconstruction_table(rows: list[dict], objects) -> list[dict]:
     """Per object: clouds compared (those every method reconstructed), short clouds,
     failures per method, mean and std of each metric per method, and the improvement
     ``1 - ACTOR / GPIS`` of the means; then mean and std of each F-score per method
-    (``actor_fscore_5mm``, ``actor_fscore_5mm_std``; no improvement: higher is better, and a
-    ratio of shares says little). Last row ``mean``: the per-object means and improvements
+    (``actor_fscore_5mm``, ``actor_fscore_5mm_std``; no improvement: higher is better, so
+    ``1 - ACTOR / GPIS`` does not apply). Last row ``mean``: the per-object means and improvements
     averaged over the objects that have clouds."""
     actor, gpis, hull = "actor", "gpis", "hull"
     # ACTOR and GPIS always; the other baselines when the rows have them.
