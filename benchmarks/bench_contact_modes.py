@@ -13,8 +13,9 @@ the simulation stage and of the whole explore job.
     .venv/bin/python -m benchmarks contact_modes                 # 9 objects x 3 seeds x nbt, random
     .venv/bin/python -m benchmarks contact_modes --objects can --seeds 1 --strategies nbt
 
-Each finished episode is one JSON file under ``--out`` (default runs/contact_modes/); a
-re-run skips those already there (``--fresh`` starts over), so an interrupted run resumes.
+Each finished comparison is one JSON file under ``--out`` (default runs/contact_modes/), its
+dynamic episode a pickle under ``dynamic/``; a re-run skips what is there, so an interrupted
+run resumes (``--replay`` redoes the quasi-static side only, ``--fresh`` everything).
 The summary (printed, and ``summary.json`` beside the episodes) judges the targets: outcome
 agreement >= 95 %, point agreement within 1 mm (median) and 3 mm (95th percentile), final
 Chamfer within 10 % on average, the simulation stage >= 20 x and the explore job >= 10 x
@@ -40,32 +41,61 @@ def episode_file(out: Path, name: str, strategy: str, seed: int, actions: int) -
     return out / f"{name}-{strategy}-{seed}-{actions}.json"
 
 
-def run_episode(name: str, strategy: str, seed: int, actions: int) -> dict:
+def dynamic_file(out: Path, name: str, strategy: str, seed: int, actions: int) -> Path:
+    """The reference episode, kept apart: the comparison can be redone (``--replay``)
+    after a change of the quasi-static mode without simulating the dynamic one again."""
+    return out / "dynamic" / f"{name}-{strategy}-{seed}-{actions}.pickle"
+
+
+def _config(name: str, strategy: str, seed: int, actions: int, contact: str):
+    from actor_drake.objects import TEST_OBJECTS
+    from actor_drake.pipeline.config import explore_config
+
+    return explore_config(object=name, category=TEST_OBJECTS[name], strategy=strategy, seed=seed,
+                          actions=actions, html=False, contact=contact)
+
+
+def dynamic_episode(out: Path, name: str, strategy: str, seed: int, actions: int) -> dict:
+    """The dynamic explore episode's results (run once, then read from its file)."""
+    import pickle
+
+    from actor_drake.files import write_bytes
+    from actor_drake.pipeline.explore import run_explore
+
+    path = dynamic_file(out, name, strategy, seed, actions)
+    if path.exists():
+        return pickle.loads(path.read_bytes())
+    result = run_explore(_config(name, strategy, seed, actions, "dynamic"))
+    episode = {"results": [record.result for record in result.records], "truth_W": result.truth_points_W,
+               "chamfer": result.metrics.get("chamfer"), "simulation_wall_s": result.stage_wall_s["simulation"],
+               "explore_wall_s": result.wall_time_s, "sim_time_s": result.sim_time_s}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_bytes(path, pickle.dumps(episode))
+    return episode
+
+
+def run_episode(out: Path, name: str, strategy: str, seed: int, actions: int) -> dict:
     """One comparison (see the module docstring), as a JSON-ready dict."""
     from actor_drake.actions.episode import Episode, EpisodeConfig
     from actor_drake.metrics import chamfer
     from actor_drake.metrics.agreement import cloud_agreement
-    from actor_drake.objects import TEST_OBJECTS
-    from actor_drake.pipeline.config import explore_config
     from actor_drake.pipeline.diagram import reconstruction_system_config
     from actor_drake.pipeline.explore import run_explore, scenario_for
     from actor_drake.reconstruction.system import reconstruct_cloud
 
-    config = explore_config(object=name, category=TEST_OBJECTS[name], strategy=strategy, seed=seed,
-                            actions=actions, html=False)
-    dynamic = run_explore(config)
-    quasi_static = run_explore(explore_config(object=name, category=TEST_OBJECTS[name], strategy=strategy,
-                                              seed=seed, actions=actions, html=False, contact="quasi_static"))
+    dynamic = dynamic_episode(out, name, strategy, seed, actions)
+    config = _config(name, strategy, seed, actions, "quasi_static")
+    quasi_static = run_explore(config)
     replay = Episode(scenario_for(config), EpisodeConfig(contact="quasi_static"))
     rows, points = [], []
-    for record in dynamic.records:
-        reference = record.result
+    for index, reference in enumerate(dynamic["results"]):
         other = replay.run(reference.action)
-        row = {"index": record.index, "kind": reference.action.kind,
+        row = {"index": index, "kind": reference.action.kind,
                "outcome": [reference.outcome.value, other.outcome.value],
                "blocked": [bool(reference.blocked), bool(other.blocked)],
                "points": [len(reference.contact_points_W), len(other.contact_points_W)],
-               "sim_duration_s": [reference.sim_duration_s, other.sim_duration_s]}
+               "sim_duration_s": [reference.sim_duration_s, other.sim_duration_s],
+               "reason": [reference.reason, other.reason]}
         if len(reference.contact_points_W) and len(other.contact_points_W):
             row["median_point_m"], row["p95_point_m"] = cloud_agreement(reference.contact_points_W,
                                                                         other.contact_points_W)
@@ -75,21 +105,19 @@ def run_episode(name: str, strategy: str, seed: int, actions: int) -> dict:
     reconstruction = reconstruct_cloud(cloud, reconstruction_system_config(config))
     return {
         "object": name, "strategy": strategy, "seed": seed, "actions": actions, "rows": rows,
-        "chamfer": [dynamic.metrics.get("chamfer"),
-                    chamfer(reconstruction, dynamic.truth_points_W) if len(reconstruction) else None],
-        "simulation_wall_s": [dynamic.stage_wall_s["simulation"], quasi_static.stage_wall_s["simulation"]],
-        "explore_wall_s": [dynamic.wall_time_s, quasi_static.wall_time_s],
-        "sim_time_s": [dynamic.sim_time_s, quasi_static.sim_time_s],
+        "chamfer": [dynamic["chamfer"], chamfer(reconstruction, dynamic["truth_W"]) if len(reconstruction) else None],
+        "simulation_wall_s": [dynamic["simulation_wall_s"], quasi_static.stage_wall_s["simulation"]],
+        "explore_wall_s": [dynamic["explore_wall_s"], quasi_static.wall_time_s],
+        "sim_time_s": [dynamic["sim_time_s"], quasi_static.sim_time_s],
         "quasi_static_explore_chamfer": quasi_static.metrics.get("chamfer"),
     }
 
 
 def _job(args) -> Path:
-    out, name, strategy, seed, actions = args
-    path = episode_file(out, name, strategy, seed, actions)
     from actor_drake.files import write_text
 
-    write_text(path, json.dumps(run_episode(name, strategy, seed, actions), indent=1))
+    path = episode_file(*args)
+    write_text(path, json.dumps(run_episode(*args), indent=1))
     return path
 
 
@@ -162,7 +190,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--actions", type=int, default=20)
     parser.add_argument("--workers", type=int, default=len(os.sched_getaffinity(0)))
     parser.add_argument("--out", default="runs/contact_modes")
-    parser.add_argument("--fresh", action="store_true")
+    parser.add_argument("--fresh", action="store_true", help="simulate everything again")
+    parser.add_argument("--replay", action="store_true",
+                        help="redo the quasi-static side of every comparison (the dynamic episodes kept)")
     args = parser.parse_args(argv or [])
     objects = [n for n in args.objects.split(",") if n]
     strategies = [s for s in args.strategies.split(",") if s]
@@ -173,7 +203,10 @@ def main(argv: list[str] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(out, name, strategy, seed, args.actions) for seed in range(args.seeds) for name in objects
             for strategy in strategies]
-    todo = [job for job in jobs if args.fresh or not episode_file(*job).exists()]
+    if args.fresh:
+        for job in jobs:
+            dynamic_file(*job).unlink(missing_ok=True)
+    todo = [job for job in jobs if args.fresh or args.replay or not episode_file(*job).exists()]
     print(f"{len(jobs)} comparisons ({len(jobs) - len(todo)} kept from an earlier run), {args.workers} workers, "
           f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs", flush=True)
     start = time.perf_counter()

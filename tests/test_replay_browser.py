@@ -33,13 +33,15 @@ def _browser_or_skip():
     return sync_playwright
 
 
-@pytest.fixture(scope="module")
-def replay(tmp_path_factory):
+@pytest.fixture(scope="module", params=["dynamic", "quasi_static"])
+def replay(request, tmp_path_factory):
+    """The replay of either contact mode: the quasi-static one draws its probe's world and
+    the same taxel and point layers."""
     from actor_drake.pipeline.config import explore_config
     from actor_drake.pipeline.explore import run_explore
 
     out = tmp_path_factory.mktemp("replay")
-    run_explore(explore_config(object="can", strategy="uniform", actions=3, html=True), out)
+    run_explore(explore_config(object="can", strategy="uniform", actions=3, html=True, contact=request.param), out)
     return out / "replay.html"
 
 

@@ -4,7 +4,7 @@ from SceneGraph's contact queries alone (no dynamics, no time step).
 Drake's hydroelastic pressure field, and so every taxel's force, contact point and
 normal, is fixed by the poses of the pads and of what they touch. The probe holds its
 own copy of a scenario's world (the UR5, the 2F-140 with its pads, the table and the
-object, welded where the scenario places it) in a context of its own; :meth:`read` places
+object, which stays where the scenario places it) in a context of its own; :meth:`read` places
 the arm and the fingers, asks SceneGraph for the contact surfaces
 (``ComputeContactSurfacesWithFallback``) and bins them with the tactile sensor's own code
 (:func:`~actor_drake.tactile.sensor.gather_query_faces`,
@@ -40,12 +40,12 @@ class ProbeReading:
 
 
 def probe_scenario(scenario):
-    """A copy of ``scenario`` for the probe: the UR5, the object welded at its pose, no
-    sensor system (the probe bins the contacts itself) and no contact-force drawing (it
-    would run the plant's contact solver)."""
+    """A copy of ``scenario`` for the probe: the UR5, no sensor system (the probe bins the
+    contacts itself) and no contact-force drawing (it would run the plant's contact solver).
+    The object keeps its free body (the replay draws it under the same name), which the
+    probe never moves from its pose."""
     probe = copy.deepcopy(scenario)
     probe.robot = "ur5"
-    probe.object.fixed = True
     probe.sensor.enabled = False
     probe.visualization.contact_forces = False
     probe.visualization.taxels = False
@@ -74,11 +74,14 @@ class ContactProbe:
         self._plant = plant
         self._plant_context = plant.GetMyMutableContextFromRoot(self._context)
         # Only the gripper senses or blocks: the arm's links are kept clear of the object
-        # by the motion planning, and their contacts would only cost queries.
+        # by the motion planning, and their contacts would only cost queries; the object's
+        # contact with the table (100 to 200 faces) is no reading of the gripper's.
         arm = plant.CollectRegisteredGeometries([plant.get_body(i) for i in plant.GetBodyIndices(self.world.robot)])
+        table = GeometrySet(list(plant.GetCollisionGeometriesForBody(plant.world_body())))
         self.world.scene_graph.collision_filter_manager(
             self.world.scene_graph.GetMyMutableContextFromRoot(self._context)).Apply(
-            CollisionFilterDeclaration().ExcludeBetween(arm, GeometrySet(self.world.object_geometry_id)))
+            CollisionFilterDeclaration().ExcludeBetween(arm, GeometrySet(self.world.object_geometry_id))
+            .ExcludeBetween(table, GeometrySet(self.world.object_geometry_id)))
         self._config = sensor_config
         self._stiffness = float(point_stiffness_n_per_m)
         pads = self.world.pads
@@ -90,6 +93,11 @@ class ContactProbe:
         self._X_BP = [pad.X_BP for pad in pads]
         self._unsensed = unsensed_geometry_ids(plant, self.world.scene_graph, self.world.gripper)
         self._visualized = bool(self.world.visualizers)
+
+    @property
+    def plant_context(self):
+        """The probe's plant context (the object at its pose; the robot where last placed)."""
+        return self._plant_context
 
     @property
     def pad_keys(self) -> tuple:

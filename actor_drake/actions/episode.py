@@ -271,9 +271,9 @@ class Episode:
         self._action_port.FixValue(context, None)
         self.stack.initialize(context)
         self.simulator.Initialize()
-        # The quasi-static stack's plant is its probe's, outside the diagram: the object is welded.
-        self.plant_context = (self.world.plant.GetMyContextFromRoot(context)
-                              if self.stack.diff_ik is not None else None)
+        # The quasi-static stack's plant is its probe's, outside the diagram (the object stays put).
+        self.plant_context = (self.world.plant.GetMyContextFromRoot(context) if self.stack.diff_ik is not None
+                              else self.executor.probe.plant_context)
         self._num_actions = 0
         self._X_WO_start = self.world.X_WO(self.plant_context)
         # The object's extreme points: a rigid motion moves no point of it farther than these.

@@ -139,6 +139,16 @@ class FingerSchedule:
             q, t = target, t + duration
         return q
 
+    def speed_at(self, t_s: float) -> float:
+        """The finger's speed at ``t_s`` (that of the step under way; 0 once it has ended)."""
+        q, t = self.q0_m, 0.0
+        for target, speed in self.steps:
+            duration = abs(target - q) / speed
+            if t_s < t + duration:
+                return speed
+            q, t = target, t + duration
+        return 0.0
+
     @property
     def duration_s(self) -> float:
         q, total = self.q0_m, 0.0
@@ -150,8 +160,10 @@ class FingerSchedule:
 
 @dataclass
 class _Timeline:
-    """The keyframes of an action as it is executed (times from the action's start)."""
+    """The keyframes of an action as it is executed (times from the action's start, which
+    is ``start_s`` of robot time)."""
 
+    start_s: float = 0.0
     frames: list = field(default_factory=list)
     readings: int = 0
 
@@ -160,15 +172,17 @@ class _Timeline:
                                     np.asarray(q_fingers, float).copy(), reading))
 
 
-def first_event(event: Callable[[float], bool], t0_s: float, t1_s: float, step_s: float,
+def first_event(event: Callable[[float], bool], t0_s: float, t1_s: float, step_s: float | Callable[[float], float],
                 tolerance_s: float) -> float | None:
     """The first time in ``(t0_s, t1_s]`` at which ``event`` holds, to within
-    ``tolerance_s``: a scan every ``step_s``, then a bisection of the bracket (the time
-    returned is one at which the event holds). None: it holds nowhere on the scan."""
+    ``tolerance_s``: a scan every ``step_s`` (a number, or a function of the time: the
+    step from there), then a bisection of the bracket (the time returned is one at which
+    the event holds). None: it holds nowhere on the scan."""
+    step = step_s if callable(step_s) else (lambda _: step_s)
     previous = t0_s
     t = t0_s
     while t < t1_s:
-        t = min(t + step_s, t1_s)
+        t = min(t + step(t), t1_s)
         if event(t):
             lo, hi = previous, t
             while hi - lo > tolerance_s:
@@ -182,11 +196,32 @@ def first_event(event: Callable[[float], bool], t0_s: float, t1_s: float, step_s
     return None
 
 
+def _path_speed(path: CartesianPath, tau: float) -> float:
+    """The tool's commanded speed at ``tau`` into ``path`` (its last segment's at the end)."""
+    speed, _ = path.speed_at(path.t0_s + min(tau, path.duration_s * (1 - 1e-9)))
+    return speed if speed > 0 else max(s.length_m / s.duration_s for s in path.segments)
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Where a motion stops on an event, as the dynamic executor stops it: the sensor's
+    first sample that shows the event, and the commanded position one executor period
+    later, when the executor has read that sample (motion times)."""
+
+    sample_s: float
+    reading: ProbeReading
+    halt_s: float
+
+
 class QuasiStaticSequencer:
-    """Executes actions quasi-statically (see the module docstring)."""
+    """Executes actions quasi-statically (see the module docstring). ``sensor_period_s``
+    and ``reaction_period_s`` are the tactile sensor's and the dynamic executor's periods:
+    a stop is read on the sensor's samples (every ``sensor_period_s`` of robot time) and
+    acted on one executor period later, as the dynamic mode does."""
 
     def __init__(self, probe: ContactProbe, obstacle: Aabb, envelope: GripperEnvelope, kinematics, *,
-                 motion: MotionConfig = MotionConfig(), config: QuasiStaticConfig = QuasiStaticConfig()):
+                 motion: MotionConfig = MotionConfig(), config: QuasiStaticConfig = QuasiStaticConfig(),
+                 sensor_period_s: float = 0.01, reaction_period_s: float = 0.002):
         self._probe = probe
         self._obstacle = obstacle
         self._envelope = envelope
@@ -194,6 +229,8 @@ class QuasiStaticSequencer:
         self._kinematics = kinematics
         self._motion = motion
         self._config = config
+        self._sensor_period_s = sensor_period_s
+        self._reaction_period_s = reaction_period_s
         # The dynamic executor's recording, for the same points, normals and rays.
         self._recorder = ActionSequencer(obstacle, envelope, kinematics, motion=motion)
 
@@ -208,31 +245,74 @@ class QuasiStaticSequencer:
     # -- the search ------------------------------------------------------------------
 
     def _read(self, timeline: _Timeline, t_s: float, phase: Phase, q_arm, q_fingers) -> ProbeReading:
-        reading = self._probe.read(q_arm, q_fingers, time_s=t_s)
+        reading = self._probe.read(q_arm, q_fingers, time_s=timeline.start_s + t_s)
         timeline.readings += 1
         timeline.add(t_s, phase, q_arm, q_fingers, reading)
         return reading
-
-    def _step_s(self, speed_m_per_s: float) -> float:
-        return self._config.scan_step_m / speed_m_per_s
-
-    def _tolerance_s(self, speed_m_per_s: float) -> float:
-        return self._config.tolerance_m / speed_m_per_s
 
     def _track(self, q0: np.ndarray, path: CartesianPath) -> JointPath:
         samples: list = []
         self._kinematics.track(q0, path, self._config.ik_time_step_s, math.inf, samples=samples)
         return JointPath(samples)
 
+    def _find_stop(self, timeline: _Timeline, phase: Phase, motion_start_s: float, duration_s: float,
+                   configuration: Callable[[float], tuple], holds: Callable[[ProbeReading], bool], *,
+                   speed_at: Callable[[float], float], after_s: float = 0.0, on_samples: bool = False) -> Stop | None:
+        """The stop of a motion that began at ``motion_start_s`` (action time) and lasts
+        ``duration_s``, on the first event (``holds`` of the reading at ``configuration(tau)``)
+        after motion time ``after_s``; None if none before its end. ``speed_at(tau)``: the
+        fastest any pad moves there (m/s), which sets the scan's steps and the bisection's end.
+
+        A contact's onset is found by a scan and a bisection, then read at the next sensor
+        sample. A force threshold (``on_samples``) is looked for on the sensor's samples
+        themselves, as the dynamic executor sees it: a hydroelastic force need not grow
+        monotonically with depth (it dips where the contact surface crosses the pad's
+        tetrahedra), so a bisection could step over the sample at which it first holds."""
+        readings: dict[float, ProbeReading] = {}
+
+        def read(tau: float) -> ProbeReading:
+            if tau not in readings:
+                readings[tau] = self._read(timeline, motion_start_s + tau, phase, *configuration(tau))
+            return readings[tau]
+
+        origin = timeline.start_s + motion_start_s  # robot time of the motion's start
+        period = self._sensor_period_s
+
+        def next_sample(tau: float) -> float:
+            return math.ceil((origin + tau) / period - 1e-9) * period - origin
+
+        if on_samples:
+            tau = next_sample(after_s)
+            if tau <= after_s + 1e-12:
+                tau += period
+            while tau <= duration_s + 1e-12:
+                if holds(read(tau)):
+                    return Stop(tau, readings[tau], min(tau + self._reaction_period_s, duration_s))
+                tau += period
+            return None
+        slowest = min(speed_at(x) for x in np.linspace(after_s, duration_s, 16))
+        tau = first_event(lambda x: holds(read(x)), after_s, duration_s,
+                          lambda x: self._config.scan_step_m / max(speed_at(x), 1e-6),
+                          self._config.tolerance_m / max(slowest, 1e-6))
+        if tau is None:
+            return None
+        sample_s, reading = min(next_sample(tau), duration_s), readings[tau]
+        if sample_s > tau and holds(read(sample_s)):
+            reading = readings[sample_s]
+        else:  # a contact that comes and goes between samples stays the one found
+            sample_s = tau
+        return Stop(sample_s, reading, min(sample_s + self._reaction_period_s, duration_s))
+
     # -- one action ------------------------------------------------------------------
 
     def execute(self, action: TouchAction | PinchAction, *, pose: GripperPose, q_arm: np.ndarray,
-                q_fingers: np.ndarray) -> Execution:
-        """Execute ``action`` from the commanded gripper ``pose`` with the arm at ``q_arm`` and
-        the fingers at ``q_fingers`` (see the module docstring)."""
+                q_fingers: np.ndarray, t_s: float = 0.0) -> Execution:
+        """Execute ``action``, starting at robot time ``t_s``, from the commanded gripper
+        ``pose`` with the arm at ``q_arm`` and the fingers at ``q_fingers`` (see the module
+        docstring)."""
         q_arm = np.asarray(q_arm, float)
         q_fingers = np.asarray(q_fingers, float)
-        timeline = _Timeline()
+        timeline = _Timeline(start_s=float(t_s))
         samples: list = []
         try:
             plan = plan_action(action, pose, float(q_fingers.sum()), self._obstacle, self._envelope, self._motion)
@@ -247,7 +327,8 @@ class QuasiStaticSequencer:
         return self._pinch(timeline, plan, joints, t)
 
     def _transit(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, q_fingers: np.ndarray) -> float:
-        """The transit's keyframes; returns when the guarded line begins."""
+        """The transit's keyframes; returns when the guarded line begins (the transit's end,
+        or the fingers', if later)."""
         speed = self._motion.finger_speed_m_per_s / 2.0
         ramps = [FingerRamp(float(q), plan.opening_m / 2.0, plan.fingers_from_s, speed) for q in q_fingers]
         end = max(plan.transit.duration_s, *(ramp.end_time_s for ramp in ramps))
@@ -256,144 +337,123 @@ class QuasiStaticSequencer:
                          [ramp.at(t)[0] for ramp in ramps])
         return end
 
-    def _guarded_search(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, t_start: float,
-                        unsensed_limit_n: float) -> tuple[float, ProbeReading | None]:
-        """Along the guarded line: the line time of the first contact or unsensed push (the
-        line's end and None if neither)."""
+    def _guarded_stop(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, t_start: float,
+                      unsensed_limit_n: float) -> Stop | None:
+        """The guarded line's stop on the first taxel contact or unsensed push."""
         guarded = plan.guarded
         fingers = np.full(2, plan.opening_m / 2.0)
-        speed = max(segment.length_m / segment.duration_s for segment in guarded.segments)
-        slowest = min(segment.length_m / segment.duration_s for segment in guarded.segments)
-        readings: dict[float, ProbeReading] = {}
-
-        def event(tau: float) -> bool:
-            reading = self._read(timeline, t_start + tau, Phase.GUARDED, joints.at(plan.transit.duration_s + tau), fingers)
-            readings[tau] = reading
-            return reading.frame.in_contact or reading.unsensed_force_n > unsensed_limit_n
-
-        tau = first_event(event, 0.0, guarded.duration_s, self._step_s(speed), self._tolerance_s(slowest))
-        if tau is None:
-            return guarded.duration_s, None
-        return tau, readings[tau]
+        return self._find_stop(
+            timeline, Phase.GUARDED, t_start, guarded.duration_s,
+            lambda tau: (joints.at(plan.transit.duration_s + tau), fingers),
+            lambda r: r.frame.in_contact or r.unsensed_force_n > unsensed_limit_n,
+            speed_at=lambda tau: _path_speed(guarded, tau))
 
     def _taxels_W(self, q_arm: np.ndarray, q_fingers: np.ndarray, pad) -> np.ndarray:
-        inputs = ExecutorInputs(0.0, None, None, q_arm, q_fingers)
-        return self._recorder.taxels_W(inputs, pad)
+        return self._recorder.taxels_W(ExecutorInputs(0.0, None, None, q_arm, q_fingers), pad)
+
+    @staticmethod
+    def _blocked_note(unsensed_n: float) -> str:
+        return ("stopped where something no taxel senses blocked the gripper (a finger link or a pad's rim; "
+                f"{unsensed_n:.1f} N)")
 
     def _touch(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, t0: float) -> Execution:
         motion = self._motion
         action = plan.action
         fingers = np.full(2, plan.opening_m / 2.0)
-        sweep_start = {LEADING_PAD: self._taxels_W(joints.at(plan.transit.duration_s), fingers, LEADING_PAD)}
-        limit_n = min(motion.unsensed_force_n, motion.touch_force_limit_n(float(action.start_W[2])))
-        tau, reading = self._guarded_search(timeline, plan, joints, t0, limit_n)
-        stop_pose = plan.guarded.pose_at(tau)
-        q_stop = joints.at(plan.transit.duration_s + tau)
-        t = t0 + tau
-        recording = Recording(sweep_start_W=sweep_start)
+        recording = Recording(sweep_start_W={
+            LEADING_PAD: self._taxels_W(joints.at(plan.transit.duration_s), fingers, LEADING_PAD)})
+        height_limit_n = motion.touch_force_limit_n(float(action.start_W[2]))
+        stop = self._guarded_stop(timeline, plan, joints, t0, min(motion.unsensed_force_n, height_limit_n))
+        halt = plan.guarded.duration_s if stop is None else stop.halt_s
+        stop_pose, q_stop, t = plan.guarded.pose_at(halt), joints.at(plan.transit.duration_s + halt), t0 + halt
         blocked, note = False, ""
-        final = reading
-        if reading is not None and reading.frame.in_contact:
-            recording = replace(recording, stops=((reading.frame, (LEADING_PAD,)),))
+        if stop is not None and stop.reading.frame.in_contact:
+            recording = replace(recording, stops=((stop.reading.frame, (LEADING_PAD,)),))
+            # On along the same line, slowly, until the push or the cap (see ActionSequencer._during_press).
             press = CartesianPath.through(stop_pose, [(stop_pose.moved(plan.direction_W * motion.touch_indentation_cap_m),
                                                        motion.press_speed_m_per_s)], motion)
             press_joints = self._track(q_stop, press)
-            force_limit = motion.touch_force_limit_n(float(action.start_W[2]))
-            readings: dict[float, ProbeReading] = {}
 
-            def pushed(tau: float) -> bool:
-                r = self._read(timeline, t + tau, Phase.PRESS, press_joints.at(tau), fingers)
-                readings[tau] = r
-                push = float(np.linalg.norm(r.frame.forces_W.sum(axis=0))) + r.unsensed_force_n
-                return push >= force_limit or r.unsensed_force_n > motion.unsensed_force_n
+            def pushed(r: ProbeReading) -> bool:
+                push_n = float(np.linalg.norm(r.frame.forces_W.sum(axis=0))) + r.unsensed_force_n
+                return push_n >= height_limit_n or r.unsensed_force_n > motion.unsensed_force_n
 
             speed = motion.press_speed_m_per_s
-            tau_press = first_event(pushed, 0.0, press.duration_s, self._step_s(speed), self._tolerance_s(speed))
-            if tau_press is None:
-                tau_press = press.duration_s
-                final = self._read(timeline, t + tau_press, Phase.PRESS, press_joints.at(tau_press), fingers)
-            else:
-                final = readings[tau_press]
-                if final.unsensed_force_n > motion.unsensed_force_n:
-                    blocked = True
-                    note = ("the press stopped where something no taxel senses pushed back (a finger link or a "
-                            f"pad's rim; {final.unsensed_force_n:.1f} N)")
-                else:
-                    recording = replace(recording, stops=recording.stops + ((final.frame, None),))
-            stop_pose = press.pose_at(tau_press)
-            q_stop = press_joints.at(tau_press)
-            t += tau_press
-        elif reading is not None:
-            blocked = True
-            note = ("stopped where something no taxel senses blocked the gripper (a finger link or a pad's rim; "
-                    f"{reading.unsensed_force_n:.1f} N)")
-        return self._finish(timeline, plan, recording, final, stop_pose, q_stop, fingers, t, blocked=blocked,
+            pressed = self._find_stop(timeline, Phase.PRESS, t, press.duration_s,
+                                      lambda tau: (press_joints.at(tau), fingers), pushed,
+                                      speed_at=lambda tau: speed, on_samples=True)
+            halt = press.duration_s if pressed is None else pressed.halt_s
+            if pressed is not None and pressed.reading.unsensed_force_n > motion.unsensed_force_n:
+                blocked = True
+                note = ("the press stopped where something no taxel senses pushed back (a finger link or a "
+                        f"pad's rim; {pressed.reading.unsensed_force_n:.1f} N)")
+            elif pressed is not None:
+                recording = replace(recording, stops=recording.stops + ((pressed.reading.frame, None),))
+            stop_pose, q_stop, t = press.pose_at(halt), press_joints.at(halt), t + halt
+        elif stop is not None:
+            blocked, note = True, self._blocked_note(stop.reading.unsensed_force_n)
+        return self._finish(timeline, plan, recording, None, stop_pose, q_stop, fingers, t, blocked=blocked,
                             note=note)
 
     def _pinch(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, t0: float) -> Execution:
         motion = self._motion
         fingers = np.full(2, plan.opening_m / 2.0)
-        q_start = joints.at(plan.transit.duration_s)
-        recording = Recording(sweep_start_W={pad: self._taxels_W(q_start, fingers, pad) for pad in TIP_PADS})
-        tau, reading = self._guarded_search(timeline, plan, joints, t0, motion.unsensed_force_n)
-        stop_pose = plan.guarded.pose_at(tau)
-        q_stop = joints.at(plan.transit.duration_s + tau)
-        t = t0 + tau
-        touched = reading is not None and reading.frame.in_contact
+        recording = Recording(sweep_start_W={pad: self._taxels_W(joints.at(plan.transit.duration_s), fingers, pad)
+                                             for pad in TIP_PADS})
+        stop = self._guarded_stop(timeline, plan, joints, t0, motion.unsensed_force_n)
+        halt = plan.guarded.duration_s if stop is None else stop.halt_s
+        stop_pose, q_stop, t = plan.guarded.pose_at(halt), joints.at(plan.transit.duration_s + halt), t0 + halt
+        touched = stop is not None and stop.reading.frame.in_contact
         blocked, note = False, ""
-        if reading is not None and not touched:
-            blocked = True
-            note = ("stopped where something no taxel senses blocked the gripper (a finger link or a pad's rim; "
-                    f"{reading.unsensed_force_n:.1f} N)")
-        if touched:
-            recording = replace(recording, stops=((reading.frame, TIP_PADS),))
+        if stop is not None and not touched:
+            blocked, note = True, self._blocked_note(stop.reading.unsensed_force_n)
         lift = np.zeros(3)
-        if touched and any(reading.frame.contact[reading.frame.pad(*pad)].any() for pad in TIP_PADS):
-            lift[2] = motion.tip_lift_m
-        ends = {pad: self._taxels_W(q_stop, fingers, pad) for pad in TIP_PADS}
+        if touched:
+            frame = stop.reading.frame
+            recording = replace(recording, stops=((frame, TIP_PADS),))
+            if any(frame.contact[frame.pad(*pad)].any() for pad in TIP_PADS):
+                lift[2] = motion.tip_lift_m
+        # The descent's rays end here; the closing's start where the lift ends.
         starts = dict(recording.sweep_start_W)
         starts.update({pad: self._taxels_W(q_stop, fingers, pad) + lift for pad in INNER_PADS})
-        recording = replace(recording, sweep_start_W=starts, sweep_end_W=ends)
+        recording = replace(recording, sweep_start_W=starts,
+                            sweep_end_W={pad: self._taxels_W(q_stop, fingers, pad) for pad in TIP_PADS})
         if lift[2]:
             up = CartesianPath.through(stop_pose, [(stop_pose.moved(lift), motion.descent_speed_m_per_s)], motion)
             up_joints = self._track(q_stop, up)
             t += up.duration_s
-            stop_pose, q_stop = up.pose_at(up.duration_s), up_joints.end
+            stop_pose, q_stop = up.end, up_joints.end
             timeline.add(t, Phase.CLOSING, q_stop, fingers)
         segments = closing_segments(stop_pose.p_WG, stop_pose.yaw_rad, tuple(fingers), self._obstacle,
                                     self._geometry, motion)
-        schedules = [FingerSchedule(float(q), steps) for q, steps in zip(fingers, segments)]
-        fingers, t, recording, touching, stop_note, stop_blocked = self._close(
-            timeline, q_stop, schedules, t, recording, squeezing=False)
+        closing = self._close(timeline, q_stop, [FingerSchedule(float(q), steps) for q, steps in zip(fingers, segments)],
+                              t, recording, squeezing=False)
+        fingers, t, recording, touching, stop_note, stop_blocked = closing
         blocked, note = blocked or stop_blocked, note or stop_note
         if all(touching) and not stop_note:
+            # Both pads rest on the object: both squeeze, slowly, until each carries pinch_force_n.
             cap, speed = motion.pinch_squeeze_cap_m, motion.press_speed_m_per_s
             schedules = [FingerSchedule(float(q), ((max(0.0, float(q) - cap), speed),)) for q in fingers]
             fingers, t, recording, _, stop_note, stop_blocked = self._close(
                 timeline, q_stop, schedules, t, recording, squeezing=True)
             blocked, note = blocked or stop_blocked, note or stop_note
-        final = self._read(timeline, t, Phase.SETTLE, q_stop, fingers)
-        return self._finish(timeline, plan, recording, final, stop_pose, q_stop, fingers, t, blocked=blocked,
+        return self._finish(timeline, plan, recording, None, stop_pose, q_stop, fingers, t, blocked=blocked,
                             note=note)
 
     def _close(self, timeline: _Timeline, q_arm: np.ndarray, schedules: list[FingerSchedule], t0: float,
                recording: Recording, *, squeezing: bool):
         """Both fingers on their schedules from ``t0``: each stops on its inner pad's first
         contact (while squeezing: on ``pinch_force_n``), both on an unsensed push or a
-        sideways push of the tips and outer pads. Returns the fingers' positions, the time,
-        the recording, which fingers touch, and the note and blocked flag of a stop of both."""
+        sideways push of the tips and outer pads (see ActionSequencer._during_closing).
+        Returns the fingers' positions, the time, the recording, which fingers touch, and
+        the note and blocked flag of a stop of both."""
         motion = self._motion
         held: list[float | None] = [None, None]
         touching = [False, False]
-        t_phase = 0.0  # time since t0
         duration = max(s.duration_s for s in schedules)
-        speed = max(max((v for _, v in s.steps), default=motion.press_speed_m_per_s) for s in schedules)
-        slowest = min(min((v for _, v in s.steps), default=motion.press_speed_m_per_s) for s in schedules)
 
         def fingers_at(tau: float) -> np.ndarray:
             return np.array([h if h is not None else s.at(tau) for h, s in zip(held, schedules)])
-
-        readings: dict[float, ProbeReading] = {}
 
         def pad_stops(frame, i: int) -> bool:
             pad = (FINGERS[i], "inner")
@@ -410,36 +470,35 @@ class QuasiStaticSequencer:
                 return f"the closing stopped where a fingertip or an outer pad pushed the object sideways ({push_n:.2f} N)"
             return ""
 
-        def event(tau: float) -> bool:
-            r = self._read(timeline, t0 + tau, Phase.CLOSING, q_arm, fingers_at(tau))
-            readings[tau] = r
-            return bool(both_stop(r)) or any(held[i] is None and pad_stops(r.frame, i) for i in range(2))
-
-        while any(h is None for h in held) and t_phase < duration:
-            tau = first_event(event, t_phase, duration, self._step_s(speed), self._tolerance_s(slowest))
-            if tau is None:
-                t_phase = duration
+        tau = 0.0
+        while any(h is None for h in held) and tau < duration:
+            stop = self._find_stop(
+                timeline, Phase.CLOSING, t0, duration, lambda x: (q_arm, fingers_at(x)),
+                lambda r: bool(both_stop(r)) or any(held[i] is None and pad_stops(r.frame, i) for i in range(2)),
+                speed_at=lambda x: max(s.speed_at(x) for h, s in zip(held, schedules) if h is None),
+                after_s=tau, on_samples=squeezing)
+            if stop is None:
+                tau = duration
                 break
-            r = readings[tau]
-            note = both_stop(r)
+            note = both_stop(stop.reading)
             if note:
-                return (fingers_at(tau), t0 + tau, recording, touching, note,
+                return (fingers_at(stop.halt_s), t0 + stop.halt_s, recording, touching, note,
                         note.startswith("the closing stopped where something no taxel"))
+            q_halt = fingers_at(stop.halt_s)
             for i in range(2):
-                if held[i] is None and pad_stops(r.frame, i):
+                if held[i] is None and pad_stops(stop.reading.frame, i):
                     pad = (FINGERS[i], "inner")
-                    q_now = fingers_at(tau)
-                    held[i] = float(q_now[i])
-                    touching[i] = True
-                    recording = replace(recording, stops=recording.stops + ((r.frame, (pad,)),),
-                                        sweep_end_W={**recording.sweep_end_W, pad: self._taxels_W(q_arm, q_now, pad)})
-            t_phase = tau
-        return fingers_at(t_phase), t0 + t_phase, recording, touching, "", False
+                    held[i], touching[i] = float(q_halt[i]), True
+                    # Keep this reading: the other finger may still move (ActionSequencer._during_closing).
+                    recording = replace(recording, stops=recording.stops + ((stop.reading.frame, (pad,)),),
+                                        sweep_end_W={**recording.sweep_end_W, pad: self._taxels_W(q_arm, q_halt, pad)})
+            tau = stop.halt_s
+        return fingers_at(tau), t0 + tau, recording, touching, "", False
 
     def _finish(self, timeline: _Timeline, plan: ActionPlan, recording: Recording, final: ProbeReading | None,
                 stop_pose: GripperPose, q_stop: np.ndarray, fingers: np.ndarray, t: float, *, blocked: bool,
                 note: str) -> Execution:
-        """Settle, record, open (a pinch) and retreat."""
+        """Settle (the reading where the motion halted), record, open (a pinch) and retreat."""
         motion = self._motion
         action = plan.action
         if final is None:

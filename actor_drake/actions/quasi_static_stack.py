@@ -74,6 +74,10 @@ class QuasiStaticExecutor(LeafSystem):
                                        self._calc_body_poses, prerequisites_of_calc=timed)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
 
+    @property
+    def probe(self):
+        return self._probe
+
     def get_state(self, context) -> QuasiStaticState:
         return context.get_abstract_state(self._state_index).get_value()
 
@@ -91,7 +95,7 @@ class QuasiStaticExecutor(LeafSystem):
             raise ValueError("the executor's action input needs an action_id (the decision "
                              "that produced it): stamp it with actions.types.stamped")
         execution = self._sequencer.execute(action, pose=current.pose, q_arm=current.q_arm,
-                                            q_fingers=current.q_fingers)
+                                            q_fingers=current.q_fingers, t_s=t)
         running = QuasiStaticState(current.pose, current.q_arm, current.q_fingers, action.action_id, execution, t,
                                    np.array([k.t_s for k in execution.keyframes]), done=False)
         self._set(state, _finished(running) if execution.duration_s <= 0.0 else running)
@@ -188,7 +192,8 @@ def make_quasi_static_stack(scenario, *, config, meshcat=None):
     envelope = gripper_body_envelope(world)
     kinematics = ArmKinematics(config=config.motion)
     sequencer = QuasiStaticSequencer(probe, obstacle, envelope, kinematics, motion=config.motion,
-                                     config=config.quasi_static)
+                                     config=config.quasi_static, sensor_period_s=1.0 / s.update_rate_hz,
+                                     reaction_period_s=config.executor.period_s)
     builder = DiagramBuilder()
     executor = builder.AddSystem(QuasiStaticExecutor(
         sequencer, q_arm_home=np.asarray(UR5_HOME_Q, float),

@@ -10,6 +10,8 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def register(subparsers) -> None:
+    from actor_drake.names import CONTACT_MODES, contact_mode
+
     parser = subparsers.add_parser(
         "evaluate", help="reproduce the paper's experiments on the nine test objects",
         description="Run exploration episodes (NBT, uniform, random) on the test objects in parallel worker "
@@ -43,6 +45,9 @@ def register(subparsers) -> None:
                              "every node needs actor-drake installed")
     parser.add_argument("--weights", default=None, metavar="FILE", help="network weights (default: the shipped ones)")
     add_test_time_options(parser)
+    parser.add_argument("--contact", type=contact_mode, choices=CONTACT_MODES, default=None,
+                        help="how the episodes execute contact: dynamic (default) or quasi-static "
+                             "(see explore --contact)")
     parser.add_argument("--seed", type=seed, default=None, help="seed of the analysis draws (default: 0)")
     parser.set_defaults(func=run)
 
@@ -58,7 +63,7 @@ def run(args) -> int:
         ("objects", args.objects), ("strategies", args.strategies), ("seeds", args.seeds), ("actions", args.actions),
         ("pose_trials", args.pose_trials), ("workers", args.workers), ("weights", args.weights),
         ("seed", args.seed), ("canonical_aspect", args.canonical_aspect),
-        ("yaw_hypotheses", args.yaw_hypotheses)) if value is not None}
+        ("yaw_hypotheses", args.yaw_hypotheses), ("contact", args.contact)) if value is not None}
     config = EvaluationConfig.quick_mode(**overrides) if args.quick else EvaluationConfig(**overrides)
     check_output_dir(args.out, "--out")  # now, not after hours of episodes
     from actor_drake.reconstruction.inference import load_model

@@ -69,7 +69,7 @@ from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError
 from actor_drake.metrics import (FSCORE_THRESHOLDS_M, fscore_key, instance_pose_errors, placement_error,
                                  pose_errors, rotation_angle_deg)
-from actor_drake.names import POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
+from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
 from actor_drake.names import RECONSTRUCTION_METHODS as PIPELINE_RECONSTRUCTIONS
 from actor_drake.objects import TEST_OBJECTS
 from actor_drake.pipeline.config import ExploreConfig, explore_config
@@ -124,6 +124,9 @@ class EvaluationConfig:
     #: (None: ``reconstruct``'s default).
     canonical_aspect: bool | None = None
     yaw_hypotheses: int = 1
+    #: How the episodes execute contact (:data:`~actor_drake.names.CONTACT_MODES`; see
+    #: ExploreConfig.contact).
+    contact: str = "dynamic"
     #: Seed of the analysis draws (cloud cuts, scene subsets, initial poses).
     seed: int = 0
     #: Recorded in the summary: whether this is the reduced CI protocol.
@@ -164,6 +167,8 @@ class EvaluationConfig:
             raise ConfigError(f"canonical_aspect must be true or false, got {self.canonical_aspect!r}")
         if not (isinstance(self.yaw_hypotheses, (int, np.integer)) and self.yaw_hypotheses >= 1):
             raise ConfigError(f"yaw_hypotheses must be a positive integer, got {self.yaw_hypotheses!r}")
+        if self.contact not in CONTACT_MODES:
+            raise ConfigError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {self.contact!r}")
 
     @classmethod
     def quick_mode(cls, **overrides) -> "EvaluationConfig":
@@ -178,7 +183,7 @@ class EvaluationConfig:
         return [explore_config(object=name, category=TEST_OBJECTS[name], strategy=strategy, actions=self.actions,
                                seed=seed, reconstruct_from_action=self.reconstruct_from_action, html=False,
                                weights=self.weights, canonical_aspect=self.canonical_aspect,
-                               yaw_hypotheses=self.yaw_hypotheses)
+                               yaw_hypotheses=self.yaw_hypotheses, contact=self.contact)
                 for seed in range(self.seeds) for name in self.objects for strategy in order]
 
     def num_workers(self) -> int:
