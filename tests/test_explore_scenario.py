@@ -101,3 +101,19 @@ def test_resolved_defaults_name_the_canonicalisation_only_where_the_network_runs
     assert resolved_defaults(explore_config(object="can", canonical_aspect=False)).reconstruction.canonical_aspect is False
     gpis = explore_config(object="can", reconstruction="gpis")
     assert resolved_defaults(gpis) == gpis  # GPIS has no such option
+
+
+def test_a_quasi_static_run_names_its_contact_mode_and_repeats_from_its_scenario(capsys, tmp_path):
+    first, again = tmp_path / "first", tmp_path / "again"
+    assert main(["explore", "--object", "can", "--strategy", "random", "--actions", "3", "--seed", "2",
+                 "--contact", "quasi-static", "--no-html", "--out", str(first)]) == 0
+    assert "contact: quasi_static" in (first / "scenario.yaml").read_text()
+    assert load_actor_scenario(first / "scenario.yaml").explore.contact == "quasi_static"
+    assert main(["explore", "--scenario", str(first / "scenario.yaml"), "--out", str(again)]) == 0
+    runs = [json.loads((out / "actions.json").read_text())["actions"] for out in (first, again)]
+    assert [a["contact_points_W"] for a in runs[0]] == [a["contact_points_W"] for a in runs[1]]
+    assert all(a["sim_duration_s"] > 0 for a in runs[0] if a["outcome"] != "rejected")
+    metrics = json.loads((first / "metrics.json").read_text())
+    assert metrics["sim_time_s"] > 0 and metrics["stage_wall_s"]["simulation"] > 0
+    with pytest.raises(ConfigError, match="explore.contact"):
+        validate_explore(explore_config(contact="kinematic"))
