@@ -53,7 +53,8 @@ def _timed(cls, name: str, totals: dict, key: str):
         setattr(cls, name, original)
 
 
-def run_episode(name: str, actions: int, seed: int, weights: str | None = None, full_physics: bool = False) -> dict:
+def run_episode(name: str, actions: int, seed: int, weights: str | None = None, full_physics: bool = False,
+                contact: str = "dynamic") -> dict:
     from actor_drake.pipeline.explore import run_explore
     from actor_drake.pipeline.config import explore_config
     from actor_drake.planning.system import NbtPlanner
@@ -65,14 +66,16 @@ def run_episode(name: str, actions: int, seed: int, weights: str | None = None, 
             _timed(NbtPlanner, "_plan_first_action", totals, "planning"), \
             _timed(ReconstructionSystem, "_reconstruct", totals, "inference"):
         result = run_explore(explore_config(object=name, strategy="nbt", actions=actions, seed=seed,
-                                            html=False, weights=weights, full_physics=full_physics))
+                                            html=False, weights=weights, full_physics=full_physics,
+                                            contact=contact))
     cpu = time.process_time() - cpu
     stages = dict(result.stage_wall_s)
     simulation = stages.get("simulation", 0.0) - totals["planning"]
     final = stages.get("final_reconstruction", 0.0) + stages.get("pose_estimation", 0.0)
     # The reconstruction is computed when read: after an action (metrics) or at the end.
     metrics = max(0.0, stages.get("reconstruction_metrics", 0.0) - totals["inference"])
-    return {"object": name, "path": "full physics" if full_physics else "default", "result": result,
+    path = "quasi-static" if contact == "quasi_static" else "full physics" if full_physics else "default"
+    return {"object": name, "path": path, "result": result,
             "planning": totals["planning"], "inference": totals["inference"], "simulation": simulation,
             "metrics": metrics, "final": final, "total": result.wall_time_s, "cpu": cpu,
             "startup": result.wall_time_s - stages.get("simulation", 0.0) - metrics - totals["inference"] - final}
@@ -114,6 +117,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--weights", default=None, help="network weights (default: the shipped ones)")
     parser.add_argument("--no-baseline", action="store_true", help="skip the full-physics episode")
+    parser.add_argument("--no-quasi-static", action="store_true", help="skip the quasi-static episode")
+    parser.add_argument("--profile", action="store_true",
+                        help="print the functions that take most of the quasi-static episode (cProfile)")
+    parser.add_argument("--json", default=None, metavar="PATH", help="also write the table as JSON")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
 
     rows = []
@@ -121,6 +128,20 @@ def main(argv: list[str] | None = None) -> list[dict]:
         rows.append(run_episode(name, args.actions, args.seed, args.weights))
         if not args.no_baseline:
             rows.append(run_episode(name, args.actions, args.seed, args.weights, full_physics=True))
+        if not args.no_quasi_static:
+            if args.profile:
+                import cProfile
+                import io
+                import pstats
+
+                profiler = cProfile.Profile()
+                rows.append(profiler.runcall(run_episode, name, args.actions, args.seed, args.weights,
+                                             contact="quasi_static"))
+                text = io.StringIO()
+                pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(15)
+                profile = text.getvalue()
+            else:
+                rows.append(run_episode(name, args.actions, args.seed, args.weights, contact="quasi_static"))
 
     print(f"NBT episodes of {args.actions} actions (wall seconds on this machine; CPU: the process's own)")
     header = ("object", "path", "total", "CPU", "startup", "simulation", "planning", "inference", "metrics",
@@ -134,6 +155,23 @@ def main(argv: list[str] | None = None) -> list[dict]:
                                                      "inference", "metrics", "final"))
               + f"{result.sim_time_s:>11.1f}{rtf:>11.2f}")
     print("RTF: robot (simulated) seconds per wall second of the simulation stage")
+    for qs in (r for r in rows if r["path"] == "quasi-static"):
+        default = next((r for r in rows if r["path"] == "default" and r["object"] == qs["object"]), None)
+        if default is not None:
+            print(f"{qs['object']}: quasi-static {default['simulation'] / max(qs['simulation'], 1e-9):.1f} x faster "
+                  f"in the simulation stage, {default['total'] / qs['total']:.1f} x in the whole episode "
+                  f"(its own decisions; targets 20 x and 10 x)")
+    if args.json:
+        import json
+
+        keys = ("object", "path", "total", "cpu", "startup", "simulation", "planning", "inference", "metrics", "final")
+        document = {"command": "python -m benchmarks pipeline " + " ".join(argv or []),
+                    "rows": [{**{k: row[k] for k in keys}, "robot_time_s": row["result"].sim_time_s} for row in rows]}
+        with open(args.json, "w") as f:
+            json.dump(document, f, indent=1)
+    if args.profile and not args.no_quasi_static:
+        print("quasi-static episode, by own time (cProfile):")
+        print(profile)
     for fast in (r for r in rows if r["path"] == "default"):
         verdict = "MET" if fast["total"] <= TARGET_S else "MISSED"
         line = f"{fast['object']}: {fast['total']:.1f} s wall ({fast['cpu']:.1f} s CPU), target <= {TARGET_S:.0f} s: {verdict}"
