@@ -122,6 +122,35 @@ class JointPath:
         return self.q[-1].copy()
 
 
+class LineJoints:
+    """The arm's joint angles along a straight guarded line, by distance from its start,
+    from the tracked joint path (``joints``, in which the line begins at ``t_line_s``): the
+    press, a tip's lift and the retreat run on the same line, so they need no tracking of
+    their own."""
+
+    def __init__(self, joints: JointPath, line: CartesianPath, t_line_s: float):
+        self.start_W = line.start.p_WG
+        travel = line.end.p_WG - line.start.p_WG
+        self.direction_W = travel / max(float(np.linalg.norm(travel)), 1e-12)
+        inside = (joints.t_s > t_line_s + 1e-9) & (joints.t_s < t_line_s + line.duration_s - 1e-9)
+        times = np.concatenate([[t_line_s], joints.t_s[inside], [t_line_s + line.duration_s]])
+        self.s_m = np.array([self.distance_m(line.pose_at(line.t0_s + t - t_line_s)) for t in times])
+        self.q = np.stack([joints.at(t) for t in times])
+
+    def distance_m(self, pose: GripperPose) -> float:
+        return float((pose.p_WG - self.start_W) @ self.direction_W)
+
+    def covers(self, pose: GripperPose, tolerance_m: float = 1e-6) -> bool:
+        """Whether ``pose`` lies on the tracked part of the line."""
+        s = self.distance_m(pose)
+        off_line = np.linalg.norm(pose.p_WG - self.start_W - s * self.direction_W)
+        return bool(off_line < tolerance_m and self.s_m[0] - tolerance_m <= s <= self.s_m[-1] + tolerance_m)
+
+    def at(self, pose: GripperPose) -> np.ndarray:
+        s = self.distance_m(pose)
+        return np.array([np.interp(s, self.s_m, self.q[:, j]) for j in range(self.q.shape[1])])
+
+
 @dataclass(frozen=True)
 class FingerSchedule:
     """A finger's position in time: from ``q0_m`` at time 0 through ``steps`` (``(q_m,
@@ -250,10 +279,14 @@ class QuasiStaticSequencer:
         timeline.add(t_s, phase, q_arm, q_fingers, reading)
         return reading
 
-    def _track(self, q0: np.ndarray, path: CartesianPath) -> JointPath:
+    def _path_joints(self, line: LineJoints, q0: np.ndarray, path: CartesianPath) -> Callable[[float], np.ndarray]:
+        """The joint angles along ``path`` (from joint angles ``q0``) as a function of its
+        time: from the guarded line's where the path runs on it, else tracked."""
+        if line.covers(path.start) and line.covers(path.end):
+            return lambda tau: line.at(path.pose_at(path.t0_s + tau))
         samples: list = []
         self._kinematics.track(q0, path, self._config.ik_time_step_s, math.inf, samples=samples)
-        return JointPath(samples)
+        return JointPath(samples).at
 
     def _find_stop(self, timeline: _Timeline, phase: Phase, motion_start_s: float, duration_s: float,
                    configuration: Callable[[float], tuple], holds: Callable[[ProbeReading], bool], *,
@@ -322,9 +355,10 @@ class QuasiStaticSequencer:
             return Execution(result, (Keyframe(0.0, Phase.DONE, q_arm, q_fingers),), pose, q_arm, q_fingers)
         joints = JointPath(samples)
         t = self._transit(timeline, plan, joints, q_fingers)
+        line = LineJoints(joints, plan.guarded, plan.transit.duration_s)
         if isinstance(action, TouchAction):
-            return self._touch(timeline, plan, joints, t)
-        return self._pinch(timeline, plan, joints, t)
+            return self._touch(timeline, plan, line, t)
+        return self._pinch(timeline, plan, line, t)
 
     def _transit(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, q_fingers: np.ndarray) -> float:
         """The transit's keyframes; returns when the guarded line begins (the transit's end,
@@ -337,14 +371,14 @@ class QuasiStaticSequencer:
                          [ramp.at(t)[0] for ramp in ramps])
         return end
 
-    def _guarded_stop(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, t_start: float,
+    def _guarded_stop(self, timeline: _Timeline, plan: ActionPlan, line: LineJoints, t_start: float,
                       unsensed_limit_n: float) -> Stop | None:
         """The guarded line's stop on the first taxel contact or unsensed push."""
         guarded = plan.guarded
         fingers = np.full(2, plan.opening_m / 2.0)
         return self._find_stop(
             timeline, Phase.GUARDED, t_start, guarded.duration_s,
-            lambda tau: (joints.at(plan.transit.duration_s + tau), fingers),
+            lambda tau: (line.at(guarded.pose_at(guarded.t0_s + tau)), fingers),
             lambda r: r.frame.in_contact or r.unsensed_force_n > unsensed_limit_n,
             speed_at=lambda tau: _path_speed(guarded, tau))
 
@@ -356,23 +390,24 @@ class QuasiStaticSequencer:
         return ("stopped where something no taxel senses blocked the gripper (a finger link or a pad's rim; "
                 f"{unsensed_n:.1f} N)")
 
-    def _touch(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, t0: float) -> Execution:
+    def _touch(self, timeline: _Timeline, plan: ActionPlan, line: LineJoints, t0: float) -> Execution:
         motion = self._motion
         action = plan.action
         fingers = np.full(2, plan.opening_m / 2.0)
         recording = Recording(sweep_start_W={
-            LEADING_PAD: self._taxels_W(joints.at(plan.transit.duration_s), fingers, LEADING_PAD)})
+            LEADING_PAD: self._taxels_W(line.at(plan.guarded.start), fingers, LEADING_PAD)})
         height_limit_n = motion.touch_force_limit_n(float(action.start_W[2]))
-        stop = self._guarded_stop(timeline, plan, joints, t0, min(motion.unsensed_force_n, height_limit_n))
+        stop = self._guarded_stop(timeline, plan, line, t0, min(motion.unsensed_force_n, height_limit_n))
         halt = plan.guarded.duration_s if stop is None else stop.halt_s
-        stop_pose, q_stop, t = plan.guarded.pose_at(halt), joints.at(plan.transit.duration_s + halt), t0 + halt
+        stop_pose = plan.guarded.pose_at(plan.guarded.t0_s + halt)
+        q_stop, t = line.at(stop_pose), t0 + halt
         blocked, note = False, ""
         if stop is not None and stop.reading.frame.in_contact:
             recording = replace(recording, stops=((stop.reading.frame, (LEADING_PAD,)),))
             # On along the same line, slowly, until the push or the cap (see ActionSequencer._during_press).
             press = CartesianPath.through(stop_pose, [(stop_pose.moved(plan.direction_W * motion.touch_indentation_cap_m),
                                                        motion.press_speed_m_per_s)], motion)
-            press_joints = self._track(q_stop, press)
+            press_joints = self._path_joints(line, q_stop, press)
 
             def pushed(r: ProbeReading) -> bool:
                 push_n = float(np.linalg.norm(r.frame.forces_W.sum(axis=0))) + r.unsensed_force_n
@@ -380,7 +415,7 @@ class QuasiStaticSequencer:
 
             speed = motion.press_speed_m_per_s
             pressed = self._find_stop(timeline, Phase.PRESS, t, press.duration_s,
-                                      lambda tau: (press_joints.at(tau), fingers), pushed,
+                                      lambda tau: (press_joints(tau), fingers), pushed,
                                       speed_at=lambda tau: speed, on_samples=True)
             halt = press.duration_s if pressed is None else pressed.halt_s
             if pressed is not None and pressed.reading.unsensed_force_n > motion.unsensed_force_n:
@@ -389,20 +424,21 @@ class QuasiStaticSequencer:
                         f"pad's rim; {pressed.reading.unsensed_force_n:.1f} N)")
             elif pressed is not None:
                 recording = replace(recording, stops=recording.stops + ((pressed.reading.frame, None),))
-            stop_pose, q_stop, t = press.pose_at(halt), press_joints.at(halt), t + halt
+            stop_pose, q_stop, t = press.pose_at(press.t0_s + halt), press_joints(halt), t + halt
         elif stop is not None:
             blocked, note = True, self._blocked_note(stop.reading.unsensed_force_n)
-        return self._finish(timeline, plan, recording, None, stop_pose, q_stop, fingers, t, blocked=blocked,
+        return self._finish(timeline, plan, line, recording, stop_pose, q_stop, fingers, t, blocked=blocked,
                             note=note)
 
-    def _pinch(self, timeline: _Timeline, plan: ActionPlan, joints: JointPath, t0: float) -> Execution:
+    def _pinch(self, timeline: _Timeline, plan: ActionPlan, line: LineJoints, t0: float) -> Execution:
         motion = self._motion
         fingers = np.full(2, plan.opening_m / 2.0)
-        recording = Recording(sweep_start_W={pad: self._taxels_W(joints.at(plan.transit.duration_s), fingers, pad)
+        recording = Recording(sweep_start_W={pad: self._taxels_W(line.at(plan.guarded.start), fingers, pad)
                                              for pad in TIP_PADS})
-        stop = self._guarded_stop(timeline, plan, joints, t0, motion.unsensed_force_n)
+        stop = self._guarded_stop(timeline, plan, line, t0, motion.unsensed_force_n)
         halt = plan.guarded.duration_s if stop is None else stop.halt_s
-        stop_pose, q_stop, t = plan.guarded.pose_at(halt), joints.at(plan.transit.duration_s + halt), t0 + halt
+        stop_pose = plan.guarded.pose_at(plan.guarded.t0_s + halt)
+        q_stop, t = line.at(stop_pose), t0 + halt
         touched = stop is not None and stop.reading.frame.in_contact
         blocked, note = False, ""
         if stop is not None and not touched:
@@ -420,9 +456,9 @@ class QuasiStaticSequencer:
                             sweep_end_W={pad: self._taxels_W(q_stop, fingers, pad) for pad in TIP_PADS})
         if lift[2]:
             up = CartesianPath.through(stop_pose, [(stop_pose.moved(lift), motion.descent_speed_m_per_s)], motion)
-            up_joints = self._track(q_stop, up)
             t += up.duration_s
-            stop_pose, q_stop = up.end, up_joints.end
+            stop_pose = up.end
+            q_stop = self._path_joints(line, q_stop, up)(up.duration_s)
             timeline.add(t, Phase.CLOSING, q_stop, fingers)
         segments = closing_segments(stop_pose.p_WG, stop_pose.yaw_rad, tuple(fingers), self._obstacle,
                                     self._geometry, motion)
@@ -437,7 +473,7 @@ class QuasiStaticSequencer:
             fingers, t, recording, _, stop_note, stop_blocked = self._close(
                 timeline, q_stop, schedules, t, recording, squeezing=True)
             blocked, note = blocked or stop_blocked, note or stop_note
-        return self._finish(timeline, plan, recording, None, stop_pose, q_stop, fingers, t, blocked=blocked,
+        return self._finish(timeline, plan, line, recording, stop_pose, q_stop, fingers, t, blocked=blocked,
                             note=note)
 
     def _close(self, timeline: _Timeline, q_arm: np.ndarray, schedules: list[FingerSchedule], t0: float,
@@ -495,14 +531,13 @@ class QuasiStaticSequencer:
             tau = stop.halt_s
         return fingers_at(tau), t0 + tau, recording, touching, "", False
 
-    def _finish(self, timeline: _Timeline, plan: ActionPlan, recording: Recording, final: ProbeReading | None,
+    def _finish(self, timeline: _Timeline, plan: ActionPlan, line: LineJoints, recording: Recording,
                 stop_pose: GripperPose, q_stop: np.ndarray, fingers: np.ndarray, t: float, *, blocked: bool,
                 note: str) -> Execution:
         """Settle (the reading where the motion halted), record, open (a pinch) and retreat."""
         motion = self._motion
         action = plan.action
-        if final is None:
-            final = self._read(timeline, t, Phase.SETTLE, q_stop, fingers)
+        final = self._read(timeline, t, Phase.SETTLE, q_stop, fingers)
         t += motion.settle_s
         timeline.add(t, Phase.SETTLE, q_stop, fingers, final)
         state = ExecutorState(Phase.SETTLE, CartesianPath.hold(stop_pose, t),
@@ -520,11 +555,11 @@ class QuasiStaticSequencer:
                 timeline.add(tau, Phase.OPENING, q_stop, [ramp.at(tau)[0] for ramp in ramps])
             t, fingers = t_open, np.full(2, open_q)
         retreat = plan.retreat_from(stop_pose, motion)
-        retreat_joints = self._track(q_stop, retreat)
+        retreat_joints = self._path_joints(line, q_stop, retreat)
         for tau in np.arange(0.0, retreat.duration_s, self._config.frame_period_s):
-            timeline.add(t + tau, Phase.RETREAT, retreat_joints.at(tau), fingers)
+            timeline.add(t + tau, Phase.RETREAT, retreat_joints(tau), fingers)
         t += retreat.duration_s
-        timeline.add(t, Phase.DONE, retreat_joints.end, fingers)
+        q_end = retreat_joints(retreat.duration_s)
+        timeline.add(t, Phase.DONE, q_end, fingers)
         result = replace(result, sim_duration_s=t, reason=result.reason or note)
-        return Execution(result, tuple(timeline.frames), retreat.end, retreat_joints.end, fingers.copy(),
-                         timeline.readings)
+        return Execution(result, tuple(timeline.frames), retreat.end, q_end, fingers.copy(), timeline.readings)
