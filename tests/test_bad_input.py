@@ -251,3 +251,15 @@ def test_without_keyframes_the_robot_holds_home_and_the_object_rests(text):
 
     summary = run_scenario(loads_scenario(text), duration_s=1.0)
     assert summary.object_displacement_m < 1e-3 and summary.max_taxels_in_contact == 0
+
+
+# --- odd inputs of issue 47 ---------------------------------------------------------------------------
+
+def test_a_scene_in_millimetres_is_named_not_a_singular_matrix(tmp_path, capsys, cloud):
+    """The scene in millimetres, the model in metres: used to end in numpy's LinAlgError
+    from the TIQF's Kalman update."""
+    write_ply(tmp_path / "scene_mm.ply", read_ply(cloud) * 1000.0)
+    for method in ("tiqf", "icp", "sparse-icp"):
+        line = one_line_error(capsys, ["estimate-pose", "--scene", tmp_path / "scene_mm.ply", "--model", cloud,
+                                       "--scale", "--method", method], "the clouds are in different units")
+        assert "is the scene in millimetres?" in line and "give both in metres" in line

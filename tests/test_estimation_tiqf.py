@@ -219,3 +219,68 @@ def test_bad_values_are_clear_errors(box):
         estimate_pose_tiqf(model[::10], model, initial_rotation=2 * np.eye(3))
     with pytest.raises(ConfigError, match="pair_sampling"):
         TiqfConfig(pair_sampling="nearest")
+
+
+# --- odd input never ends in a linear-algebra error (issue 47) -----------------------------------------
+
+def test_a_degenerate_kalman_update_is_skipped(rng):
+    """A covariance whose radial variance has underflowed to zero (as pairs in millimetres
+    made it) cannot be inverted: the update keeps the prior instead of raising."""
+    x = np.array([1.0, 0.0, 0.0, 0.0])
+    singular = np.diag([0.0, 0.4, 0.4, 0.4])  # no variance along x at all
+    h = pseudo_measurements(rng.normal(size=(20, 3)), rng.normal(size=(20, 3)))
+    x_new, covariance = kalman_update(x, singular, h, 1e-3)
+    np.testing.assert_array_equal(x_new, x)
+    np.testing.assert_array_equal(covariance, singular)
+    regular = singular + 1e-6 * np.outer(x, x)  # the same update with a regular prior moves the state
+    assert not np.allclose(kalman_update(x, regular, h, 1e-3)[0], x)
+
+
+@pytest.mark.parametrize("method", ["tiqf", "icp", "sparse-icp"])
+@pytest.mark.parametrize("factor", [1000.0, 1e-3, 100.0], ids=["scene in mm", "model in mm", "scene in cm"])
+def test_clouds_in_different_units_are_named_by_every_method(box, method, factor):
+    from actor_drake.estimation import GlobalInitConfig, estimate_pose
+
+    mesh, model = box
+    scene = tactile_cloud(mesh, 40, seed=3) * factor
+    for scale in (True, False):
+        for search in (GlobalInitConfig(), None):
+            with pytest.raises(EstimationError, match="the clouds are in different units") as caught:
+                estimate_pose(scene, model, method, scale, initialization=search)
+    if factor == 1000.0:
+        assert "988 times the model's" in str(caught.value) and "is the scene in millimetres?" in str(caught.value)
+    if factor == 1e-3:
+        assert "1/1012 of the model's" in str(caught.value) and "is the model in millimetres?" in str(caught.value)
+
+
+@pytest.mark.parametrize("method", ["tiqf", "icp", "sparse-icp"])
+def test_odd_but_consistent_clouds_give_a_pose_or_a_named_error(box, method):
+    """Both clouds in millimetres, in micrometres, a million metres out, duplicated points:
+    each gives a finite pose or an EstimationError, never numpy's LinAlgError (the mm/mm
+    case made the TIQF's covariance singular before its updates were guarded)."""
+    from actor_drake.estimation import GlobalInitConfig, estimate_pose
+
+    mesh, model = box
+    scene = tactile_cloud(mesh, 40, seed=3)
+    cases = [(scene * 1000.0, model * 1000.0), (scene * 1e-6, model * 1e-6), (scene + 1e6, model),
+             (np.repeat(scene[:4], 10, axis=0), model)]
+    for scene_points, model_points in cases:
+        for scale in (True, False):
+            try:
+                estimate = estimate_pose(scene_points, model_points, method, scale, initialization=GlobalInitConfig())
+            except EstimationError:
+                continue
+            assert np.all(np.isfinite(estimate.transform(model_points[:5])))
+
+
+def test_a_linear_algebra_error_inside_an_estimator_is_an_estimation_error(box, monkeypatch):
+    import actor_drake.estimation.common as common
+    from actor_drake.estimation import estimate_pose
+
+    def singular(*args, **kwargs):
+        raise np.linalg.LinAlgError("SVD did not converge")
+
+    monkeypatch.setattr(common.np.linalg, "svd", singular)
+    mesh, model = box
+    with pytest.raises(EstimationError, match=r"degenerate linear system \(SVD did not converge\)"):
+        estimate_pose(tactile_cloud(mesh, 40, seed=3), model, "icp", initialization=None)

@@ -13,6 +13,7 @@ scale turned about the vertical, which is how objects rest on the table.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -183,6 +184,58 @@ def check_cloud(points, name: str) -> np.ndarray:
         return check_spread(array, name)
     except PointCloudError as error:  # the shared check, as a pose-estimation error
         raise EstimationError(f"{error}; the rotation about their line is undetermined") from None
+
+
+#: Scene-to-model ratio of the largest bounding-box extents beyond which the two clouds
+#: cannot show one object in one unit: a tactile scene is at most the object's size (a
+#: category instance, twice it), and at least a few touches of it. Millimetres against
+#: metres give 1000 (or 1/1000), centimetres 100.
+MAX_SCENE_TO_MODEL_EXTENT = 20.0
+MIN_SCENE_TO_MODEL_EXTENT = 1.0 / 300.0
+_UNIT_NAMES = {10: "decimetres", 100: "centimetres", 1000: "millimetres"}
+
+
+def check_units(scene: np.ndarray, model: np.ndarray) -> None:
+    """EstimationError when the scene's and the model's extents differ by more than one
+    object can (``MAX_SCENE_TO_MODEL_EXTENT`` / ``MIN_...``): the clouds are in different
+    units, and no estimate in metres would be right (the scale step would absorb the
+    factor, the rotation filter's noise model would not)."""
+    scene_m, model_m = float(aabb_extent(scene).max()), float(aabb_extent(model).max())
+    ratio = scene_m / model_m
+    if MIN_SCENE_TO_MODEL_EXTENT <= ratio <= MAX_SCENE_TO_MODEL_EXTENT:
+        return
+    factor = 10.0 ** round(float(np.log10(ratio)))
+    larger, smaller = ("scene", "model") if ratio > 1.0 else ("model", "scene")
+    unit = _UNIT_NAMES.get(int(round(max(factor, 1.0 / factor))))
+    guess = f" (is the {larger} in {unit}?)" if unit else ""
+    times = f"{ratio:.0f} times" if ratio > 1.0 else f"1/{1.0 / ratio:.0f} of"
+    raise EstimationError(f"the scene's extent ({scene_m:.4g}) is {times} the model's ({model_m:.4g}): "
+                          f"the clouds are in different units{guess}; give both in metres")
+
+
+def check_clouds(scene_points, model_points) -> tuple[np.ndarray, np.ndarray]:
+    """Both clouds checked for registration (:func:`check_cloud`) and for a unit mismatch
+    (:func:`check_units`), as float64."""
+    scene = check_cloud(scene_points, "scene point cloud")
+    model = check_cloud(model_points, "model point cloud")
+    check_units(scene, model)
+    return scene, model
+
+
+def no_linear_algebra_errors(estimator):
+    """Decorate a public estimator so that a singular or non-converging linear-algebra step
+    that the estimator's own checks did not foresee ends as an EstimationError naming it,
+    never as numpy's LinAlgError."""
+
+    @functools.wraps(estimator)
+    def guarded(*args, **kwargs):
+        try:
+            return estimator(*args, **kwargs)
+        except np.linalg.LinAlgError as error:
+            raise EstimationError(f"pose estimation met a degenerate linear system ({error}); "
+                                  "check the clouds' units, spread and overlap") from None
+
+    return guarded
 
 
 def check_model_extent(model: np.ndarray, name: str = "model point cloud") -> np.ndarray:
@@ -359,7 +412,12 @@ def fit_scale(scene_in_model_frame: np.ndarray, matched_model: np.ndarray, match
                         np.hstack([np.zeros((3, 3)), weight * 1e-3 * np.eye(3)])])
     target = np.concatenate([target, weight * model_extent / 2.0 * prior_scale, weight * 1e-3 * u_prior])
     # Normal equations: the prior rows keep the 6 x 6 system regular.
-    solution = np.linalg.solve(design.T @ design, design.T @ target)
+    try:
+        solution = np.linalg.solve(design.T @ design, design.T @ target)
+    except np.linalg.LinAlgError:  # a degenerate step: keep the bounding-box ratio
+        return np.asarray(prior_scale, dtype=np.float64)
+    if not np.all(np.isfinite(solution)):
+        return np.asarray(prior_scale, dtype=np.float64)
     return np.clip(solution[:3], _SCALE_RANGE[0] * prior_scale, _SCALE_RANGE[1] * prior_scale)
 
 

@@ -21,11 +21,12 @@ from actor_drake.estimation.common import (
     PoseEstimate,
     ScaledModelMatcher,
     best_of_starts,
-    check_cloud,
+    check_clouds,
     check_model_extent,
     check_scale_method,
     initial_pose,
     kabsch,
+    no_linear_algebra_errors,
 )
 
 
@@ -91,8 +92,7 @@ class SparseIcpConfig:
 
 
 def _prepare(scene_points, model_points, estimate_scale, initial_rotation, initial_translation, initial_scale):
-    scene = check_cloud(scene_points, "scene point cloud")
-    model = check_cloud(model_points, "model point cloud")
+    scene, model = check_clouds(scene_points, model_points)
     if estimate_scale:
         check_model_extent(model)
     rotation, translation, scale = initial_pose(scene, model, initial_rotation, initial_translation, initial_scale)
@@ -113,6 +113,7 @@ def _icp_from(scene, matcher, rotation, translation, scale, config: IcpConfig) -
     return matcher.finish(scene, rotation, translation, scale, iteration, converged)
 
 
+@no_linear_algebra_errors
 def estimate_pose_icp(scene_points, model_points, config: IcpConfig = IcpConfig(),
                       initial_rotation=None, initial_translation=None, initial_scale=None, *,
                       support_z_m: float | None = None) -> PoseEstimate:
@@ -195,6 +196,7 @@ def _sparse_icp_from(scene, matcher, rotation, translation, scale, config: Spars
     return matcher.finish(scene, rotation, translation, scale, iteration, converged)
 
 
+@no_linear_algebra_errors
 def estimate_pose_sparse_icp(scene_points, model_points, config: SparseIcpConfig = SparseIcpConfig(),
                              initial_rotation=None, initial_translation=None, initial_scale=None, *,
                              support_z_m: float | None = None) -> PoseEstimate:

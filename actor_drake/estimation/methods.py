@@ -8,7 +8,8 @@ from dataclasses import replace
 import numpy as np
 
 from actor_drake.errors import ConfigError, EstimationError
-from actor_drake.estimation.common import PoseEstimate, check_cloud, initial_pose
+from actor_drake.estimation.common import (PoseEstimate, check_cloud, check_clouds, initial_pose,
+                                           no_linear_algebra_errors)
 from actor_drake.estimation.icp import IcpConfig, SparseIcpConfig, estimate_pose_icp, estimate_pose_sparse_icp
 from actor_drake.estimation.initialization import FreeSpace, GlobalInitConfig, free_space_cost_m, global_starts
 from actor_drake.estimation.tiqf import TiqfConfig, estimate_pose_tiqf
@@ -20,6 +21,7 @@ METHODS = {
 }
 
 
+@no_linear_algebra_errors
 def estimate_pose(scene_points, model_points, method: str = "tiqf", estimate_scale: bool = False, config=None,
                   initial_rotation=None, initial_translation=None, initial_scale=None, *,
                   initialization: GlobalInitConfig | None = None,
@@ -61,7 +63,7 @@ def estimate_pose(scene_points, model_points, method: str = "tiqf", estimate_sca
         return scored(function(scene_points, model, config, initial_rotation=initial_rotation,
                                initial_translation=initial_translation, initial_scale=initial_scale,
                                support_z_m=support_z_m))[1]
-    scene = check_cloud(scene_points, "scene point cloud")
+    scene, model = check_clouds(scene_points, model)
     rotation, translation, scale = initial_pose(scene, model, initial_rotation, initial_translation, initial_scale)
     starts, tried = global_starts(scene, model, rotation, translation, scale, initialization, free_space, support_z_m)
     candidates = [scored(function(scene, model, config, initial_rotation=r, initial_translation=t,

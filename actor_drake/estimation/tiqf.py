@@ -61,11 +61,12 @@ from actor_drake.estimation.common import (
     PoseEstimate,
     ScaledModelMatcher,
     best_of_starts,
-    check_cloud,
+    check_clouds,
     check_model_extent,
     check_scale_method,
     initial_pose,
     matrix_to_quaternion,
+    no_linear_algebra_errors,
     quaternion_to_matrix,
     skew,
 )
@@ -194,16 +195,26 @@ def pseudo_measurements(scene_vectors: np.ndarray, model_vectors: np.ndarray) ->
 def kalman_update(x: np.ndarray, covariance: np.ndarray, h: np.ndarray, measurement_noise_m2: float):
     """One linear Kalman update of the quaternion with pseudo-measurements ``H x = 0``
     (information form), then the paper's normalisation of state and covariance.
-    Returns (x, P) with ``|x| = 1`` and ``w >= 0``."""
+    Returns (x, P) with ``|x| = 1`` and ``w >= 0``.
+
+    A degenerate update (a covariance or information matrix that cannot be inverted, or a
+    non-finite result: pairs far larger than the noise model's metres, a covariance whose
+    radial variance has underflowed) is skipped: the prior ``(x, P)`` comes back as it was
+    (the caller's tangent projection then restores P's radial variance)."""
     m = np.outer(x, x) + covariance
     noise = measurement_noise_m2 * (np.trace(m) * np.eye(4) - m)
-    # sum_k H_k^T R^-1 H_k, vectorised over pairs (one BLAS contraction).
-    information = np.tensordot(h, np.linalg.inv(noise) @ h, axes=([0, 1], [0, 1]))
-    prior_information = np.linalg.inv(covariance)
-    posterior = np.linalg.inv(prior_information + information)
+    try:
+        # sum_k H_k^T R^-1 H_k, vectorised over pairs (one BLAS contraction).
+        information = np.tensordot(h, np.linalg.inv(noise) @ h, axes=([0, 1], [0, 1]))
+        prior_information = np.linalg.inv(covariance)
+        posterior = np.linalg.inv(prior_information + information)
+    except np.linalg.LinAlgError:
+        return x, covariance
     posterior = 0.5 * (posterior + posterior.T)
     x_new = posterior @ (prior_information @ x)
     norm = np.linalg.norm(x_new)
+    if not (np.isfinite(norm) and norm > 0.0 and np.all(np.isfinite(posterior))):
+        return x, covariance
     x_new, posterior = x_new / norm, posterior / norm**2
     return (x_new if x_new[0] >= 0 else -x_new), posterior
 
@@ -265,6 +276,7 @@ def _tiqf_from(scene, matcher: ScaledModelMatcher, rotation, translation, scale,
     return matcher.finish(scene, rotation, translation, scale, iteration, converged)
 
 
+@no_linear_algebra_errors
 def estimate_pose_tiqf(scene_points, model_points, config: TiqfConfig = TiqfConfig(),
                        initial_rotation=None, initial_translation=None, initial_scale=None, *,
                        support_z_m: float | None = None) -> PoseEstimate:
@@ -276,9 +288,9 @@ def estimate_pose_tiqf(scene_points, model_points, config: TiqfConfig = TiqfConf
     (the scale step replaces it from the first iteration when estimating scale).
     ``support_z_m``: the height of the table the object rests on, if known (the scale step
     measures the touches down to it; ``ScaledModelMatcher``). Raises EstimationError for
-    degenerate input, ConfigError for a support height that is not finite."""
-    scene = check_cloud(scene_points, "scene point cloud")
-    model = check_cloud(model_points, "model point cloud")
+    degenerate input or clouds in different units, ConfigError for a support height that is
+    not finite."""
+    scene, model = check_clouds(scene_points, model_points)
     if config.estimate_scale:
         check_model_extent(model)
     rotation, translation, scale = initial_pose(scene, model, initial_rotation, initial_translation, initial_scale)
