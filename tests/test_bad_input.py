@@ -263,3 +263,22 @@ def test_a_scene_in_millimetres_is_named_not_a_singular_matrix(tmp_path, capsys,
         line = one_line_error(capsys, ["estimate-pose", "--scene", tmp_path / "scene_mm.ply", "--model", cloud,
                                        "--scale", "--method", method], "the clouds are in different units")
         assert "is the scene in millimetres?" in line and "give both in metres" in line
+
+
+@pytest.mark.parametrize("method", ["actor", "gpis"])
+def test_a_cloud_a_million_metres_out_is_reconstructed_as_at_the_origin(tmp_path, cloud, tiny_weights, method):
+    """Used to exit 0 with 11 distinct points (float32 PLYs: a 6 cm grid there); GPIS's and
+    ball pivoting's normals lost every digit in Open3D that far out."""
+    offset = np.array([1e6, -2e6, 0.0])
+    write_ply(tmp_path / "far.ply", read_ply(cloud) + offset)
+    weights = ["--weights", tiny_weights] if method == "actor" else []
+    results = {}
+    for name, source in (("near", cloud), ("far", tmp_path / "far.ply")):
+        out, surface = tmp_path / f"{name}_dense.ply", tmp_path / f"{name}_surface.ply"
+        assert main([str(a) for a in ["reconstruct", source, "--out", out, "--surface", surface, "--method", method]
+                     + weights]) == 0
+        results[name] = (read_ply(out), trimesh.load(surface, process=False))
+    (near, near_surface), (far, far_surface) = results["near"], results["far"]
+    assert len(np.unique(far, axis=0)) == len(far) == len(near)
+    np.testing.assert_allclose(far - offset, near, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(far_surface.vertices) - offset, near_surface.vertices, atol=1e-5)

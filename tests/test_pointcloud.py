@@ -163,3 +163,23 @@ def test_farthest_point_indices_spread_and_ignore_order_shift_and_scale():
         return d.min(axis=1).mean()
     assert nearest_gap(cloud[chosen]) > nearest_gap(cloud[rng.choice(300, 40, replace=False)])
     np.testing.assert_array_equal(farthest_point_indices(cloud[:5], 40), np.arange(5))
+
+
+def test_ply_keeps_coordinates_far_from_the_origin_as_float64(tmp_path):
+    """float32 spacing is 6 cm at a million metres: such a cloud is written as float64
+    (and read back exactly), while one near the origin stays float32 (issue 47)."""
+    from actor_drake.pointcloud.ply import FLOAT32_TOLERANCE_M
+
+    points = np.random.default_rng(0).uniform(-0.1, 0.1, (500, 3))
+    write_ply(tmp_path / "near.ply", points, normals=points / np.linalg.norm(points, axis=1, keepdims=True))
+    assert b"property float x" in (tmp_path / "near.ply").read_bytes()[:300]
+    assert np.abs(read_ply(tmp_path / "near.ply") - points).max() <= FLOAT32_TOLERANCE_M
+    for offset in (40.0, 1e6):
+        far = points + offset
+        write_ply(tmp_path / "far.ply", far, faces=[[0, 1, 2]])
+        header = (tmp_path / "far.ply").read_bytes()[:300]
+        assert b"property double x" in header and b"element face 1" in header
+        np.testing.assert_array_equal(read_ply(tmp_path / "far.ply"), far)
+    # below 32 m float32 moves a coordinate by at most 0.95 um: still float32, within the tolerance
+    write_ply(tmp_path / "edge.ply", points * 1e-3 + 30.0)
+    assert b"property float x" in (tmp_path / "edge.ply").read_bytes()[:300]

@@ -1,5 +1,10 @@
 """Minimal PLY reading and writing for point clouds (xyz, optional normals) and
-triangle meshes. Writes binary little-endian; reads ascii and binary vertex data."""
+triangle meshes. Writes binary little-endian; reads ascii and binary vertex data.
+
+Coordinates are written as float32 where that keeps every point within
+``FLOAT32_TOLERANCE_M`` of its value, else as float64: far from the origin float32's
+spacing grows (6 cm at a million metres), and a cloud written there would collapse to a
+few distinct points. Normals, unit vectors, are always float32."""
 
 from __future__ import annotations
 
@@ -16,13 +21,28 @@ _PLY_TYPES = {
 }
 
 
+#: The most a coordinate may move when written as float32 (metres); beyond it a file is float64.
+FLOAT32_TOLERANCE_M = 1e-6
+
+
+def coordinate_type(points: np.ndarray) -> str:
+    """``"<f4"`` where float32 keeps every coordinate within ``FLOAT32_TOLERANCE_M``,
+    else ``"<f8"``."""
+    if not len(points):
+        return "<f4"
+    rounded = points.astype(np.float32).astype(np.float64)
+    return "<f4" if float(np.max(np.abs(rounded - points))) <= FLOAT32_TOLERANCE_M else "<f8"
+
+
 def write_ply(path, points, normals=None, faces=None) -> None:
     """Write points (N, 3) with optional normals (N, 3) and triangle faces (F, 3), atomically
-    (a temporary file renamed over ``path``). Non-finite values are refused, never written."""
-    points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    (a temporary file renamed over ``path``), the coordinates as float32 or, where that would
+    move one by more than a micrometre, float64. Non-finite values are refused, never written."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if not np.all(np.isfinite(points)):
         raise PointCloudError(f"refusing to write non-finite points to {path}")
-    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    kind = coordinate_type(points)
+    fields = [("x", kind), ("y", kind), ("z", kind)]
     if normals is not None:
         normals = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
         if len(normals) != len(points):
@@ -36,7 +56,7 @@ def write_ply(path, points, normals=None, faces=None) -> None:
         vertex["nx"], vertex["ny"], vertex["nz"] = normals.T
     header = ["ply", "format binary_little_endian 1.0", "comment written by actor-drake",
               f"element vertex {len(points)}"]
-    header += [f"property float {name}" for name, _ in fields]
+    header += [f"property {'double' if kind == '<f8' else 'float'} {name}" for name, kind in fields]
     face_block = b""
     if faces is not None:
         faces = np.asarray(faces, dtype=np.int32).reshape(-1, 3)

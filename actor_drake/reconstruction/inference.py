@@ -262,11 +262,12 @@ def estimate_outward_normals(points, k: int = 16) -> np.ndarray:
     import open3d as o3d
 
     p = as_points(points, "point cloud", min_points=4)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
-    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=min(k, len(p) - 1)))
-    normals = np.asarray(cloud.normals)
     centroid = p.mean(axis=0)
     outward = p - centroid
+    # Centred: Open3D's covariances lose every digit a million metres from the origin.
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(outward))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=min(k, len(p) - 1)))
+    normals = np.asarray(cloud.normals)
     flip = np.einsum("ij,ij->i", normals, outward) < 0
     normals[flip] *= -1.0
     return normals
@@ -285,14 +286,15 @@ def surface_from_points(points, normals=None, radius_factors=(1.0, 2.0, 4.0)):
     spacing = float(nearest_neighbours(p, p, k=2)[0][:, 1].mean())
     if not spacing > 0:
         raise PointCloudError("point cloud has coincident points only")
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
+    centroid = p.mean(axis=0)  # pivoting near the origin, where Open3D keeps its precision
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p - centroid))
     cloud.normals = o3d.utility.Vector3dVector(n)
     radii = o3d.utility.DoubleVector([spacing * f for f in radius_factors])
     mesh = o3d.geometry.TriangleMesh.create_from_point_cloud_ball_pivoting(cloud, radii)
     faces = np.asarray(mesh.triangles)
     if len(faces) == 0:
         raise MeshError("ball pivoting produced no triangles")
-    return trimesh.Trimesh(np.asarray(mesh.vertices), faces, process=False)
+    return trimesh.Trimesh(np.asarray(mesh.vertices) + centroid, faces, process=False)
 
 
 __all__ = ["SHIPPED_WEIGHTS", "default_weights", "CANONICAL_ASPECT", "YAW_HYPOTHESES", "MAX_INPUT_POINTS", "MERGE_INPUT", "SNAP_TO_MEASURED", "MIN_INPUT_POINTS", "LoadedModel", "check_floor_height",
