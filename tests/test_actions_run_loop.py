@@ -59,3 +59,48 @@ def test_progress_restarts_the_timeout_and_the_monitor_ends_the_run():
     finished = iter([])
     assert ActionStack.run(stack, simulator, progressed=progressed) == RunEnd.TIMED_OUT
     assert simulator.get_context().get_time() == pytest.approx(0.46)  # the first poll at or past 0.45 s
+
+
+class SignalsItself(LeafSystem):
+    """Sends a signal to its own process from inside a Drake call (its publish event, which
+    the Simulator runs from C++), where Python's default handler would raise."""
+
+    def __init__(self, signal_number, at_s):
+        super().__init__()
+        self.signal_number, self.at_s, self.finished_calls = signal_number, at_s, 0
+        self.DeclarePeriodicPublishEvent(0.01, 0.0, self._publish)
+
+    def _publish(self, context):
+        import os
+
+        if abs(context.get_time() - self.at_s) < 1e-9:
+            os.kill(os.getpid(), self.signal_number)
+        self.finished_calls += 1  # reached only if nothing was raised inside the call
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
+def test_a_signal_inside_a_drake_call_stops_the_loop_at_the_next_poll(name):
+    """Issue 47: a Ctrl-C landing inside a Drake call ended in a TypeError from pybind11;
+    now it is noted there, and the loop raises KeyboardInterrupt between two polls."""
+    import signal
+
+    number = getattr(signal, name)
+    # (a test run in the background has SIGINT ignored: give both signals a handler)
+    previous = {n: signal.signal(n, signal.default_int_handler) for n in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        system = SignalsItself(number, at_s=0.13)
+        simulator = Simulator(system)
+        simulator.Initialize()
+        polls = []
+        stack = SimpleNamespace(config=EpisodeConfig(poll_s=0.05, action_timeout_s=10.0),
+                                advance=lambda sim, duration_s: reached_termination(
+                                    sim.AdvanceTo(sim.get_context().get_time() + duration_s)))
+        with pytest.raises(KeyboardInterrupt):
+            ActionStack.run(stack, simulator, progressed=lambda: polls.append(simulator.get_context().get_time()))
+        assert simulator.get_context().get_time() == pytest.approx(0.15)  # the poll the signal came in, finished
+        assert polls == pytest.approx([0.05, 0.1, 0.15])
+        assert system.finished_calls == 16  # every publish to 0.15 s ran to its end
+        assert signal.getsignal(number) is signal.default_int_handler  # the loop gave the handler back
+    finally:
+        for n, handler in previous.items():
+            signal.signal(n, handler)

@@ -190,3 +190,61 @@ def test_an_interrupted_explore_keeps_the_actions_it_finished(capsys, tmp_path, 
 
     assert len(read_ply(out / "tactile_points.ply")) == sum(
         a["num_contact_points"] for a in json.loads((out / "actions.json").read_text())["actions"])
+
+
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+def test_a_signal_inside_the_executors_output_gives_the_clean_interrupt(capsys, tmp_path, monkeypatch, signal_name):
+    """Issue 47: Ctrl-C landing inside a Drake call ended in a TypeError traceback about one
+    time in ten: a KeyboardInterrupt raised while pybind11 converts SetFromVector's argument
+    (in the executor's finger output) makes the conversion fail, and pybind11 reports no
+    matching overload. Here the signal is sent from inside that conversion, once the first
+    action is kept."""
+    import os
+    import signal
+
+    from actor_drake.actions.executor import ActionExecutor
+    from actor_drake.pipeline import explore
+
+    kept = []
+    real_progress, real_fingers = explore.write_progress, ActionExecutor._calc_fingers
+
+    def note_kept(out_dir, config, category, records, *arrays):
+        real_progress(out_dir, config, category, records, *arrays)
+        kept.append(len(records))
+
+    class SignalsWhenConverted:
+        def __init__(self, values):
+            self.values = values
+
+        def __array__(self, dtype=None, copy=None):
+            os.kill(os.getpid(), getattr(signal, signal_name))
+            return np.asarray(self.values, dtype=dtype)
+
+    class Output:
+        def __init__(self, output):
+            self.output = output
+
+        def SetFromVector(self, values):
+            self.output.SetFromVector(SignalsWhenConverted(values))
+
+    def fingers_then_signal(self, context, output):
+        if kept == [1]:
+            kept.append("sent")
+            output = Output(output)
+        real_fingers(self, context, output)
+
+    monkeypatch.setattr(explore, "write_progress", note_kept)
+    monkeypatch.setattr(ActionExecutor, "_calc_fingers", fingers_then_signal)
+    # (a test run in the background has SIGINT ignored: give both signals a handler)
+    previous = {number: signal.signal(number, signal.default_int_handler) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        out = tmp_path / "run"
+        assert main(["explore", "--object", "can", "--strategy", "uniform", "--actions", "3", "--no-html",
+                     "--out", str(out)]) == 130
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+    err = capsys.readouterr().err
+    assert "sent" in kept and "Traceback" not in err and "TypeError" not in err
+    assert "interrupted; kept 1 finished actions" in err
+    assert len(json.loads((out / "actions.json").read_text())["actions"]) == 1

@@ -148,19 +148,28 @@ class ActionStack:
         until ``done()`` holds (checked before each advance), the Simulator's monitor ends the
         run, or ``config.action_timeout_s`` of robot time pass without progress.
         ``progressed()``, called after each advance, handles what is new and says whether
-        something finished (which restarts the timeout)."""
+        something finished (which restarts the timeout).
+
+        Ctrl-C and SIGTERM only raise a flag while the loop runs (:class:`StopRequest`);
+        the loop raises KeyboardInterrupt at the next poll, between two advances, so that
+        the signal never lands inside a Drake call and what ``progressed()`` recorded is
+        kept."""
+        from actor_drake.interrupts import StopRequest
+
         context = simulator.get_context()
         deadline = context.get_time() + self.config.action_timeout_s
-        while True:
-            if done():
-                return RunEnd.DONE
-            if context.get_time() >= deadline:
-                return RunEnd.TIMED_OUT
-            terminated = self.advance(simulator, self.config.poll_s)
-            if progressed():
-                deadline = context.get_time() + self.config.action_timeout_s
-            if terminated:
-                return RunEnd.TERMINATED
+        with StopRequest() as stop:
+            while True:
+                stop.check()
+                if done():
+                    return RunEnd.DONE
+                if context.get_time() >= deadline:
+                    return RunEnd.TIMED_OUT
+                terminated = self.advance(simulator, self.config.poll_s)
+                if progressed():
+                    deadline = context.get_time() + self.config.action_timeout_s
+                if terminated:
+                    return RunEnd.TERMINATED
 
 
 def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, meshcat=None) -> ActionStack:

@@ -66,9 +66,15 @@ def run(args) -> int:
                            weights=args.weights, random_with_replacement=args.random_with_replacement,
                            canonical_aspect=args.canonical_aspect, yaw_hypotheses=args.yaw_hypotheses,
                            html=False if args.no_html else None)
+    from actor_drake.interrupts import StopRequest
+
     try:
-        result = run_explore(config, args.out, scenario=world,
-                             progress=lambda record: print(format_record(record, config.actions), flush=True))
+        # A signal only raises a flag, taken between the run loop's polls (never inside a
+        # Drake call) or, in the last stages, once the results are written.
+        with StopRequest() as stop:
+            result = run_explore(config, args.out, scenario=world,
+                                 progress=lambda record: print(format_record(record, config.actions), flush=True))
+        stop.check()
     except KeyboardInterrupt:
         import sys
 

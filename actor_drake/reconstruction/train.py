@@ -31,7 +31,6 @@ from __future__ import annotations
 import json
 import os
 import queue
-import signal
 import threading
 import time
 import warnings
@@ -43,6 +42,7 @@ import torch
 
 from actor_drake.errors import CheckpointError, ConfigError, InputWarning
 from actor_drake.files import atomic_path, make_dir, stale_temporaries, write_text
+from actor_drake.interrupts import StopRequest
 from actor_drake.reconstruction.dataset import (
     DEFAULT_CACHE_DIR,
     CloudSet,
@@ -260,32 +260,6 @@ def _agree(decision: bool, dist_info: _Dist, device: str = "cpu") -> bool:
     return bool(flag.item())
 
 
-class _StopRequest:
-    """While entered (in the main thread): SIGINT and SIGTERM are noted instead of stopping
-    the process mid-step, so that the loop can checkpoint the step it finished and stop
-    (:attr:`requested`); a second signal stops at once. A signal the process ignores (SIGINT
-    under ``nohup ... &``) stays ignored."""
-
-    def __init__(self):
-        self.requested = False
-        self._previous: dict = {}
-
-    def _note(self, signum, frame) -> None:
-        if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
-
-    def __enter__(self) -> "_StopRequest":
-        if threading.current_thread() is threading.main_thread():
-            self._previous = {number: signal.signal(number, self._note) for number in (signal.SIGINT, signal.SIGTERM)
-                              if signal.getsignal(number) is not signal.SIG_IGN}
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for number, handler in self._previous.items():
-            signal.signal(number, handler)
-
-
 # -- data ---------------------------------------------------------------------------------------
 
 class _BatchStream:
@@ -495,7 +469,7 @@ def train(config: TrainConfig, out_dir, resume: bool = False, factory=None,
     running, running_n, running_terms = 0.0, 0, {}
     last_val: dict = {}
     try:
-        with _StopRequest() as stop:
+        with StopRequest() as stop:
             while step < config.steps:
                 inputs, targets, _, codes = stream.next()
                 set_batch_norm_momentum(model, bn_momentum_at(step, config))
