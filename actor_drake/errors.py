@@ -44,3 +44,8 @@ class CheckpointError(ActorError, ValueError):
 class InputWarning(UserWarning):
     """A user input that was changed to be usable (e.g. a large cloud subsampled); the
     CLI prints it as one line on stderr."""
+
+
+class EpisodeError(ActorError):
+    """An explore episode that ran but did nothing (every proposed action rejected): no
+    cloud, no reconstruction, no pose. The message says why the actions were rejected."""

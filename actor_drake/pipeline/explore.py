@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from actor_drake.actions.types import Outcome
-from actor_drake.errors import ActorError, ConfigError, EstimationError, PointCloudError
+from actor_drake.errors import ActorError, ConfigError, EpisodeError, EstimationError, PointCloudError
 from actor_drake.metrics import (chamfer, hausdorff, instance_pose_errors, placement_error, pose_metrics,
                                  reconstruction_metrics)
 from actor_drake.pipeline.config import ExploreConfig, resolved_defaults, validate_explore
@@ -143,13 +143,15 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
     when the action budget is spent."""
     from actor_drake.actions.episode import RunEnd
     from actor_drake.pipeline.diagram import build_for_explore
+    from actor_drake.pipeline.reach import check_reachable
     from actor_drake.world.simulation import make_simulator
 
     validate_explore(config)
     wall_start = time.perf_counter()
+    scenario = scenario if scenario is not None else scenario_for(config)
+    check_reachable(scenario)  # out of reach, too tall: refused before anything is built
     if out_dir is not None:
         out_dir = prepare_out_dir(out_dir)
-    scenario = scenario if scenario is not None else scenario_for(config)
     if config.reconstruction.method == "actor":
         from actor_drake.reconstruction.inference import load_model
 
@@ -241,6 +243,8 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
         kept = f"; kept the {executed} finished actions in {out_dir}" if out_dir is not None else ""
         raise ActorError(f"no action finished in {actor.stack.config.action_timeout_s:.0f} s of simulated time "
                          f"(after {executed} actions); the executor is stuck{kept}")
+    if executed == 0:  # a run that did nothing is a failure, not an empty result
+        raise EpisodeError(nothing_executed(records, out_dir))
 
     tactile_W = np.asarray(port("tactile_points").Eval(context))
     normals_W = np.asarray(port("tactile_normals").Eval(context))
@@ -293,6 +297,20 @@ def measures_reconstruction(config: ExploreConfig, executed: int, num_points: in
     """Whether the run loop measures the reconstruction after a poll that left ``executed``
     actions and ``num_points`` tactile points (the paper infers from the 4th action on)."""
     return executed >= config.reconstruction.from_action and num_points > config.reconstruction.n_min_points
+
+
+def nothing_executed(records: list[ActionRecord], out_dir: Path | None = None) -> str:
+    """The message of an episode whose every attempt was rejected: how many, and their
+    most common reason."""
+    from collections import Counter
+
+    reasons = Counter(record.result.reason or "no reason given" for record in records)
+    if not reasons:
+        return "no action was executed: the planner proposed none"
+    reason, count = reasons.most_common(1)[0]
+    kept = f"; the attempts are in {out_dir}/actions.json" if out_dir is not None else ""
+    return (f"no action was executed: all {len(records)} attempts were rejected "
+            f"({count} of them: {reason}){kept}")
 
 
 def checkpoint_metrics(reconstruction_W: np.ndarray, truth_W: np.ndarray) -> dict[str, float] | None:
