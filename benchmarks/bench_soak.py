@@ -1,7 +1,11 @@
-"""Soak: many short seeded explore episodes on random test objects and strategies, looking
-for what a long sweep would trip over. Reports NaNs found, exceptions, objects moved more
-than 5 mm, rejected actions and their reasons, stalls, and whether the same seed gives the
-same result (the first ``--repeats`` episodes are run a second time and compared).
+"""Soak: many short seeded explore episodes on random test objects, strategies and settings
+(pose method, reconstruction method and its first action, the network's canonical aspect,
+the object's place and yaw on the table), looking for what a long sweep would trip over.
+Reports the episodes by class (clean; refused before the simulation; no action executed;
+stalled; another exception; NaN found; object moved more than 5 mm), rejected actions and
+their reasons, the data the episodes kept (actions, tactile points, reconstructions, pose
+estimates), and whether the same seed gives the same result (the first ``--repeats``
+episodes are run a second time and compared).
 
     .venv/bin/python -m benchmarks soak                        # 100 episodes of 3 actions
     .venv/bin/python -m benchmarks soak --episodes 6 --actions 2 --repeats 1
@@ -10,11 +14,14 @@ Each finished episode is one JSON line in ``--out`` (default runs/soak/episodes.
 flushed and fsynced as it ends, so an interrupted soak keeps what it finished; running the
 same command again resumes it (episodes already in the file with the same settings are not
 run again; ``--fresh`` starts over). Episode ``i`` draws its object and strategy from a
-generator seeded by ``(--seed, i)`` and explores with seed ``i``.
+generator seeded by ``(--seed, i)`` and explores with seed ``i``; its settings are drawn
+from the same generator.
 
 A stall is an episode that raised the explore job's "executor is stuck" error, ran past
-``--timeout-s`` of wall time, or ended with fewer executed actions than asked (every
-attempt rejected). Displacement is the largest motion of the object's bounding-box corners
+``--timeout-s`` of wall time (whatever the error the alarm left, if it landed inside a
+Drake call), or ended with fewer executed actions than asked. An episode whose every
+attempt was rejected ends in the explore job's EpisodeError ("no action"); one refused by
+its pre-check (object out of reach, too tall) in a ConfigError ("refused"). Displacement is the largest motion of the object's bounding-box corners
 from their start, sampled after every action and at the end.
 """
 
@@ -44,6 +51,9 @@ class SoakSettings:
     seed: int = 0
     repeats: int = 3
     timeout_s: float = 600.0
+    #: Version of the episode draws (2: settings and placement drawn too), so that a file
+    #: of an older soak is not resumed as if it held these episodes.
+    plan_version: int = 2
 
 
 class EpisodeTimeout(Exception):
@@ -60,20 +70,46 @@ def plan(settings: SoakSettings) -> list[dict]:
     for index in range(settings.episodes):
         rng = np.random.default_rng([settings.seed, index])
         episodes.append({"index": index, "object": names[int(rng.integers(len(names)))],
-                         "strategy": STRATEGIES[int(rng.integers(len(STRATEGIES)))], "seed": index})
+                         "strategy": STRATEGIES[int(rng.integers(len(STRATEGIES)))], "seed": index,
+                         **draw_settings(rng, settings.actions)})
     return episodes
+
+
+#: Placement of the object: up to this far from the origin (well inside the arm's reach).
+PLACEMENT_RADIUS_M = 0.05
+
+
+def draw_settings(rng: np.random.Generator, actions: int) -> dict:
+    """An episode's explore settings (by their flat names) and the object's placement."""
+    from actor_drake.names import POSE_METHODS, RECONSTRUCTION_METHODS
+
+    reconstruction = RECONSTRUCTION_METHODS[int(rng.integers(len(RECONSTRUCTION_METHODS)))]
+    radius, angle = PLACEMENT_RADIUS_M * np.sqrt(rng.random()), 2.0 * np.pi * rng.random()
+    return {"pose_method": POSE_METHODS[int(rng.integers(len(POSE_METHODS)))],
+            "reconstruction": reconstruction,
+            # the network from the first few actions on, so that short episodes reconstruct too
+            "reconstruct_from_action": int(rng.integers(1, actions + 1)),
+            "canonical_aspect": bool(rng.integers(2)) if reconstruction == "actor" else None,
+            "random_with_replacement": bool(rng.integers(2)),  # used by the random strategy only
+            "position_m": [round(radius * np.cos(angle), 4), round(radius * np.sin(angle), 4), 0.0],
+            "yaw_deg": round(float(rng.uniform(0.0, 360.0)), 2)}
 
 
 @contextmanager
 def _wall_limit(seconds: float):
-    """Raise EpisodeTimeout in this (main) thread after ``seconds`` of wall time."""
+    """Raise EpisodeTimeout in this (main) thread after ``seconds`` of wall time; yields a
+    dict whose ``"expired"`` says whether it did (an alarm inside a Drake call can leave
+    another error than EpisodeTimeout)."""
+    state = {"expired": False}
+
     def expire(signum, frame):
+        state["expired"] = True
         raise EpisodeTimeout(f"no result after {seconds:.0f} s of wall time")
 
     previous = signal.signal(signal.SIGALRM, expire)
     signal.setitimer(signal.ITIMER_REAL, seconds)
     try:
-        yield
+        yield state
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0.0)
         signal.signal(signal.SIGALRM, previous)
@@ -165,6 +201,13 @@ def _digest(result) -> str:
     return h.hexdigest()[:16]
 
 
+def outcome_key(record: dict) -> str:
+    """What a repeat must reproduce: the result's digest, or the failure of an episode that
+    ended without a result (refused, no action executed, an exception)."""
+    failure = "|".join(record.get(kind) or "" for kind in ("refused", "no_action", "exception"))
+    return record["digest"] or (f"failed: {failure}" if failure.strip("|") else "")
+
+
 def reason_key(reason: str) -> str:
     """A rejection reason with its numbers blanked, so that like reasons count together."""
     return re.sub(r"-?\d+(\.\d+)?", "#", reason).strip()[:90] or "(no reason given)"
@@ -176,26 +219,42 @@ def run_one(item: dict, settings: SoakSettings) -> dict:
     from actor_drake.pipeline.explore import run_explore
     from actor_drake.pipeline.config import explore_config
 
+    from actor_drake.errors import ConfigError, EpisodeError
+    from actor_drake.pipeline.explore import scenario_for
+
     record = {**item, "settings": asdict(settings), "executed": 0, "attempts": 0, "rejected": [],
-              "max_displacement_mm": None, "non_finite": [], "exception": "", "stall": "", "digest": "",
-              "final_chamfer_mm": None}
+              "max_displacement_mm": None, "non_finite": [], "exception": "", "stall": "", "refused": "",
+              "no_action": "", "digest": "", "final_chamfer_mm": None, "kept": {}}
     config = explore_config(object=item["object"], strategy=item["strategy"], actions=settings.actions,
-                            seed=item["seed"], html=False)
+                            seed=item["seed"], html=False, pose_method=item["pose_method"],
+                            reconstruction=item["reconstruction"],
+                            reconstruct_from_action=item["reconstruct_from_action"],
+                            canonical_aspect=item["canonical_aspect"],
+                            random_with_replacement=item["random_with_replacement"])
     watch = _ObjectWatch()
     start = time.perf_counter()
     result = None
+    wall = {"expired": False}
     try:
-        with watch.installed(), _wall_limit(settings.timeout_s):
-            result = run_explore(config, out_dir=None,
+        scenario = scenario_for(config)
+        scenario.object.position_m = list(item["position_m"])
+        scenario.object.rpy_deg = [0.0, 0.0, item["yaw_deg"]]
+        with watch.installed(), _wall_limit(settings.timeout_s) as wall:
+            result = run_explore(config, out_dir=None, scenario=scenario,
                                  progress=lambda _: watch.after_action_mm.append(round(1e3 * watch.sample(), 3)))
             watch.sample()
-    except EpisodeTimeout as error:
-        record["stall"] = str(error)
+    except EpisodeError as error:  # every attempt rejected: the explore job's own verdict
+        record["no_action"] = str(error).splitlines()[0]
+    except ConfigError as error:  # the pre-check's (out of reach, too tall): nothing was simulated
+        record["refused"] = str(error).splitlines()[0]
     except Exception as error:  # every failure is a finding, not the end of the soak
         text = f"{type(error).__name__}: {error}".splitlines()[0]
-        record["exception"] = text
-        if "stuck" in text:
-            record["stall"] = text
+        if wall["expired"] or isinstance(error, EpisodeTimeout):
+            record["stall"] = f"no result after {settings.timeout_s:.0f} s of wall time ({text})"
+        else:
+            record["exception"] = text
+            if "stuck" in text:
+                record["stall"] = text
     record["wall_s"] = round(time.perf_counter() - start, 2)
     if watch.corners_W is not None:
         record["max_displacement_mm"] = round(1e3 * watch.max_displacement_m, 3)
@@ -208,9 +267,49 @@ def run_one(item: dict, settings: SoakSettings) -> dict:
         record["digest"] = _digest(result)
         chamfer = result.metrics.get("chamfer")
         record["final_chamfer_mm"] = None if chamfer is None else round(1e3 * chamfer, 3)
+        record["kept"] = kept_data(result)
         if record["executed"] < settings.actions and not record["stall"]:
             record["stall"] = f"{record['executed']} of {settings.actions} actions executed ({record['attempts']} attempts)"
     return record
+
+
+def kept_data(result) -> dict:
+    """What an episode produced: executed actions, tactile points, whether it has a
+    reconstruction, and its pose estimates (of the two levels) that are numbers, not errors."""
+    from actor_drake.actions.types import Outcome
+
+    pose = result.pose or {}
+    estimates = sum(isinstance(pose.get(level), dict) and "error" not in pose[level]
+                    for level in ("instance", "category"))
+    return {"actions": sum(r.result.outcome != Outcome.REJECTED for r in result.records),
+            "tactile_points": int(len(result.tactile_points_W)),
+            "reconstruction": result.reconstruction_W is not None, "pose_estimates": int(estimates)}
+
+
+#: Classes of an episode's outcome, in the order they are reported; an episode is counted
+#: in every class it falls into, "clean" only in none of the others.
+FAILURE_CLASSES = ("refused", "no_action", "stall", "exception", "non_finite", "moved")
+
+
+def failure_classes(record: dict) -> list[str]:
+    """The failure classes of one episode record (empty: clean)."""
+    moved = (record["max_displacement_mm"] or 0.0) > 1e3 * MOVED_LIMIT_M
+    found = [name for name in FAILURE_CLASSES[:4] if record.get(name)]
+    return found + (["non_finite"] if record["non_finite"] else []) + (["moved"] if moved else [])
+
+
+def summary_line(records: list[dict], settings: SoakSettings) -> str:
+    """One line: episodes, failures by class, data kept."""
+    episodes = [r for r in records if "repeat_of" not in r]
+    classes = Counter(name for r in episodes for name in failure_classes(r))
+    clean = sum(not failure_classes(r) for r in episodes)
+    kept = Counter()
+    for r in episodes:
+        kept.update({key: int(value) for key, value in r.get("kept", {}).items()})
+    failures = ", ".join(f"{name.replace('_', '-')} {classes[name]}" for name in FAILURE_CLASSES)
+    return (f"soak: {len(episodes)} of {settings.episodes} episodes, {clean} clean; failures by class: {failures}; "
+            f"data kept: {kept['actions']} actions, {kept['tactile_points']} tactile points, "
+            f"{kept['reconstruction']} reconstructions, {kept['pose_estimates']} pose estimates")
 
 
 def _append(path: Path, record: dict) -> None:
@@ -239,11 +338,13 @@ def summarise(records: list[dict], settings: SoakSettings) -> list[str]:
     episodes = [r for r in records if "repeat_of" not in r]
     repeats = [r for r in records if "repeat_of" in r]
     first = {r["index"]: r for r in episodes}
-    same = [r for r in repeats if r["index"] in first and r["digest"] and r["digest"] == first[r["index"]]["digest"]]
+    same = [r for r in repeats if r["index"] in first and outcome_key(r) == outcome_key(first[r["index"]])]
     moved = [r for r in episodes if (r["max_displacement_mm"] or 0.0) > 1e3 * MOVED_LIMIT_M]
     rejected = Counter(reason_key(reason) for r in episodes for reason in r["rejected"])
     largest = max((r["max_displacement_mm"] or 0.0 for r in episodes), default=0.0)
     rows = [("episodes finished", f"{len(episodes)} of {settings.episodes}"),
+            ("refused before simulating", str(sum(bool(r.get("refused")) for r in episodes))),
+            ("no action executed", str(sum(bool(r.get("no_action")) for r in episodes))),
             ("exceptions", str(sum(bool(r["exception"]) for r in episodes))),
             ("stalls", str(sum(bool(r["stall"]) for r in episodes))),
             ("episodes with NaN/inf", str(sum(bool(r["non_finite"]) for r in episodes))),
@@ -256,16 +357,17 @@ def summarise(records: list[dict], settings: SoakSettings) -> list[str]:
                                       f"{max((r['wall_s'] for r in episodes), default=0):.1f} s max")
             if episodes else ("wall time per episode", "-")]
     width = max(len(name) for name, _ in rows)
-    lines = [f"soak: {settings.episodes} episodes x {settings.actions} actions, seed {settings.seed}, "
-             f"random test objects and strategies"]
+    lines = [summary_line(records, settings),
+             f"({settings.episodes} episodes x {settings.actions} actions, seed {settings.seed}, "
+             f"random test objects, strategies, settings and placements)"]
     lines += [f"  {name:<{width}}  {value}" for name, value in rows]
     if rejected:
         lines.append("rejected-action reasons (count):")
         lines += [f"  {count:4d}  {reason}" for reason, count in rejected.most_common()]
-    for kind in ("exception", "stall"):
-        listed = [r for r in episodes if r[kind]]
+    for kind in ("refused", "no_action", "exception", "stall"):
+        listed = [r for r in episodes if r.get(kind)]
         if listed:
-            lines.append(f"{kind}s:")
+            lines.append(f"{kind.replace('_', ' ')}:")
             lines += [f"  #{r['index']} {r['object']} {r['strategy']} seed {r['seed']}: {r[kind]}" for r in listed]
     for r in moved:
         lines.append(f"  moved: #{r['index']} {r['object']} {r['strategy']} seed {r['seed']}: "
@@ -323,11 +425,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 record["repeat_of"] = item["index"]
             _append(out, record)
             records.append(record)
-            flags = [name for name in ("exception", "stall") if record[name]] + \
-                (["NaN"] if record["non_finite"] else []) + \
-                (["moved"] if (record["max_displacement_mm"] or 0) > 1e3 * MOVED_LIMIT_M else [])
+            flags = failure_classes(record)
             print(f"[{len(records)}/{len(todo)}] {'repeat ' if repeat else ''}#{item['index']} {item['object']} "
-                  f"{item['strategy']} seed {item['seed']}: {record['executed']}/{record['attempts']} executed, "
+                  f"{item['strategy']} seed {item['seed']} ({item['reconstruction']} from action "
+                  f"{item['reconstruct_from_action']}, {item['pose_method']}): "
+                  f"{record['executed']}/{record['attempts']} executed, "
                   f"moved {record['max_displacement_mm']} mm, {record['wall_s']:.0f} s"
                   f"{'  ' + ', '.join(flags) if flags else ''}", flush=True)
     except KeyboardInterrupt:
