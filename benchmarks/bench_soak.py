@@ -1,6 +1,7 @@
 """Soak: many short seeded explore episodes on random test objects, strategies and settings
-(pose method, reconstruction method and its first action, the network's canonical aspect,
-the object's place and yaw on the table), looking for what a long sweep would trip over.
+(pose method, reconstruction method with its first action and fewest points, the network's
+canonical aspect, random patches with or without replacement, the object's place and yaw on
+the table), looking for what a long sweep would trip over.
 Reports the episodes by class (clean; refused before the simulation; no action executed;
 stalled; another exception; NaN found; object moved more than 5 mm), rejected actions and
 their reasons, the data the episodes kept (actions, tactile points, reconstructions, pose
@@ -77,6 +78,8 @@ def plan(settings: SoakSettings) -> list[dict]:
 
 #: Placement of the object: up to this far from the origin (well inside the arm's reach).
 PLACEMENT_RADIUS_M = 0.05
+#: Fewest tactile points before the reconstruction runs (the paper's 20; the network takes 10).
+N_MIN_POINTS = (10, 15, 20)
 
 
 def draw_settings(rng: np.random.Generator, actions: int) -> dict:
@@ -87,8 +90,9 @@ def draw_settings(rng: np.random.Generator, actions: int) -> dict:
     radius, angle = PLACEMENT_RADIUS_M * np.sqrt(rng.random()), 2.0 * np.pi * rng.random()
     return {"pose_method": POSE_METHODS[int(rng.integers(len(POSE_METHODS)))],
             "reconstruction": reconstruction,
-            # the network from the first few actions on, so that short episodes reconstruct too
+            # from the first few actions and points on, so that short episodes reconstruct too
             "reconstruct_from_action": int(rng.integers(1, actions + 1)),
+            "n_min_points": int(rng.choice(N_MIN_POINTS)),
             "canonical_aspect": bool(rng.integers(2)) if reconstruction == "actor" else None,
             "random_with_replacement": bool(rng.integers(2)),  # used by the random strategy only
             "position_m": [round(radius * np.cos(angle), 4), round(radius * np.sin(angle), 4), 0.0],
@@ -228,7 +232,7 @@ def run_one(item: dict, settings: SoakSettings) -> dict:
     config = explore_config(object=item["object"], strategy=item["strategy"], actions=settings.actions,
                             seed=item["seed"], html=False, pose_method=item["pose_method"],
                             reconstruction=item["reconstruction"],
-                            reconstruct_from_action=item["reconstruct_from_action"],
+                            reconstruct_from_action=item["reconstruct_from_action"], n_min_points=item["n_min_points"],
                             canonical_aspect=item["canonical_aspect"],
                             random_with_replacement=item["random_with_replacement"])
     watch = _ObjectWatch()
