@@ -46,6 +46,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from actor_drake.errors import ConfigError
     from actor_drake.files import check_output_dir
+    from actor_drake.interrupts import StopRequest
     from actor_drake.pipeline.config import explore_config, with_settings
     from actor_drake.pipeline.explore import format_record, format_summary, run_explore
 
@@ -66,8 +67,6 @@ def run(args) -> int:
                            weights=args.weights, random_with_replacement=args.random_with_replacement,
                            canonical_aspect=args.canonical_aspect, yaw_hypotheses=args.yaw_hypotheses,
                            html=False if args.no_html else None)
-    from actor_drake.interrupts import StopRequest
-
     try:
         # A signal only raises a flag, taken between the run loop's polls (never inside a
         # Drake call) or, in the last stages, once the results are written.

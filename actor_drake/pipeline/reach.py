@@ -18,7 +18,9 @@ from typing import Callable
 
 import numpy as np
 
+from actor_drake.actions.motion import MotionConfig
 from actor_drake.errors import ConfigError
+from actor_drake.planning.action_space import ActionSpaceConfig
 
 #: The base of the arm on the table (world frame, metres), for messages.
 _BASE_XY_M = (-0.40, 0.0)
@@ -37,8 +39,8 @@ class ReachCheck:
         height_tolerance_m: resolution of the highest reachable height in messages.
     """
 
-    lowest_tip_m: float = 0.01
-    pass_over_clearance_m: float = 0.021
+    lowest_tip_m: float = ActionSpaceConfig.min_tip_height_m
+    pass_over_clearance_m: float = MotionConfig.clearance_m + 1e-3
     yaws_rad: tuple[float, ...] = (0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4)
     height_tolerance_m: float = 0.005
 
