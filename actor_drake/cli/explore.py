@@ -50,6 +50,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from actor_drake.errors import ConfigError
     from actor_drake.files import check_output_dir
+    from actor_drake.interrupts import StopRequest
     from actor_drake.pipeline.config import explore_config, with_settings
     from actor_drake.pipeline.explore import format_record, format_summary, run_explore
 
@@ -71,8 +72,12 @@ def run(args) -> int:
                            canonical_aspect=args.canonical_aspect, yaw_hypotheses=args.yaw_hypotheses,
                            contact=args.contact, html=False if args.no_html else None)
     try:
-        result = run_explore(config, args.out, scenario=world,
-                             progress=lambda record: print(format_record(record, config.actions), flush=True))
+        # A signal only raises a flag, taken between the run loop's polls (never inside a
+        # Drake call) or, in the last stages, once the results are written.
+        with StopRequest() as stop:
+            result = run_explore(config, args.out, scenario=world,
+                                 progress=lambda record: print(format_record(record, config.actions), flush=True))
+        stop.check()
     except KeyboardInterrupt:
         import sys
 
