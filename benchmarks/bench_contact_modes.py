@@ -5,8 +5,8 @@ reference), replays that episode's action sequence in the quasi-static mode (an 
 of the quasi-static action stack: the same actions from the same poses), and runs the
 explore job again in the quasi-static mode (its own decisions: the speed). Per action it
 compares the outcome (contact / miss / rejected) and, where both touched, the tactile
-points (the median and the 95th percentile of each point's distance to the other mode's
-nearest point); per episode, the final reconstruction's Chamfer from each mode's cloud
+points (each point's distance to the other mode's nearest point, both ways; the table gives
+their median and 95th percentile over all the actions of a group); per episode, the final reconstruction's Chamfer from each mode's cloud
 (the network on each cloud, as the diagram's final reconstruction) and the wall times of
 the simulation stage and of the whole explore job.
 
@@ -78,7 +78,7 @@ def run_episode(out: Path, name: str, strategy: str, seed: int, actions: int) ->
     """One comparison (see the module docstring), as a JSON-ready dict."""
     from actor_drake.actions.episode import Episode, EpisodeConfig
     from actor_drake.metrics import chamfer
-    from actor_drake.metrics.agreement import cloud_agreement
+    from actor_drake.metrics.agreement import agreement_distances
     from actor_drake.pipeline.diagram import reconstruction_system_config
     from actor_drake.pipeline.explore import run_explore, scenario_for
     from actor_drake.reconstruction.system import reconstruct_cloud
@@ -97,8 +97,8 @@ def run_episode(out: Path, name: str, strategy: str, seed: int, actions: int) ->
                "sim_duration_s": [reference.sim_duration_s, other.sim_duration_s],
                "reason": [reference.reason, other.reason]}
         if len(reference.contact_points_W) and len(other.contact_points_W):
-            row["median_point_m"], row["p95_point_m"] = cloud_agreement(reference.contact_points_W,
-                                                                        other.contact_points_W)
+            distances = agreement_distances(reference.contact_points_W, other.contact_points_W)
+            row["point_distances_um"] = np.round(1e6 * distances).astype(int).tolist()
         rows.append(row)
         points.append(other.contact_points_W)
     cloud = np.concatenate(points) if points else np.zeros((0, 3))
@@ -127,16 +127,16 @@ def summarise(episodes: list[dict]) -> dict:
     def block(group: list[dict]) -> dict:
         rows = [row for e in group for row in e["rows"]]
         agree = [row["outcome"][0] == row["outcome"][1] for row in rows]
-        medians = [row["median_point_m"] for row in rows if "median_point_m" in row]
-        p95s = [row["p95_point_m"] for row in rows if "p95_point_m" in row]
+        # Every point of every action where both modes touched, both ways (agreement_distances).
+        distances = 1e-6 * np.array([d for row in rows for d in row.get("point_distances_um", [])])
         chamfers = [e["chamfer"] for e in group if None not in e["chamfer"]]
         difference = [abs(b - a) / a for a, b in chamfers]
         nbt = [e for e in group if e["strategy"] == "nbt"] or group
         return {"episodes": len(group), "actions": len(rows),
                 "outcome_agreement": float(np.mean(agree)) if agree else float("nan"),
                 "blocked_agreement": float(np.mean([r["blocked"][0] == r["blocked"][1] for r in rows])) if rows else float("nan"),
-                "median_point_m": float(np.median(medians)) if medians else float("nan"),
-                "p95_point_m": float(np.percentile(p95s, 95)) if p95s else float("nan"),
+                "median_point_m": float(np.median(distances)) if len(distances) else float("nan"),
+                "p95_point_m": float(np.percentile(distances, 95)) if len(distances) else float("nan"),
                 "chamfer_dynamic_m": float(np.mean([a for a, _ in chamfers])) if chamfers else float("nan"),
                 "chamfer_quasi_static_m": float(np.mean([b for _, b in chamfers])) if chamfers else float("nan"),
                 "chamfer_difference": float(np.mean(difference)) if difference else float("nan"),

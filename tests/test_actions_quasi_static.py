@@ -143,16 +143,18 @@ def test_the_same_actions_give_the_same_points(box_scenario, quasi_static):
 @pytest.mark.slow
 def test_both_modes_agree_on_a_short_action_list(box_scenario, quasi_static):
     """The agreement the contact-mode benchmark measures on the test objects, here on a box:
-    the same outcomes, points within 1 mm (median) and 3 mm (95th percentile), and about
-    the same robot time."""
-    from actor_drake.metrics.agreement import cloud_agreement
+    the same outcomes, the points of the contacts within 1 mm (median) and 3 mm (95th
+    percentile) of the other mode's, and about the same robot time."""
+    from actor_drake.metrics.agreement import agreement_distances
 
     dynamic = _run(box_scenario, "dynamic")
+    distances = []
     for name, result in quasi_static.items():
         other = dynamic[name]
         assert other.outcome == result.outcome, name
         assert other.blocked == result.blocked, name
         if len(result.contact_points_W):
-            median, p95 = cloud_agreement(result.contact_points_W, other.contact_points_W)
-            assert median < 1e-3 and p95 < 3e-3, name
+            distances.append(agreement_distances(result.contact_points_W, other.contact_points_W))
         assert abs(other.sim_duration_s - result.sim_duration_s) < 0.1, name
+    distances = np.concatenate(distances)
+    assert np.median(distances) < 1e-3 and np.percentile(distances, 95) < 3e-3

@@ -77,6 +77,12 @@ class EpisodeConfig:
     #: The quasi-static mode's search.
     quasi_static: QuasiStaticConfig = field(default_factory=QuasiStaticConfig)
 
+    @property
+    def run_poll_s(self) -> float:
+        """The run loop's advance: ``poll_s``, or the quasi-static mode's own (its object
+        never moves, so there is nothing to sample between results)."""
+        return self.quasi_static.poll_s if self.contact == "quasi_static" else self.poll_s
+
     def __post_init__(self):
         if self.contact not in CONTACT_MODES:
             raise ConfigError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {self.contact!r}")
@@ -161,7 +167,7 @@ class ActionStack:
 
     def run(self, simulator, *, done: Callable[[], bool] = lambda: False,
             progressed: Callable[[], bool] = lambda: False) -> RunEnd:
-        """The run loop: advance ``simulator`` by ``config.poll_s`` at a time (:meth:`advance`)
+        """The run loop: advance ``simulator`` by ``config.run_poll_s`` at a time (:meth:`advance`)
         until ``done()`` holds (checked before each advance), the Simulator's monitor ends the
         run, or ``config.action_timeout_s`` of robot time pass without progress.
         ``progressed()``, called after each advance, handles what is new and says whether
@@ -182,7 +188,7 @@ class ActionStack:
                     return RunEnd.DONE
                 if context.get_time() >= deadline:
                     return RunEnd.TIMED_OUT
-                terminated = self.advance(simulator, self.config.poll_s)
+                terminated = self.advance(simulator, self.config.run_poll_s)
                 if progressed():
                     deadline = context.get_time() + self.config.action_timeout_s
                 if terminated:

@@ -64,12 +64,14 @@ class QuasiStaticConfig:
     ik_time_step_s: float = 0.01
     #: Period of the executor's update in the diagram (its reaction to a new action).
     period_s: float = 0.01
+    #: The run loop's advance between its looks at the results (EpisodeConfig.run_poll_s).
+    poll_s: float = 0.1
     #: Spacing of the replay's frames on free motion.
     frame_period_s: float = 1.0 / 30.0
 
     def __post_init__(self):
         for name in ("scan_step_m", "tolerance_m", "point_stiffness_n_per_m", "ik_time_step_s", "period_s",
-                     "frame_period_s"):
+                     "poll_s", "frame_period_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"quasi_static.{name} must be a positive number, got {value!r}")
