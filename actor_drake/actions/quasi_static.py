@@ -325,7 +325,9 @@ class QuasiStaticSequencer:
                     return Stop(tau, readings[tau], min(tau + self._reaction_period_s, duration_s))
                 tau += period
             return None
-        slowest = min(speed_at(x) for x in np.linspace(after_s, duration_s, 16))
+        # The bisection ends when the slowest moving pad is bracketed to ``tolerance_m``.
+        slowest = min((v for v in (speed_at(x) for x in np.linspace(after_s, duration_s, 17)) if v > 0),
+                      default=self._motion.press_speed_m_per_s)
         tau = first_event(lambda x: holds(read(x)), after_s, duration_s,
                           lambda x: self._config.scan_step_m / max(speed_at(x), 1e-6),
                           self._config.tolerance_m / max(slowest, 1e-6))
@@ -513,7 +515,7 @@ class QuasiStaticSequencer:
             stop = self._find_stop(
                 timeline, Phase.CLOSING, t0, duration, lambda x: (q_arm, fingers_at(x)),
                 lambda r: bool(both_stop(r)) or any(held[i] is None and pad_stops(r.frame, i) for i in range(2)),
-                speed_at=lambda x: max(s.speed_at(x) for h, s in zip(held, schedules) if h is None),
+                speed_at=lambda x: max(schedule.speed_at(x) for h, schedule in zip(held, schedules) if h is None),
                 after_s=tau, on_samples=squeezing)
             if stop is None:
                 tau = duration
