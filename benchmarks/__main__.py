@@ -5,8 +5,9 @@ from pathlib import Path
 
 here = Path(__file__).parent
 available = sorted(m.name[len("bench_"):] for m in pkgutil.iter_modules([str(here)]) if m.name.startswith("bench_"))
-#: Run only when named: the soak takes about an hour at its defaults.
-ON_REQUEST = ("soak",)
+#: Run only when named: the soak takes about an hour at its defaults; the report writes
+#: docs/results.md and the README's summary from stored results.
+ON_REQUEST = ("report", "soak")
 arguments = sys.argv[1:]
 split = next((i for i, a in enumerate(arguments) if a.startswith("-")), len(arguments))
 names, options = arguments[:split], arguments[split:]

@@ -592,6 +592,11 @@ def main(argv: list[str] | None = None) -> dict:
                              + AB_CLOUDS.lstrip())
     add_test_time_options(parser)  # as explore and evaluate take them: every table, and --aspect-ab's turns
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
+    import sys
+
+    given = argv if argv is not None else (sys.argv[1:] if __name__ == "__main__" else [])
+    #: Recorded in --json's file: the report (benchmarks.bench_report) names it beside the figures.
+    command = " ".join(["python -m benchmarks.bench_reconstruction", *given])
     comparisons = (args.aspect_ab, args.weights_ab, args.snap_ab, args.spread_ab, args.category_ab)
     if sum(map(bool, comparisons)) > 1:
         parser.error("give one of --aspect-ab, --weights-ab, --snap-ab, --spread-ab, --category-ab")
@@ -662,7 +667,8 @@ def main(argv: list[str] | None = None) -> dict:
                 means["explored_pose"] = print_pose_table(pose_records)
         if args.json:
             with open(args.json, "w") as stream:
-                json.dump({"records": records, "pose_records": pose_records, "means": means}, stream, indent=1)
+                json.dump({"command": command, "records": records, "pose_records": pose_records, "means": means}, stream,
+                          indent=1)
         return {"ab": means}
     if args.latency:
         latency = inference_latency_s(args.weights)
@@ -696,7 +702,7 @@ def main(argv: list[str] | None = None) -> dict:
     result = {"groups": summary, "latency": latency, "training": training}
     if args.json:
         with open(args.json, "w") as stream:
-            json.dump({"records": records, "summary": result, "n_clouds": n_clouds, "exact_emd": exact_emd,
+            json.dump({"command": command, "records": records, "summary": result, "n_clouds": n_clouds, "exact_emd": exact_emd,
                        "targets": targets, "targets_method": shipped,
                        "canonical_aspect": canonical, "yaw_hypotheses": yaws or YAW_HYPOTHESES}, stream, indent=1)
     return result
