@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 OUT ?= out/demo
 
-.PHONY: setup setup-test run test bench clean
+.PHONY: setup setup-test run test test-fast bench clean
 
 setup:
 	bash scripts/setup.sh
@@ -19,6 +19,10 @@ run: setup
 # One pytest worker per core; a module's tests stay on one worker (they share its fixtures).
 test: setup-test
 	ACTOR_DRAKE_REQUIRE_BROWSER=1 $(PY) -m pytest -n auto --dist loadscope
+
+# The fast tier: everything that runs no full episode, no sweep and no multi-process training.
+test-fast: setup-test
+	$(PY) -m pytest -n auto --dist loadscope -m "not slow"
 
 bench: setup
 	$(PY) -m benchmarks

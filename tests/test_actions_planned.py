@@ -9,6 +9,8 @@ from actor_drake.actions.types import Outcome, TouchAction
 from actor_drake.planning.planner import PlannerConfig, make_planner
 from actor_drake.world.scenario import Scenario
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def bottle_scenario(tmp_path_factory):

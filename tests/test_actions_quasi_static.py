@@ -90,6 +90,7 @@ def quasi_static(box_scenario):
     return _run(box_scenario, "quasi_static")
 
 
+@pytest.mark.slow
 def test_a_touch_on_a_box_gives_points_on_the_face_it_meets(quasi_static):
     from actor_drake.actions.types import Outcome
 
@@ -109,6 +110,7 @@ def test_a_touch_on_a_box_gives_points_on_the_face_it_meets(quasi_static):
         assert result.ray_origins_W.shape == (9, 3) and result.ray_hit.any()
 
 
+@pytest.mark.slow
 def test_a_pinch_closes_on_both_faces(quasi_static):
     from actor_drake.actions.types import Outcome
 
@@ -121,6 +123,7 @@ def test_a_pinch_closes_on_both_faces(quasi_static):
     assert (x[side] > 0).any() and (x[side] < 0).any()
 
 
+@pytest.mark.slow
 def test_a_miss_is_a_miss_and_an_unreachable_pose_is_rejected(quasi_static):
     from actor_drake.actions.types import Outcome
 
@@ -132,6 +135,7 @@ def test_a_miss_is_a_miss_and_an_unreachable_pose_is_rejected(quasi_static):
     assert rejected.sim_duration_s == 0.0
 
 
+@pytest.mark.slow
 def test_the_same_actions_give_the_same_points(box_scenario, quasi_static):
     again = _run(box_scenario, "quasi_static")
     for name, result in quasi_static.items():

@@ -160,6 +160,7 @@ def test_negative_seeds_are_refused_everywhere(tmp_path, capsys):
     assert not run.exists() and not (tmp_path / "x.obj").exists()
 
 
+@pytest.mark.slow
 def test_a_large_cloud_is_voxel_subsampled_with_a_warning(tmp_path, tiny_weights):
     mesh = trimesh.creation.cylinder(radius=0.035, height=0.2, sections=48)
     write_ply(tmp_path / "scan.ply", sample_surface(mesh, 200_000, seed=0))

@@ -210,6 +210,7 @@ def test_reconstruction_rows_record_failures_instead_of_numbers():
 
 # --- tables -----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_reconstruction_table_compares_paired_clouds():
     results = [synthetic_result(name, seed=s) for name in ("can", "cup_1") for s in range(2)]
     rec = [row for result in results for row in reconstruction_rows(
@@ -289,6 +290,7 @@ def _small_config(**overrides):
     return EvaluationConfig(**values)
 
 
+@pytest.mark.slow
 def test_run_evaluation_and_report_write_every_file(tmp_path):
     lines = []
     evaluation = run_evaluation(_small_config(), progress=lines.append, episode_task=fake_episode_task)
@@ -323,6 +325,7 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     assert "| 900.0 (" in text  # the median episode wall time
 
 
+@pytest.mark.slow
 def test_run_evaluation_in_spawned_workers_matches_one_process():
     config = _small_config(seeds=1, strategies=("nbt",), pose_point_counts=(20,))
     serial = run_evaluation(config, progress=None, episode_task=fake_episode_task)
@@ -335,6 +338,7 @@ def test_run_evaluation_in_spawned_workers_matches_one_process():
         assert [r["adi_m"] for r in a.pose] == pytest.approx([r["adi_m"] for r in b.pose])
 
 
+@pytest.mark.slow
 def test_a_failed_episode_is_reported_not_fatal(monkeypatch):
     import actor_drake.pipeline.explore as explore
     from actor_drake.pipeline.evaluate import format_outcome
@@ -396,6 +400,7 @@ def test_cli_rejects_an_unknown_object_in_one_line(tmp_path, capsys):
     assert "teapot" in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_default_reconstructors_run_the_network_gpis_and_the_baselines(tmp_path):
     import torch
 
@@ -462,6 +467,7 @@ def test_final_table_counts_episodes_without_a_reconstruction_and_reads_csv_rows
 
 # --- F-scores beside Chamfer --------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_reconstruction_rows_and_table_carry_the_fscores():
     from actor_drake.metrics import fscore
 
@@ -539,6 +545,7 @@ def test_a_reanalysis_from_the_trace_measures_the_fscores_after_each_action(monk
     assert all(row["fscore_5mm"] is not None for row in outcome.reconstruction)
 
 
+@pytest.mark.slow
 def test_the_summary_shows_the_fscores_and_a_dash_for_rows_stored_before_them(tmp_path):
     from actor_drake.pipeline.evaluation_report import short_table
 
@@ -623,6 +630,7 @@ def _numbers(outcome):
     return episode, outcome.exploration, reconstruction, pose
 
 
+@pytest.mark.slow
 def test_finished_episodes_are_kept_and_a_rerun_reuses_them(tmp_path):
     config = _small_config(seeds=1)
     _CALLS.clear()
@@ -672,6 +680,7 @@ def test_finished_episodes_are_kept_and_a_rerun_reuses_them(tmp_path):
     assert len(_CALLS) == 4
 
 
+@pytest.mark.slow
 def test_a_crashed_task_is_reported_with_its_error_and_the_rest_go_on(tmp_path):
     config = _small_config(seeds=1, workers=2)
     lines = []

@@ -83,6 +83,7 @@ def test_diagram_command_draws_every_system(tmp_path, capsys):
         assert name in svg
 
 
+@pytest.mark.slow
 def test_explore_writes_every_output_and_sane_metrics(capsys, tmp_path):
     from actor_drake.pointcloud import read_ply
 
@@ -169,6 +170,7 @@ def test_a_repeated_random_action_is_executed_again_and_every_action_is_kept(cap
     assert [a["action"]["action_id"] for a in saved] == [1, 2, 3]
 
 
+@pytest.mark.slow
 def test_an_interrupted_explore_keeps_the_actions_it_finished(capsys, tmp_path, monkeypatch):
     from actor_drake.pipeline import explore
 
@@ -192,6 +194,7 @@ def test_an_interrupted_explore_keeps_the_actions_it_finished(capsys, tmp_path, 
         a["num_contact_points"] for a in json.loads((out / "actions.json").read_text())["actions"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
 def test_a_signal_inside_the_executors_output_gives_the_clean_interrupt(capsys, tmp_path, monkeypatch, signal_name):
     """Issue 47: Ctrl-C landing inside a Drake call ended in a TypeError traceback about one

@@ -103,6 +103,7 @@ def test_resolved_defaults_name_the_canonicalisation_only_where_the_network_runs
     assert resolved_defaults(gpis) == gpis  # GPIS has no such option
 
 
+@pytest.mark.slow
 def test_a_quasi_static_run_names_its_contact_mode_and_repeats_from_its_scenario(capsys, tmp_path):
     first, again = tmp_path / "first", tmp_path / "again"
     assert main(["explore", "--object", "can", "--strategy", "random", "--actions", "3", "--seed", "2",

@@ -72,6 +72,7 @@ def test_no_axis_is_stretched_more_than_the_cap():
     assert np.all(canonical.scale <= 4.0) and np.all(canonical.scale >= 0.25)
 
 
+@pytest.mark.slow
 def test_the_ranges_are_those_of_the_training_generator():
     assert measure_training_aspect_ranges() == TRAINING_ASPECT_RANGES
 
@@ -159,6 +160,7 @@ def test_the_ab_benchmark_counts_the_objects_lost_to_the_hull(capsys):
     assert means["families/base"]["canonical"]["chamfer"] == pytest.approx(0.0055)
 
 
+@pytest.mark.slow
 def test_the_weights_ab_runs_both_files_on_the_same_clouds(tmp_path):
     import torch
 

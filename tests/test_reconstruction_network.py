@@ -78,6 +78,7 @@ def test_chamfer_is_the_papers_form_times_alpha():
         chamfer_loss(ta, tb, method="exact")
 
 
+@pytest.mark.slow
 def test_small_network_overfits_one_shape():
     torch.manual_seed(0)
     rng = np.random.default_rng(0)

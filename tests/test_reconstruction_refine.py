@@ -199,6 +199,7 @@ def test_reconstruct_spreads_the_network_points_before_the_snap_by_default(tiny_
     assert not np.allclose(spread_evenly(network), network)
 
 
+@pytest.mark.slow
 def test_the_latency_benchmark_times_each_stage_of_a_reconstruction_alone():
     from benchmarks.bench_reconstruction import inference_latency_s
 

@@ -47,6 +47,7 @@ def _clouds(reach_floor_m: float):
         yield name, points @ X.T + offset, sparse @ X.T + offset
 
 
+@pytest.mark.slow
 def test_shipped_weights_beat_gpis_over_the_test_objects():
     """Clouds as the explore job gathers them (above the robot's lowest contacts): ACTOR's
     mean Chamfer over the nine objects is lower than GPIS's."""

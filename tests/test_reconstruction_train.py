@@ -44,6 +44,7 @@ def test_bn_momentum_is_one_minus_tf_decay_scheduled_over_2e5_steps():
     assert bn_momentum_at(10**7, config) == pytest.approx(0.01)
 
 
+@pytest.mark.slow
 def test_clouds_are_cached_and_split_by_instance(tmp_path):
     train_set, val_set = train_and_validation_clouds(TINY_DATA, primitive_factory, tmp_path)
     assert train_set.points.shape == (6, 256, 3) and val_set.points.shape == (2, 256, 3)
@@ -54,6 +55,7 @@ def test_clouds_are_cached_and_split_by_instance(tmp_path):
     np.testing.assert_array_equal(again.category, [0, 0, 0, 1, 1, 1])
 
 
+@pytest.mark.slow
 def test_tactile_inputs_leave_out_the_resting_face_and_inner_walls():
     import trimesh
 
@@ -191,6 +193,7 @@ def test_learning_rate_drops_by_the_factor_at_each_drop_step():
     assert TrainConfig.from_dict(config.to_dict()) == config
 
 
+@pytest.mark.slow
 def test_resumed_training_equals_uninterrupted_training(tmp_path):
     # The first part runs with a constant rate and is resumed with a schedule that drops it
     # from step 3: the resumed run must follow the new schedule, not the optimiser's saved rate.
@@ -223,6 +226,7 @@ def test_resumed_training_equals_uninterrupted_training(tmp_path):
     assert weights["metadata"]["recalibration_batches"] == checkpoint["config"]["recalibration_batches"] > 0
 
 
+@pytest.mark.slow
 def test_two_gloo_processes_end_with_identical_weights(tmp_path):
     env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(REPO))
     command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
@@ -259,6 +263,7 @@ def test_train_cli_rejects_bad_arguments(tmp_path, capsys, arguments, message):
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_mid_checkpoint_write_equals_uninterrupted_training(tmp_path):
     every_two_steps = replace(TINY, checkpoint_every_s=0.0)  # a checkpoint at every log step (2, 4, 6)
     (tmp_path / "config.json").write_text(json.dumps(every_two_steps.to_dict()))
@@ -313,6 +318,7 @@ def test_bad_checkpoints_and_paths_fail_before_the_dataset_is_built(tmp_path, ca
     assert not list(tmp_path.rglob("*.tmp"))
 
 
+@pytest.mark.slow
 def test_resume_without_a_checkpoint_says_so_and_export_to_a_folder_leaves_nothing(tmp_path, recwarn):
     from actor_drake.errors import InputWarning, PathError
 
@@ -426,6 +432,7 @@ def test_a_resumed_conditioned_run_equals_an_uninterrupted_one(tmp_path):
         assert torch.equal(a, b), name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
 def test_an_interrupted_run_checkpoints_the_step_it_finished_and_resumes_as_if_uninterrupted(
         tmp_path, monkeypatch, signal_name):
