@@ -1,8 +1,14 @@
 """The names a user chooses from, listed once: the CLI's choices, the configs' checks and
 the evaluation's tables all read them here."""
 
-#: Action selection: next-best-touch (ACTOR's information gain) and its two baselines.
+#: Action selection: next-best-touch (ACTOR's information gain) and its two baselines (the
+#: paper's comparison, and the evaluation's default).
 STRATEGIES = ("nbt", "uniform", "random")
+#: A policy trained on the touch environment (actor_drake.gym), from its saved weights.
+LEARNED_STRATEGY = "learned"
+#: Every strategy known by name; a user's own is named ``path/to/file.py:ClassName`` or
+#: ``module.name:ClassName`` (planning.strategy_plugins).
+BUILTIN_STRATEGIES = STRATEGIES + (LEARNED_STRATEGY,)
 #: Reconstruction in the explore pipeline: the network and its GPIS baseline.
 RECONSTRUCTION_METHODS = ("actor", "gpis")
 #: The evaluation's further reconstruction baselines: the input's convex hull, the input.

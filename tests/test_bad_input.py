@@ -135,7 +135,7 @@ def test_binary_ply_with_more_rows_than_its_header(tmp_path, capsys):
 
 @pytest.mark.parametrize("strategies, message", [
     ("uniform,random", "strategies must include nbt"),
-    ("nbt,greedy", "strategies must include nbt and be among nbt, uniform, random, got nbt, greedy"),
+    ("nbt,greedy", "unknown strategy 'greedy'; choose one of nbt, uniform, random, learned, or name your own class"),
     ("nbt,nbt", "strategies listed twice: nbt, nbt"),
     (",", "strategies must include nbt"),
 ])

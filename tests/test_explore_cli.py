@@ -29,7 +29,7 @@ def test_explore_rejects_bad_input_with_one_line(capsys, tmp_path):
     _one_line_error(capsys, ["explore", "--object", str(tmp_path / "missing.obj"), "--out", out],
                     "not found")
     _one_line_error(capsys, ["explore", "--object", "can", "--strategy", "greedy", "--out", out],
-                    "invalid choice: 'greedy'")
+                    "explore.planner.strategy: unknown strategy 'greedy'")
     _one_line_error(capsys, ["explore", "--object", "can", "--reconstruction", "gpis", "--yaw-hypotheses", "4",
                              "--out", out], "actor method only")
     _one_line_error(capsys, ["explore", "--object", "can", "--yaw-hypotheses", "0", "--out", out],

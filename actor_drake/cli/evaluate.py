@@ -27,7 +27,8 @@ def register(subparsers) -> None:
     parser.add_argument("--objects", type=_names, default=None, metavar="A,B,...",
                         help="test objects (default: all nine)")
     parser.add_argument("--strategies", type=_names, default=None, metavar="A,B,...",
-                        help="exploration strategies, nbt among them (default: nbt,uniform,random)")
+                        help="exploration strategies, nbt among them (default: nbt,uniform,random); also learned, "
+                             "and your own classes as path/to/file.py:ClassName or module.name:ClassName")
     parser.add_argument("--seeds", type=int, default=None, metavar="N",
                         help="episodes per object and strategy (default: 10)")
     parser.add_argument("--actions", type=int, default=None, metavar="N",

@@ -7,7 +7,7 @@ from actor_drake.cli._args import add_test_time_options, positive_int, seed
 
 
 def register(subparsers) -> None:
-    from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_METHODS, STRATEGIES, contact_mode
+    from actor_drake.names import BUILTIN_STRATEGIES, CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_METHODS, contact_mode
 
     parser = subparsers.add_parser(
         "explore", help="explore an object by touch, reconstruct it and estimate its pose",
@@ -23,8 +23,10 @@ def register(subparsers) -> None:
                              "pose and the explore settings) instead of --object; options given on "
                              "the command line override its settings")
     parser.add_argument("--category", default=None, help="category of a user mesh")
-    parser.add_argument("--strategy", choices=STRATEGIES, default=None,
-                        help="how the next action is chosen (default: nbt)")
+    parser.add_argument("--strategy", default=None, metavar="NAME_OR_CLASS",
+                        help=f"how the next action is chosen: {', '.join(BUILTIN_STRATEGIES)} (default: nbt), "
+                             "or your own class as path/to/file.py:ClassName or module.name:ClassName "
+                             "(see examples/strategies/)")
     parser.add_argument("--random-with-replacement", action="store_true", default=None,
                         help="the random strategy draws patches with replacement (default: each "
                              "patch once before any repeats)")

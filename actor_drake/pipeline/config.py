@@ -23,15 +23,16 @@ import math
 from dataclasses import dataclass, field, replace
 
 from actor_drake.errors import ConfigError
-from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_METHODS, STRATEGIES
+from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_METHODS
 
 
 @dataclass
 class PlannerSettings:
     """The NbtPlanner's choices (the rest of its settings: planning.planner.PlannerConfig)."""
 
-    #: Action selection (:data:`~actor_drake.names.STRATEGIES`): ``nbt`` (information
-    #: gain), ``uniform`` or ``random``.
+    #: Action selection: ``nbt`` (information gain), ``uniform``, ``random``, ``learned``
+    #: (:data:`~actor_drake.names.BUILTIN_STRATEGIES`), or a user's class named
+    #: ``path/to/file.py:ClassName`` or ``module.name:ClassName`` (planning.strategy_plugins).
     strategy: str = "nbt"
     #: The random baseline draws its patches with replacement (default: each patch once
     #: before any repeats; see planning.planner.PlannerConfig).
@@ -113,6 +114,15 @@ def _is_int(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
+def _check_strategy(spec, where: str) -> None:
+    from actor_drake.planning.strategy_plugins import check_strategy_spec
+
+    try:
+        check_strategy_spec(spec)  # a user's class is imported and checked now, not mid-episode
+    except ConfigError as error:
+        raise ConfigError(f"{where}: {error}") from None
+
+
 def validate_explore(config: ExploreConfig, where: str = "explore") -> ExploreConfig:
     """Raise :class:`ConfigError` naming the first invalid setting by its path (``where``
     is the tree's own name in messages); returns ``config``."""
@@ -123,8 +133,7 @@ def validate_explore(config: ExploreConfig, where: str = "explore") -> ExploreCo
     _check(config.contact in CONTACT_MODES,
            f"{where}.contact: unknown contact mode {config.contact!r}; choose one of {', '.join(CONTACT_MODES)}")
     p = config.planner
-    _check(p.strategy in STRATEGIES,
-           f"{where}.planner.strategy: unknown strategy {p.strategy!r}; choose one of {', '.join(STRATEGIES)}")
+    _check_strategy(p.strategy, f"{where}.planner.strategy")
     _check(p.grid_height_m is None or (math.isfinite(p.grid_height_m) and p.grid_height_m > 0),
            f"{where}.planner.grid_height_m must be a positive number of metres, got {p.grid_height_m!r}")
     r = config.reconstruction

@@ -139,9 +139,12 @@ class EvaluationConfig:
                               f"choose from {', '.join(TEST_OBJECTS)}")
         if len(set(self.objects)) != len(self.objects):
             raise ConfigError(f"objects listed twice: {', '.join(self.objects)}")
-        bad_strategies = [s for s in self.strategies if s not in STRATEGIES]
-        if bad_strategies or "nbt" not in self.strategies:
-            raise ConfigError(f"strategies must include nbt and be among {', '.join(STRATEGIES)}, "
+        from actor_drake.planning.strategy_plugins import check_strategy_spec
+
+        for strategy in self.strategies:  # a user's class is imported and checked before any episode
+            check_strategy_spec(strategy)
+        if "nbt" not in self.strategies:
+            raise ConfigError(f"strategies must include nbt (the comparisons are against it), "
                               f"got {', '.join(self.strategies)}")
         if len(set(self.strategies)) != len(self.strategies):
             raise ConfigError(f"strategies listed twice: {', '.join(self.strategies)}")

@@ -43,8 +43,21 @@ from actor_drake.pipeline.evaluation_tables import (
 METRIC_LABELS = {"chamfer": "Chamfer", "hausdorff": "Hausdorff", "emd": "EMD"}
 #: ``fscore_5mm`` -> ``F@5mm``.
 FSCORE_LABELS = {name: f"F@{name.removeprefix('fscore_')}" for name in FSCORE_NAMES}
-METHOD_LABELS = {"actor": "ACTOR", "gpis": "GPIS", "hull": "convex hull", "input": "input", "tiqf": "TIQF", "icp": "ICP", "sparse-icp": "Sparse ICP",
-                 "nbt": "NBT", "uniform": "uniform", "random": "random"}
+
+
+class _Labels(dict):
+    """Method names as the report prints them; a user's strategy by its class name
+    (planning.strategy_plugins.strategy_label)."""
+
+    def __missing__(self, name: str) -> str:
+        from actor_drake.planning.strategy_plugins import strategy_label
+
+        return strategy_label(name)
+
+
+METHOD_LABELS = _Labels({"actor": "ACTOR", "gpis": "GPIS", "hull": "convex hull", "input": "input", "tiqf": "TIQF",
+                         "icp": "ICP", "sparse-icp": "Sparse ICP", "nbt": "NBT", "uniform": "uniform",
+                         "random": "random", "learned": "learned"})
 
 
 def write_csv(path: Path, rows: list[dict], columns: list[str] | None = None) -> Path:

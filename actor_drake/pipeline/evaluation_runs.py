@@ -79,7 +79,10 @@ class EpisodeStore:
         self._default_settings = episode_settings(type(config)())
 
     def path(self, episode) -> Path:
-        return self.directory / f"{episode.planner.strategy}-{episode.object}-seed{episode.seed}.json"
+        from actor_drake.planning.strategy_plugins import strategy_label
+
+        # A plug-in's spec holds slashes and colons: its label names the file.
+        return self.directory / f"{strategy_label(episode.planner.strategy)}-{episode.object}-seed{episode.seed}.json"
 
     def trace_path(self, episode) -> Path:
         return self.path(episode).with_suffix(".trace.pickle")

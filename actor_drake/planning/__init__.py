@@ -18,12 +18,14 @@ from actor_drake.planning.nbt import (
     sample_touches,
 )
 from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGrid, OccupancyGridConfig, binary_entropy_bits, make_grid
+from actor_drake.names import STRATEGIES
 from actor_drake.planning.planner import (
-    STRATEGIES,
+    GridTrackingStrategy,
     NbtStrategy,
     Planner,
     PlannerConfig,
     RandomStrategy,
+    Strategy,
     UniformStrategy,
     make_planner,
 )
@@ -39,9 +41,9 @@ from actor_drake.planning.sensor_model import (
 from actor_drake.planning.voxel_world import VoxelWorld
 
 __all__ = [
-    "ActionSpaceConfig", "BoundingBox2D", "CandidateSet", "GridGeometry", "MEASUREMENT_MODELS", "NbtDecision",
+    "ActionSpaceConfig", "BoundingBox2D", "CandidateSet", "GridGeometry", "GridTrackingStrategy", "MEASUREMENT_MODELS", "NbtDecision",
     "NbtStrategy", "OccupancyGrid", "OccupancyGridConfig", "Patch", "Planner", "PlannerConfig",
-    "RandomStrategy", "STRATEGIES", "TaxelRays", "Traversal", "UniformStrategy", "VoxelWorld", "action_rays",
+    "RandomStrategy", "STRATEGIES", "Strategy", "TaxelRays", "Traversal", "UniformStrategy", "VoxelWorld", "action_rays",
     "binary_entropy_bits", "bounding_box_patches", "choose_next_best_touch", "expected_information_gain",
     "expected_information_gain_brute_force", "expected_measurement", "make_grid", "make_planner",
     "patch_action", "pinch_rays", "reach_probability", "sample_candidates", "sample_pinches",

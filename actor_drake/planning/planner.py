@@ -1,7 +1,12 @@
-"""Exploration strategies behind one interface: next-best-touch (ACTOR), uniform and random.
+"""Exploration strategies behind one protocol (:class:`Strategy`): next-best-touch (ACTOR),
+uniform, random, a learned policy (:mod:`.learned`) and a user's own class
+(:mod:`.strategy_plugins`).
 
-Every strategy keeps the occupancy grid up to date from the results it is given (so the grid
-and its entropy can be shown and compared for all three), but only NBT chooses by it.
+Every built-in strategy keeps the occupancy grid up to date from the results it is given (so
+the grid and its entropy can be shown and compared for all of them), but only NBT chooses by
+it. A user's strategy may keep its own grid (subclass :class:`GridTrackingStrategy`); if it
+does not, :func:`make_planner` keeps one beside it, which the diagram shows and the pose
+estimators use.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import numpy as np
 
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
-from actor_drake.names import STRATEGIES
+from actor_drake.names import BUILTIN_STRATEGIES, LEARNED_STRATEGY
 from actor_drake.planning.action_space import ActionSpaceConfig
 from actor_drake.planning.baselines import bounding_box_patches, patch_action
 from actor_drake.planning.nbt import MEASUREMENT_MODELS, NbtDecision, choose_next_best_touch, sample_touches
@@ -95,8 +100,9 @@ class PlannerConfig(SharedOnCopy):
     blocking_edges: bool = False
 
     def __post_init__(self):
-        if self.strategy not in STRATEGIES:
-            raise ConfigError(f"unknown planner strategy {self.strategy!r}; choose one of {', '.join(STRATEGIES)}")
+        from actor_drake.planning.strategy_plugins import check_strategy_spec
+
+        check_strategy_spec(self.strategy)  # a built-in name, or a user's class that loads
         if not (isinstance(self.n_nbt, (int, np.integer)) and self.n_nbt >= 2):
             raise ConfigError(f"n_nbt must be an integer of at least 2 (a touch and a pinch), got {self.n_nbt!r}")
         if not (isinstance(self.n_init_points, (int, np.integer)) and self.n_init_points >= 0):
@@ -135,19 +141,41 @@ class PlannerConfig(SharedOnCopy):
         return cls(**data)
 
 
-class Planner(Protocol):
-    """What the NbtPlanner system (and any other driver) needs from a strategy."""
+class Strategy(Protocol):
+    """The strategy protocol: what a user's own strategy class implements (NBT, uniform,
+    random and the learned policy implement it too).
 
-    grid: OccupancyGrid
-    num_tactile_points: int
+    - ``__init__(self, config: PlannerConfig, bbox: BoundingBox2D)``: built once per episode
+      from the planner's settings (grid height, action space, seed...) and the object's 2D
+      bounding box in W (known a priori, as in the paper).
+    - ``next_action(self, rng: numpy.random.Generator) -> TouchAction | PinchAction``: the
+      next action, in W (the helpers of :mod:`.action_space`, :mod:`.nbt` and
+      :mod:`.baselines` make actions the robot can run). ``rng`` is the planner's seeded
+      generator: draw from it, not from a generator of your own, so an episode repeats.
+    - ``update(self, result: ActionResult) -> None``: told what each action found, in order
+      (rejected actions too), before the next ``next_action``.
+
+    The planner copies its state (with the strategy) at each update, so a strategy must be
+    deep-copyable; a strategy that also has ``grid`` (an OccupancyGrid) and
+    ``num_tactile_points`` is shown as it is, else the planner keeps those beside it.
+    """
 
     def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction: ...
 
     def update(self, result: ActionResult) -> None: ...
 
 
-class _GridTrackingPlanner:
-    """Shared bookkeeping: the occupancy grid and the tactile points found so far."""
+class Planner(Strategy, Protocol):
+    """What the NbtPlanner system (and any other driver) needs: a strategy with its
+    occupancy grid and the number of tactile points found so far."""
+
+    grid: OccupancyGrid
+    num_tactile_points: int
+
+
+class GridTrackingStrategy:
+    """Shared bookkeeping: the occupancy grid and the tactile points found so far. Subclass
+    it (and call ``super().update(result)``) to choose by the grid, as NBT does."""
 
     def __init__(self, config: PlannerConfig, bbox):
         self.config = config
@@ -189,7 +217,7 @@ class _RandomPatches:
         return patch_action(self.patches[index], self.bbox, self.config.grid_height_m, self.config.action_space)
 
 
-class NbtStrategy(_GridTrackingPlanner):
+class NbtStrategy(GridTrackingStrategy):
     """ACTOR's next-best-touch: random actions (``init_actions``) until ``n_init_points``
     tactile points exist, then the argmax of the expected information gain over ``n_nbt``
     sampled candidates."""
@@ -217,7 +245,7 @@ class NbtStrategy(_GridTrackingPlanner):
         return self.last_decision.action
 
 
-class UniformStrategy(_GridTrackingPlanner):
+class UniformStrategy(GridTrackingStrategy):
     """The uniform baseline: every 3 cm patch of the box in a fixed order (then again)."""
 
     def __init__(self, config: PlannerConfig, bbox):
@@ -232,7 +260,7 @@ class UniformStrategy(_GridTrackingPlanner):
         return patch_action(patch, self.bbox, self.config.grid_height_m, self.config.action_space)
 
 
-class RandomStrategy(_GridTrackingPlanner):
+class RandomStrategy(GridTrackingStrategy):
     """The random baseline: the box's patches in a random order, each once before any is
     repeated (a fresh order per round); or, with ``random_with_replacement``, a uniformly
     random patch each time."""
@@ -248,6 +276,63 @@ class RandomStrategy(_GridTrackingPlanner):
 _STRATEGY_CLASSES = {"nbt": NbtStrategy, "uniform": UniformStrategy, "random": RandomStrategy}
 
 
+class CheckedStrategy:
+    """A user's strategy held to the protocol while it runs: its actions must be a
+    TouchAction or PinchAction (else a ConfigError naming the strategy), and the grid and
+    tactile points are kept beside it where it keeps none."""
+
+    def __init__(self, strategy, config: PlannerConfig, bbox, *, spec: str):
+        self.strategy = strategy
+        self.spec = spec
+        self._own_grid = hasattr(strategy, "grid") and hasattr(strategy, "num_tactile_points")
+        self._tracker = None if self._own_grid else GridTrackingStrategy(config, bbox)
+
+    @property
+    def grid(self) -> OccupancyGrid:
+        return self.strategy.grid if self._own_grid else self._tracker.grid
+
+    @property
+    def num_tactile_points(self) -> int:
+        return int(self.strategy.num_tactile_points if self._own_grid else self._tracker.num_tactile_points)
+
+    def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction:
+        action = self.strategy.next_action(rng)
+        if not isinstance(action, (TouchAction, PinchAction)):
+            raise ConfigError(f"strategy {self.spec!r} breaks the strategy protocol: next_action returned "
+                              f"{type(action).__name__}, not a TouchAction or PinchAction")
+        return action
+
+    def update(self, result: ActionResult) -> None:
+        if self._tracker is not None:
+            self._tracker.update(result)
+        self.strategy.update(result)
+
+
+def strategy_class(spec: str) -> type:
+    """The class of a strategy spec: a built-in's, the learned policy's, or a user's."""
+    if spec in _STRATEGY_CLASSES:
+        return _STRATEGY_CLASSES[spec]
+    if spec == LEARNED_STRATEGY:
+        from actor_drake.planning.learned import LearnedStrategy
+
+        return LearnedStrategy
+    from actor_drake.planning.strategy_plugins import load_strategy_class
+
+    return load_strategy_class(spec)
+
+
 def make_planner(config: PlannerConfig, bbox) -> Planner:
-    """The strategy ``config.strategy`` over ``bbox`` (a BoundingBox2D or ``[[xmin, ymin], [xmax, ymax]]``)."""
-    return _STRATEGY_CLASSES[config.strategy](config, bbox)
+    """The strategy ``config.strategy`` over ``bbox`` (a BoundingBox2D or ``[[xmin, ymin], [xmax, ymax]]``);
+    a user's class is built as ``Class(config, bbox)`` and held to the protocol (:class:`CheckedStrategy`)."""
+    bbox = BoundingBox2D.coerce(bbox)
+    cls = strategy_class(config.strategy)
+    if config.strategy in BUILTIN_STRATEGIES:
+        return cls(config, bbox)
+    try:
+        strategy = cls(config, bbox)
+    except ConfigError:
+        raise
+    except Exception as error:  # the user's constructor: one line naming it
+        raise ConfigError(f"strategy {config.strategy!r} failed to start: {type(error).__name__}: "
+                          f"{str(error).splitlines()[0] if str(error) else ''}") from error
+    return CheckedStrategy(strategy, config, bbox, spec=config.strategy)
