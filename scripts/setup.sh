@@ -3,7 +3,9 @@
 # environment in .venv and the package with its pinned dependencies. Safe to re-run.
 #   scripts/setup.sh          what running the package needs
 #   scripts/setup.sh --test   and what the test suite needs: the [test] extra (pytest,
-#                             Playwright) and Debian's chromium for the replay's browser test
+#                             Playwright) and Debian's chromium for the replay's browser test,
+#                             [ray], and [gym] and [learn] (the touch environment, its
+#                             learned baseline)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FOR_TESTS=0
@@ -32,7 +34,7 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 PIP="$VENV/bin/python -m pip"
 extras=""
-[ "$FOR_TESTS" = 1 ] && extras="[test,ray]"
+[ "$FOR_TESTS" = 1 ] && extras="[test,ray,gym,learn]"
 stamp="$VENV/.actor-drake-installed${extras:+-test}"
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   # Pin torch first: an unpinned torch would pull a multi-GB CUDA build.

@@ -91,6 +91,15 @@ OUTPUT_PORTS = ("tactile_points", "tactile_normals", "action_results", "num_acti
                 "model_points_O", "instance_pose_estimate", "body_poses")
 
 
+def fitted_to_box(planner_config: PlannerConfig, *, box_height_m: float,
+                  grid_margin_above_m: float = GRID_MARGIN_ABOVE_M) -> PlannerConfig:
+    """``planner_config`` with its grid ending ``grid_margin_above_m`` above an object box
+    ``box_height_m`` tall, and its action space told the box's height (the explore job's
+    planner; the touch environment's too)."""
+    return replace(planner_config, grid_height_m=round(float(box_height_m) + grid_margin_above_m, 3),
+                   action_space=replace(planner_config.action_space, box_height_m=float(box_height_m)))
+
+
 @dataclass
 class ActorDiagram:
     """The built diagram and its parts. Results are read from ``diagram``'s exported output
@@ -130,9 +139,8 @@ def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
     builder.AddSystem(stack.diagram)
     bounds = object_bounds_W(stack.world)
     if grid_margin_above_m is not None:
-        planner_config = replace(planner_config,
-                                 grid_height_m=round(float(bounds.upper[2]) + grid_margin_above_m, 3),
-                                 action_space=replace(planner_config.action_space, box_height_m=float(bounds.upper[2])))
+        planner_config = fitted_to_box(planner_config, box_height_m=float(bounds.upper[2]),
+                                       grid_margin_above_m=grid_margin_above_m)
     if instance_estimator_config is None:
         instance_estimator_config = EstimatorConfig(method=estimator_config.method, estimate_scale=False,
                                                     initialization=GlobalInitConfig(),
