@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 from actor_drake.errors import ConfigError
-from actor_drake.names import BUILTIN_STRATEGIES
+from actor_drake.names import BUILTIN_STRATEGIES, LEARNED_STRATEGY
 
 #: The methods a strategy class must define (the protocol's calls).
 PROTOCOL_METHODS = ("next_action", "update")
@@ -139,6 +139,11 @@ def check_strategy_spec(spec) -> str:
     """``spec`` if it is a built-in name or loads as a plug-in; else a ConfigError."""
     if not isinstance(spec, str) or not spec:
         raise ConfigError(f"a strategy must be a name or path/to/file.py:ClassName, got {spec!r}")
+    if spec == LEARNED_STRATEGY:  # its policy file must be there (none is shipped yet)
+        from actor_drake.planning.learned import check_policy_available
+
+        check_policy_available()
+        return spec
     if spec in BUILTIN_STRATEGIES:
         return spec
     if not is_plugin_spec(spec):
