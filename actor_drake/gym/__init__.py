@@ -4,6 +4,8 @@ strategy, or learn one.
 ``import actor_drake.gym`` registers ``actor_drake/TouchReconstruction-v0``::
 
     import gymnasium, actor_drake.gym
+    from actor_drake.gym.prediction import actor_prediction
+
     env = gymnasium.make("actor_drake/TouchReconstruction-v0", object="bottle_1", max_actions=20)
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(
