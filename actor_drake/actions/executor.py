@@ -22,6 +22,9 @@ Ports (all declared in the constructor):
 - output ``status`` (abstract :class:`ExecutorStatus`): phase, action, and the
   :class:`ActionResult` once done.
 - output ``action_result`` (abstract): the latest finished ActionResult, or None.
+- output ``commanded_motion`` (abstract :class:`~actor_drake.actions.sequencer.CommandedMotion`):
+  the phase with its planned arm path and finger ramps, for the free-space shortcut
+  (actions.free_space), which looks ahead along them.
 
 Sequence (:class:`Phase`): ``transit`` (collision-free, see
 :func:`~actor_drake.actions.motion.plan_transit`; the fingers close for a touch and
@@ -61,8 +64,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from actor_drake.actions.arm_kinematics import ArmKinematics, to_rigid_transform
 from actor_drake.actions.motion import Aabb, CartesianPath, GripperEnvelope, GripperPose, MotionConfig
-from actor_drake.actions.sequencer import (ActionSequencer, ExecutorConfig, ExecutorInputs, ExecutorState,
-                                           ExecutorStatus, FingerRamp, Phase)
+from actor_drake.actions.sequencer import (ActionSequencer, CommandedMotion, ExecutorConfig, ExecutorInputs,
+                                           ExecutorState, ExecutorStatus, FingerRamp, Phase)
 
 
 class ActionExecutor(LeafSystem):
@@ -92,6 +95,8 @@ class ActionExecutor(LeafSystem):
                                        self._calc_status, prerequisites_of_calc=state_ticket)
         self.DeclareAbstractOutputPort("action_result", lambda: AbstractValue.Make(None),
                                        self._calc_result, prerequisites_of_calc=state_ticket)
+        self.DeclareAbstractOutputPort("commanded_motion", lambda: AbstractValue.Make(placeholder.commanded_motion()),
+                                       self._calc_commanded_motion, prerequisites_of_calc=state_ticket)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(settings.period_s, 0.0, self._update)
 
@@ -150,5 +155,8 @@ class ActionExecutor(LeafSystem):
     def _calc_result(self, context, output):
         output.set_value(self.get_state(context).result)
 
+    def _calc_commanded_motion(self, context, output):
+        output.set_value(self.get_state(context).commanded_motion())
 
-__all__ = ["ActionExecutor", "ExecutorConfig", "ExecutorState", "ExecutorStatus", "Phase"]
+
+__all__ = ["ActionExecutor", "CommandedMotion", "ExecutorConfig", "ExecutorState", "ExecutorStatus", "Phase"]

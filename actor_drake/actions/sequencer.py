@@ -130,6 +130,26 @@ class ExecutorStatus:
 
 
 @dataclass(frozen=True)
+class CommandedMotion:
+    """What the executor commands from now on, for a system that looks ahead along it
+    (the free-space shortcut, actions.free_space): the current phase and its planned
+    arm path and finger ramps. The executor's ``commanded_motion`` output."""
+
+    phase: Phase
+    #: ``action_id`` of the action started last (None: none yet).
+    action_id: int | None
+    #: Whether the action passed its plan (a transit or retreat then follows ``motion``).
+    planned: bool
+    #: The gripper's commanded path (it holds its last pose after its end).
+    motion: CartesianPath
+    fingers: tuple[FingerRamp, FingerRamp]
+    #: When a timed phase (settle) ends.
+    phase_end_s: float
+    #: Per finger, the closing segments ``(q_m, speed_m_per_s)`` still to come after its ramp.
+    closing_plan: tuple
+
+
+@dataclass(frozen=True)
 class Recording:
     """What an action has seen so far (taxel centres in W, keyed by pad)."""
 
@@ -179,6 +199,10 @@ class ExecutorState(SharedOnCopy):
 
     def status(self) -> ExecutorStatus:
         return ExecutorStatus(self.phase, self.action, self.result if self.phase == Phase.DONE else None)
+
+    def commanded_motion(self) -> CommandedMotion:
+        return CommandedMotion(self.phase, self.action_id, self.plan is not None, self.motion, self.fingers,
+                               self.phase_end_s, self.closing_plan)
 
 
 @dataclass(frozen=True)
