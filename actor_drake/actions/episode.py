@@ -7,19 +7,20 @@ sensor's) and ``body_poses`` (the plant's). :class:`Episode` simulates it alone,
 action at a time; the ACTOR diagram (:mod:`actor_drake.pipeline.diagram`) puts it beside
 the planner. Both run it through one loop, :meth:`ActionStack.run`::
 
-    action ──> ActionExecutor ── X_WG_desired ──> DifferentialInverseKinematicsIntegrator
-                 ▲  ▲  ▲   │                              │ joint_positions
-                 │  │  │   └ gripper_desired_state ┐      ▼
-                 │  │  │                           │  StateInterpolatorWithDiscreteDerivative
-                 │  │  │                           ▼      │ desired [q, v]
+    action ──> ActionExecutor ── X_WG_desired ──> ArmCommand (differential IK to joint
+                 ▲  ▲  ▲   │                         │  positions, their discrete derivative)
+                 │  │  │   └ gripper_desired_state ┐ │ desired_state [q, v]
+                 │  │  │                           ▼ ▼
                  │  │  └──── arm_state ───── MultibodyPlant (UR5 + 2F-140 + table + object)
                  │  └─────── gripper_state ──────┘  │ contact results, body poses
                  ├──── tactile_frame ── TactileSensor
                  └──── unsensed_force ── GripperContactMonitor (finger links, pad rims)
 
-The per-step motion (differential IK on a control plant of the arm, the interpolator,
-the in-plant PD) is all C++; the executor's update (every ``ExecutorConfig.period_s``,
-2 ms) and the sensor's 100 Hz update are the only Python on the step.
+The free-space shortcut (actions.free_space) reads the executor's ``commanded_motion`` and
+the ArmCommand's ``command_state`` outputs. The plant's step and its in-plant PD are C++;
+the executor's update (every ``ExecutorConfig.period_s``, 2 ms), the ArmCommand's (every
+``EpisodeConfig.arm_command_period_s``, 4 ms; the solve itself is C++) and the sensor's
+100 Hz update are the Python on the step.
 """
 
 from __future__ import annotations
@@ -42,11 +43,11 @@ from actor_drake.names import CONTACT_MODES
 from actor_drake.tactile.layout import DEFAULT_GRIPPER
 
 if TYPE_CHECKING:  # imported where the stack is built, to keep this module light
-    from pydrake.multibody.inverse_kinematics import DifferentialInverseKinematicsIntegrator
     from pydrake.systems.framework import Diagram
-    from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
 
+    from actor_drake.actions.arm_command import ArmCommand
     from actor_drake.actions.arm_kinematics import ArmKinematics
+    from actor_drake.actions.contact_guard import GripperContactMonitor
     from actor_drake.actions.executor import ActionExecutor
     from actor_drake.world.builder import World
 
@@ -136,9 +137,10 @@ class ActionStack:
     world: World
     #: The ActionExecutor (dynamic) or the QuasiStaticExecutor.
     executor: ActionExecutor
-    #: The arm's command chain; None in the quasi-static stack, which has no plant to drive.
-    diff_ik: DifferentialInverseKinematicsIntegrator | None
-    interpolator: StateInterpolatorWithDiscreteDerivative | None
+    #: The arm's command chain and the contact monitor of the gripper's unsensed parts; None
+    #: in the quasi-static stack, which has no plant to drive.
+    arm_command: ArmCommand | None
+    contact_monitor: GripperContactMonitor | None
     obstacle: Aabb
     envelope: GripperEnvelope
     kinematics: ArmKinematics
@@ -149,12 +151,10 @@ class ActionStack:
         ``Simulator.Initialize``)."""
         from actor_drake.world.ur5 import UR5_HOME_Q
 
-        if self.diff_ik is None:
+        if self.arm_command is None:
             return
-        q0 = np.asarray(UR5_HOME_Q, dtype=float)
-        self.diff_ik.SetPositions(self.diff_ik.GetMyMutableContextFromRoot(root_context), q0)
-        self.interpolator.set_initial_position(
-            self.interpolator.GetMyMutableContextFromRoot(root_context), q0)
+        self.arm_command.set_initial_position(self.arm_command.GetMyMutableContextFromRoot(root_context),
+                                              np.asarray(UR5_HOME_Q, dtype=float))
 
     def advance(self, simulator, duration_s: float) -> bool:
         """Advance ``simulator`` (of a diagram holding this stack) by ``duration_s`` of robot
@@ -197,12 +197,11 @@ class ActionStack:
 
 def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, meshcat=None) -> ActionStack:
     """The action stack of ``scenario`` (a copy of it is changed: the UR5 at home, the
-    gripper open for a touch) as one Diagram: the world, the differential-IK chain, the
+    gripper open for a touch) as one Diagram: the world, the arm's command chain, the
     ActionExecutor and its contact monitor, wired, with the ports of the module docstring."""
-    from pydrake.multibody.inverse_kinematics import DifferentialInverseKinematicsIntegrator
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
 
+    from actor_drake.actions.arm_command import ArmCommand
     from actor_drake.actions.arm_kinematics import ArmKinematics, diff_ik_parameters
     from actor_drake.actions.contact_guard import GripperContactMonitor, hydroelastic_ids, unsensed_geometry_ids
     from actor_drake.actions.executor import ActionExecutor
@@ -228,18 +227,15 @@ def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, mes
     kinematics = ArmKinematics(config=config.motion)
     dt = config.arm_command_period_s
 
-    diff_ik = builder.AddSystem(DifferentialInverseKinematicsIntegrator(
-        kinematics.plant, kinematics.frame_G, dt, diff_ik_parameters(kinematics.plant, dt, config.motion)))
-    diff_ik.set_name("differential_ik")
-    interpolator = builder.AddSystem(StateInterpolatorWithDiscreteDerivative(6, dt, True))
-    interpolator.set_name("joint_interpolator")
+    arm_command = builder.AddSystem(ArmCommand(kinematics, dt, diff_ik_parameters(kinematics.plant, dt,
+                                                                                  config.motion)))
+    arm_command.set_name("arm_command")
     executor = builder.AddSystem(ActionExecutor(obstacle, envelope, kinematics, config.motion,
                                                 settings=config.executor))
     executor.set_name("action_executor")
     plant = world.plant
-    builder.Connect(executor.GetOutputPort("X_WG_desired"), diff_ik.GetInputPort("X_AE_desired"))
-    builder.Connect(diff_ik.GetOutputPort("joint_positions"), interpolator.get_input_port())
-    builder.Connect(interpolator.get_output_port(), world.robot_desired_state_port())
+    builder.Connect(executor.GetOutputPort("X_WG_desired"), arm_command.GetInputPort("X_WG_desired"))
+    builder.Connect(arm_command.GetOutputPort("desired_state"), world.robot_desired_state_port())
     builder.Connect(executor.GetOutputPort("gripper_desired_state"), world.gripper_desired_state_port())
     builder.Connect(world.sensor.GetOutputPort("tactile_frame"), executor.GetInputPort("tactile_frame"))
     builder.Connect(plant.get_state_output_port(world.robot), executor.GetInputPort("arm_state"))
@@ -258,9 +254,9 @@ def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, mes
         builder.ExportOutput(port, name)
     diagram = builder.Build()
     diagram.set_name("action_stack")
-    stack = ActionStack(diagram, config, world, executor, diff_ik, interpolator, obstacle, envelope, kinematics)
+    stack = ActionStack(diagram, config, world, executor, arm_command, monitor, obstacle, envelope, kinematics)
     if config.free_space.enabled:
-        stack.free_space = FreeSpaceShortcut(stack, dt, config.free_space)
+        stack.free_space = FreeSpaceShortcut(stack, config.free_space)
     return stack
 
 
@@ -287,7 +283,7 @@ class Episode:
         self.stack.initialize(context)
         self.simulator.Initialize()
         # The quasi-static stack's plant is its probe's, outside the diagram (the object stays put).
-        self.plant_context = (self.world.plant.GetMyContextFromRoot(context) if self.stack.diff_ik is not None
+        self.plant_context = (self.world.plant.GetMyContextFromRoot(context) if self.stack.arm_command is not None
                               else self.executor.probe.plant_context)
         self._num_actions = 0
         self._X_WO_start = self.world.X_WO(self.plant_context)

@@ -9,18 +9,27 @@ calls :meth:`FreeSpaceShortcut.advance`). Before each advance, while a transit o
 retreat runs, it
 
 1. replays the arm's command chain ahead of time, exactly as the Simulator would run it:
-   the differential-IK integrator (in its own context, fed the executor's commanded pose
-   at each of its ticks; it does not read the plant) and the joint interpolator's discrete
-   derivative;
+   from the chain's ``command_state`` output, :meth:`ArmCommand.step
+   <actor_drake.actions.arm_command.ArmCommand.step>` (differential IK and the discrete
+   derivative; it does not read the plant) at each of its ticks, fed the pose that the
+   executor's ``commanded_motion`` output plans for then;
 2. checks every few ticks that the commanded robot would be free there: every robot
    collision geometry (arm links, gripper, pads) at least ``margin_m`` from the object's
    geometry (Drake's signed distance at the object's current pose), none penetrating the
    table or another robot part, and the differential IK on the commanded line;
-3. jumps to the last free tick: the command chain's states as replayed, the arm at its
+3. jumps to the last free tick (:meth:`FreeSpaceShortcut._jump`): the command chain set to
+   its state as replayed (through :meth:`ArmCommand.set_command_state
+   <actor_drake.actions.arm_command.ArmCommand.set_command_state>`), the arm at its
    commanded joint state, the fingers on their ramps and the time forward, so the recorded
    robot time is the real robot's. A transit keeps its last ``transit_tail_s`` on the full
    physics, so that the guarded line starts from the arm's own dynamics (with less, a
    touch's points already differ by a taxel now and then).
+
+The shortcut reads the executor and the command chain only through their outputs, and
+changes no system's state but the world's, between two Simulator advances (Drake's
+Simulator has its context changed there, then re-initialised): the plant's positions,
+velocities and applied-force input through the plant's own API, a transient collision
+filter through the scene graph's, and the clock; the command chain sets its own state.
 
 Then it advances, holding the object still while every robot geometry stays farther from
 it than ``rest_margin_m`` plus what the robot can travel meanwhile (shorter advances as the
@@ -99,17 +108,12 @@ class FreeSpaceShortcut:
     """See the module docstring. ``stack`` is the :class:`~actor_drake.actions.episode.ActionStack`;
     advance the Simulator with :meth:`advance`."""
 
-    def __init__(self, stack, arm_command_period_s: float, config: FreeSpaceConfig = FreeSpaceConfig()):
-        from pydrake.systems.primitives import DiscreteDerivative
-
+    def __init__(self, stack, config: FreeSpaceConfig = FreeSpaceConfig()):
         self._stack = stack
         self._config = config
-        self._period_s = arm_command_period_s
-        world = stack.world
-        self._plant = world.plant
-        self._derivative = next(s for s in stack.interpolator.GetSystems() if isinstance(s, DiscreteDerivative))
-        self._dik_context = stack.diff_ik.CreateDefaultContext()
-        self._dik_input = stack.diff_ik.GetInputPort("X_AE_desired")
+        self._arm = stack.arm_command
+        self._period_s = self._arm.period_s
+        self._plant = stack.world.plant
         self._scratch = None  # root contexts for the collision checks, made on first use
         #: (action_id, phase) -> time before which no skip is tried again.
         self._retry_after: dict = {}
@@ -226,8 +230,8 @@ class FreeSpaceShortcut:
         executor may start another motion in between (a phase ends)."""
         from actor_drake.actions.sequencer import Phase
 
-        executor, config = self._stack.executor, self._stack.kinematics.config
-        state = executor.get_state(executor.GetMyContextFromRoot(root))
+        config = self._stack.kinematics.config
+        state = self._commanded_motion(root)
         linear, angular = state.motion.peak_speeds(t0_s, t1_s)
         if state.phase not in (Phase.IDLE, Phase.GUARDED, Phase.CLOSING) and (
                 t1_s >= state.motion.end_time_s or t1_s >= state.phase_end_s):
@@ -287,13 +291,17 @@ class FreeSpaceShortcut:
 
     # -- the skip ---------------------------------------------------------------------
 
+    def _commanded_motion(self, root):
+        """The executor's ``commanded_motion`` output (a CommandedMotion)."""
+        executor = self._stack.executor
+        return executor.GetOutputPort("commanded_motion").Eval(executor.GetMyContextFromRoot(root))
+
     def _skip(self, simulator) -> float:
         from actor_drake.actions.sequencer import Phase
 
         root = simulator.get_mutable_context()
-        executor = self._stack.executor
-        state = executor.get_state(executor.GetMyContextFromRoot(root))
-        if state.phase not in (Phase.TRANSIT, Phase.RETREAT) or state.plan is None:
+        state = self._commanded_motion(root)
+        if state.phase not in (Phase.TRANSIT, Phase.RETREAT) or not state.planned:
             return 0.0
         t_now = root.get_time()
         key = (state.action_id, state.phase)
@@ -324,17 +332,10 @@ class FreeSpaceShortcut:
     def _replay(self, root, state, t_now: float, target: float):
         """Run the command chain from ``t_now`` over the ticks before ``target`` and check
         them. Returns the last time up to which all is free (a tick, or None) and the
-        chain's history: per tick, the time, the integrator's state before and after,
-        and the derivative's two samples after."""
+        chain's history: per tick, its time and the chain's state after it."""
         config, dt = self._config, self._period_s
-        stack = self._stack
-        dik = stack.diff_ik
-        live = dik.GetMyContextFromRoot(root)
-        context = self._dik_context
-        context.SetTimeStateAndParametersFrom(live)
-        derivative_context = self._derivative.GetMyContextFromRoot(root)
-        u_n = derivative_context.get_discrete_state(0).value().copy()
-        u_n1 = derivative_context.get_discrete_state(1).value().copy()
+        arm = self._arm
+        chain = arm.GetOutputPort("command_state").Eval(arm.GetMyContextFromRoot(root))
         plant_context = self._plant.GetMyContextFromRoot(root)
         q_plant = self._plant.GetPositions(plant_context).copy()
         first = math.ceil(t_now / dt - 1e-9)
@@ -344,22 +345,15 @@ class FreeSpaceShortcut:
         for k in range(first, last):
             tau = k * dt
             pose = state.motion.pose_at(tau)
-            self._dik_input.FixValue(context, to_rigid_transform(pose))
-            context.SetTime(tau)
-            q_before = context.get_discrete_state(0).value().copy()
-            update = dik.EvalUniquePeriodicDiscreteUpdate(context)
-            context.get_mutable_discrete_state().SetFrom(update)
-            q_after = context.get_discrete_state(0).value().copy()
-            u_n1, u_n = u_n, q_before
-            history.append((tau, q_after, u_n.copy(), u_n1.copy(), [update.get_vector(i).value().copy()
-                                                                    for i in range(update.num_groups())]))
+            chain = arm.step(chain, to_rigid_transform(pose))
+            history.append((tau, chain))
             checked = (k - first) % config.check_every_ticks == 0 or k == last - 1
             if not checked:
                 continue
-            p = stack.kinematics.X_WG(q_after)[:3, 3]
+            p = self._stack.kinematics.X_WG(chain.q)[:3, 3]
             ok = float(np.linalg.norm(p - pose.p_WG)) <= config.line_tolerance_m
             if ok:
-                self._set_robot(q_plant, q_after, state, tau + dt)
+                self._set_robot(q_plant, chain.q, state, tau + dt)
                 ok = self._free(q_plant)
             if not ok:
                 blocked = True
@@ -388,21 +382,20 @@ class FreeSpaceShortcut:
         raise AssertionError("no replayed tick before the jump")
 
     def _jump(self, simulator, state, chain, t1: float) -> None:
+        """Move the live context to ``t1``: the one place where the shortcut changes the
+        simulation's state (between two advances, then re-initialised without events).
+        The command chain takes its replayed state through its own method; the world's
+        plant gets the arm at the chain's latest sample, moving at its commanded velocity,
+        and the fingers on their ramps, through the plant's API; the clock moves on."""
         from pydrake.systems.analysis import InitializeParams
 
-        stack = self._stack
         root = simulator.get_mutable_context()
-        _, q_dik, u_n, u_n1, groups = self._chain_at(chain, t1)
-        dik_context = stack.diff_ik.GetMyMutableContextFromRoot(root)
-        for i, value in enumerate(groups):
-            dik_context.SetDiscreteState(i, value)
-        derivative_context = self._derivative.GetMyMutableContextFromRoot(root)
-        derivative_context.SetDiscreteState(0, u_n)
-        derivative_context.SetDiscreteState(1, u_n1)
+        _, command = self._chain_at(chain, t1)
+        self._arm.set_command_state(self._arm.GetMyMutableContextFromRoot(root), command)
         plant_context = self._plant.GetMyMutableContextFromRoot(root)
-        world = stack.world
-        self._plant.SetPositions(plant_context, world.robot, u_n)
-        self._plant.SetVelocities(plant_context, world.robot, (u_n - u_n1) / self._period_s)
+        world = self._stack.world
+        self._plant.SetPositions(plant_context, world.robot, command.u_n)
+        self._plant.SetVelocities(plant_context, world.robot, self._arm.velocity(command))
         fingers = [ramp.at(t1) for ramp in state.fingers]
         self._plant.SetPositions(plant_context, world.gripper, np.array([q for q, _ in fingers]))
         self._plant.SetVelocities(plant_context, world.gripper, np.array([v for _, v in fingers]))
@@ -421,7 +414,7 @@ class FreeSpaceShortcut:
         times = np.array([entry[0] for entry in chain])
         for t in np.arange(math.ceil(t_now / period) * period, t1, period):
             entry = chain[max(0, int(np.searchsorted(times, t, side="right")) - 1)]
-            self._set_robot(q_plant, entry[2], state, t)
+            self._set_robot(q_plant, entry[1].u_n, state, t)
             self._plant.SetPositions(plant_context, q_plant)
             root.SetTime(t)
             for system in visualizers:
