@@ -1,9 +1,9 @@
-"""The arm's kinematic model for planning and for the differential-IK integrator.
+"""The arm's kinematic model for planning and for the arm's command chain (actions.arm_command).
 
 A control plant holds the UR5 alone: the gripper is rigid on the flange and its frame
 G coincides with ``ur5_flange`` (the world builder welds it there), so G is the
 end-effector frame. :func:`diff_ik_parameters` gives the limits that both the
-simulated integrator and the pre-execution check use: joint position and velocity
+simulated command chain and the pre-execution check use: joint position and velocity
 limits, and the tool's translational speed capped at the paper's 250 mm/s.
 
 :meth:`ArmKinematics.track` runs differential IK kinematically along a planned

@@ -59,8 +59,8 @@ class EpisodeConfig:
     motion: MotionConfig = field(default_factory=MotionConfig)
     #: The executor's period (its reaction time to a taxel contact), tolerances and delays.
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
-    #: Period of the arm's command: the differential-IK integrator and the joint
-    #: interpolator (the UR5's CB controller runs at 125 Hz).
+    #: Period of the arm's command (actions.arm_command: differential IK and the discrete
+    #: derivative of its joint positions; the UR5's CB controller runs at 125 Hz).
     arm_command_period_s: float = 4e-3
     #: Simulated time without a finished action after which the run loop gives up (an
     #: Episode's action is abandoned, an explore run stopped).

@@ -17,7 +17,7 @@ Ports (all declared in the constructor):
   transit aborts. A guarded move also stops where the arm lags its slow line by
   ``blocked_tolerance_m``.
 - output ``X_WG_desired`` (abstract RigidTransform): the gripper pose for the
-  differential-IK integrator, on straight lines at most 250 mm/s.
+  arm's command chain (actions.arm_command.ArmCommand), on straight lines at most 250 mm/s.
 - output ``gripper_desired_state``: ``[q_left, q_right, v_left, v_right]``.
 - output ``status`` (abstract :class:`ExecutorStatus`): phase, action, and the
   :class:`ActionResult` once done.

@@ -25,11 +25,16 @@ retreat runs, it
    physics, so that the guarded line starts from the arm's own dynamics (with less, a
    touch's points already differ by a taxel now and then).
 
-The shortcut reads the executor and the command chain only through their outputs, and
-changes no system's state but the world's, between two Simulator advances (Drake's
-Simulator has its context changed there, then re-initialised): the plant's positions,
-velocities and applied-force input through the plant's own API, a transient collision
-filter through the scene graph's, and the clock; the command chain sets its own state.
+The shortcut reads the executor and the command chain only through their outputs
+(``commanded_motion``, ``command_state``) and writes no system's state by index. What it
+changes in the live context, always between two Simulator advances (Drake's Simulator
+lets a context be changed there; a jump re-initialises it without events), is the world's
+and the clock, through public APIs: :meth:`~FreeSpaceShortcut._jump` (the command chain
+through its own ``set_command_state``, the plant's robot positions and velocities, the
+time), :meth:`~FreeSpaceShortcut._hold_still` and :meth:`~FreeSpaceShortcut._release` (a
+transient collision filter in the scene graph, the plant's applied-force input and the
+object's velocity), and :meth:`~FreeSpaceShortcut._publish_frames` (plant positions and
+time for a Meshcat frame, restored before it returns).
 
 Then it advances, holding the object still while every robot geometry stays farther from
 it than ``rest_margin_m`` plus what the robot can travel meanwhile (shorter advances as the
@@ -382,11 +387,11 @@ class FreeSpaceShortcut:
         raise AssertionError("no replayed tick before the jump")
 
     def _jump(self, simulator, state, chain, t1: float) -> None:
-        """Move the live context to ``t1``: the one place where the shortcut changes the
-        simulation's state (between two advances, then re-initialised without events).
-        The command chain takes its replayed state through its own method; the world's
-        plant gets the arm at the chain's latest sample, moving at its commanded velocity,
-        and the fingers on their ramps, through the plant's API; the clock moves on."""
+        """Move the live context on to ``t1`` (between two advances; re-initialised without
+        events). The command chain takes its replayed state through its own method; the
+        world's plant gets the arm at the chain's latest sample, moving at its commanded
+        velocity, and the fingers on their ramps, through the plant's API; the clock moves
+        on."""
         from pydrake.systems.analysis import InitializeParams
 
         root = simulator.get_mutable_context()
