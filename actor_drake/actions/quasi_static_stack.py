@@ -217,4 +217,5 @@ def make_quasi_static_stack(scenario, *, config, meshcat=None):
         builder.ExportOutput(executor.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("quasi_static_action_stack")
-    return ActionStack(diagram, config, world, executor, None, None, obstacle, envelope, kinematics)
+    return ActionStack(diagram, config, world, executor, arm_command=None, contact_monitor=None, obstacle=obstacle,
+                       envelope=envelope, kinematics=kinematics)
