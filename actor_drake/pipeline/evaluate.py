@@ -60,27 +60,24 @@ from __future__ import annotations
 import os
 import time
 import zlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError
-from actor_drake.metrics import (FSCORE_THRESHOLDS_M, fscore_key, instance_pose_errors, placement_error,
-                                 pose_errors, rotation_angle_deg)
+from actor_drake.metrics import instance_pose_errors, placement_error, pose_errors, rotation_angle_deg
 from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
 from actor_drake.names import RECONSTRUCTION_METHODS as PIPELINE_RECONSTRUCTIONS
 from actor_drake.objects import TEST_OBJECTS
 from actor_drake.pipeline.config import ExploreConfig, explore_config
+from actor_drake.pipeline.evaluation_rows import FSCORE_NAMES, METRIC_NAMES, EpisodeOutcome, Reanalysis, episode_row
+from actor_drake.pipeline.evaluation_runs import EpisodeStore, Progress, run_tasks
 from actor_drake.pipeline.results import ExploreResult
 
 #: Experiment 1 compares the pipeline's reconstructions and the baselines.
 RECONSTRUCTION_METHODS = (*PIPELINE_RECONSTRUCTIONS, *RECONSTRUCTION_BASELINES)
-METRIC_NAMES = ("chamfer", "hausdorff", "emd")
-#: The F-scores beside them (fractions, higher is better; rows keep them under these names).
-#: Rows stored before they existed lack them, and the tables read them as missing.
-FSCORE_NAMES = tuple(fscore_key(threshold) for threshold in FSCORE_THRESHOLDS_M)
 
 #: Quick mode (CI): two objects, one seed, ten actions, two pose trials at 20 and 40
 #: points; every experiment still runs and every file is written.
@@ -381,41 +378,6 @@ def pose_rows(result: ExploreResult, rng: np.random.Generator, *, point_counts=(
 
 # --- one episode, end to end ------------------------------------------------------------------
 
-@dataclass
-class EpisodeOutcome:
-    """What one episode contributes: its summary row and its rows of each experiment."""
-
-    episode: dict
-    exploration: list[dict] = field(default_factory=list)
-    reconstruction: list[dict] = field(default_factory=list)
-    pose: list[dict] = field(default_factory=list)
-    #: The simulated episode, for a later analysis (:func:`episode_trace.trace_of`); kept in
-    #: a file of its own beside the rows, never in them.
-    trace: ExploreResult | None = field(default=None, repr=False, compare=False)
-
-    @property
-    def failed(self) -> bool:
-        return bool(self.episode.get("error"))
-
-
-@dataclass(frozen=True)
-class Reanalysis:
-    """A job for a worker: analyse ``episode`` again from its stored ``trace``."""
-
-    episode: ExploreConfig
-    trace: ExploreResult
-
-
-def _episode_row(episode: ExploreConfig, **values) -> dict:
-    row = {"object": episode.object, "category": episode.category, "strategy": episode.planner.strategy,
-           "seed": episode.seed, "actions": None, "num_points": None, "final_chamfer_m": None,
-           "final_hausdorff_m": None, "final_emd_m": None,
-           **{f"final_{name}": None for name in FSCORE_NAMES}, "max_object_displacement_m": None,
-           "sim_time_s": None, "episode_wall_s": None, "analysis_wall_s": None, "error": ""}
-    row.update(values)
-    return row
-
-
 def analyse_episode(result: ExploreResult, config: EvaluationConfig,
                     reconstructors: dict[str, Reconstructor]) -> EpisodeOutcome:
     """The rows of every experiment that one finished episode feeds."""
@@ -432,12 +394,12 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
                          max_offset_m=config.max_initial_translation_m)
     executed = sum(r.result.outcome != Outcome.REJECTED for r in result.records)
     final = exploration[-1] if exploration else {}
-    row = _episode_row(episode, actions=executed, num_points=len(result.tactile_points_W),
-                       final_chamfer_m=final.get("chamfer_m"), final_hausdorff_m=final.get("hausdorff_m"),
-                       final_emd_m=final.get("emd_m"), **{f"final_{name}": final.get(name) for name in FSCORE_NAMES},
-                       max_object_displacement_m=max((r.object_displacement_m for r in result.records), default=0.0),
-                       sim_time_s=result.sim_time_s,
-                       episode_wall_s=result.wall_time_s, analysis_wall_s=time.perf_counter() - start)
+    row = episode_row(episode, actions=executed, num_points=len(result.tactile_points_W),
+                      final_chamfer_m=final.get("chamfer_m"), final_hausdorff_m=final.get("hausdorff_m"),
+                      final_emd_m=final.get("emd_m"), **{f"final_{name}": final.get(name) for name in FSCORE_NAMES},
+                      max_object_displacement_m=max((r.object_displacement_m for r in result.records), default=0.0),
+                      sim_time_s=result.sim_time_s,
+                      episode_wall_s=result.wall_time_s, analysis_wall_s=time.perf_counter() - start)
     return EpisodeOutcome(row, exploration, reconstruction, pose)
 
 
@@ -523,8 +485,6 @@ def run_evaluation(config: EvaluationConfig, progress: Callable[[str], None] | N
     settings match. ``episode_task`` is what a worker runs per episode (a module-level
     function, so that it pickles). ``progress`` gets one line per episode; ``bar`` adds a
     progress bar on stderr."""
-    from actor_drake.pipeline.evaluation_runs import EpisodeStore, Progress, run_tasks
-
     episodes = config.episode_configs()
     workers = config.num_workers()
     start = time.perf_counter()

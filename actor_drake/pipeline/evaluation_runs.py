@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Callable
 
 from actor_drake.errors import ConfigError
+from actor_drake.pipeline.evaluation_rows import EpisodeOutcome, failed_outcome
 
 BACKENDS = ("pool", "ray")
 
@@ -43,17 +44,6 @@ def limit_threads() -> None:
 
 
 # --- the files of finished episodes -------------------------------------------------------------
-
-def _outcome_to_dict(outcome) -> dict:
-    return {name: getattr(outcome, name) for name in ("episode", "exploration", "reconstruction", "pose")}
-
-
-def _outcome_from_dict(data: dict):
-    from actor_drake.pipeline.evaluate import EpisodeOutcome
-
-    return EpisodeOutcome(data["episode"], data.get("exploration", []), data.get("reconstruction", []),
-                          data.get("pose", []))
-
 
 def _json_default(value):
     import numpy as np
@@ -106,7 +96,7 @@ class EpisodeStore:
         if not isinstance(data.get("key"), dict) or (
                 _without_defaults(_resolved(data["key"]), defaults) != _without_defaults(self._key(episode), defaults)):
             return None
-        outcome = _outcome_from_dict(data["outcome"])
+        outcome = EpisodeOutcome.from_dict(data["outcome"])
         return None if outcome.failed else outcome
 
     def load_trace(self, episode):
@@ -124,7 +114,7 @@ class EpisodeStore:
             write_trace(self.trace_path(episode), episode, outcome.trace)
         path = self.path(episode)
         temporary = path.with_name(f".{path.name}.tmp")
-        temporary.write_text(json.dumps({"key": self._key(episode), "outcome": _outcome_to_dict(outcome)},
+        temporary.write_text(json.dumps({"key": self._key(episode), "outcome": outcome.to_dict()},
                                         default=_json_default))
         temporary.replace(path)
         return path
@@ -219,16 +209,6 @@ class Progress:
 
 
 # --- backends ---------------------------------------------------------------------------------
-
-def failed_outcome(episode, error: BaseException, wall_s: float = 0.0):
-    """An episode that did not finish: its row with the error's first line."""
-    from actor_drake.pipeline.evaluate import EpisodeOutcome, Reanalysis, _episode_row
-
-    if isinstance(episode, Reanalysis):  # an analysis from a stored trace
-        episode = episode.episode
-    message = f"{type(error).__name__}: {error}".splitlines()[0]
-    return EpisodeOutcome(_episode_row(episode, episode_wall_s=wall_s, error=message))
-
 
 def run_tasks(jobs: list[tuple[int, object]], config, task, *, backend: str, workers: int,
               ray_address: str | None, on_done: Callable[[int, object], None]) -> None:
