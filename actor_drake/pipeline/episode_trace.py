@@ -77,12 +77,12 @@ def trace_of(result: ExploreResult) -> ExploreResult:
 
 def replayed_result(trace: ExploreResult, episode: ExploreConfig) -> ExploreResult:
     """The traced episode with the reconstructions recomputed for ``episode``'s analysis
-    settings, as the run loop measures them (after each poll, on the cloud of its actions;
-    :func:`~actor_drake.pipeline.explore.measures_reconstruction`) and as the diagram's final
-    reconstruction is (:func:`~actor_drake.reconstruction.system.reconstruct_cloud`)."""
+    settings, as the run loop measures them (after each poll, on the cloud of its actions, by
+    the run loop's own :func:`~actor_drake.pipeline.explore.poll_metrics`) and as the
+    diagram's final reconstruction is (:func:`~actor_drake.reconstruction.system.reconstruct_cloud`)."""
     from actor_drake.actions.types import Outcome
     from actor_drake.pipeline.diagram import reconstruction_system_config
-    from actor_drake.pipeline.explore import checkpoint_metrics, measures_reconstruction
+    from actor_drake.pipeline.explore import poll_metrics
     from actor_drake.reconstruction.system import reconstruct_cloud
 
     system = reconstruction_system_config(episode)
@@ -91,8 +91,10 @@ def replayed_result(trace: ExploreResult, episode: ExploreConfig) -> ExploreResu
     for record in trace.records:
         executed += record.result.outcome != Outcome.REJECTED
         metrics = None
-        if record.end_of_poll and measures_reconstruction(episode, executed, record.num_points):
-            metrics = checkpoint_metrics(reconstruct_cloud(points_W[:record.num_points], system), trace.truth_points_W)
+        if record.end_of_poll:  # the run loop measured after the last result of each poll only
+            metrics = poll_metrics(episode, executed=executed, num_points=record.num_points,
+                                   reconstruction_W=lambda: reconstruct_cloud(points_W[:record.num_points], system),
+                                   truth_W=trace.truth_points_W)
         records.append(replace(record, metrics=metrics))
     final = reconstruct_cloud(points_W, system)
     return replace(trace, config=episode, records=records, reconstruction_W=final if len(final) else None)

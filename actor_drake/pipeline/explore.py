@@ -225,10 +225,11 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
             peak_moved_m = _moved_m(object_pose(), model_O, truth_W)
         records[-1].end_of_poll = True
         points_W = port("tactile_points").Eval(context)
-        if measures_reconstruction(config, executed, len(points_W)):
-            t0 = time.perf_counter()
-            records[-1].metrics = checkpoint_metrics(port("reconstruction").Eval(context), truth_W)
-            stage["reconstruction_metrics"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        records[-1].metrics = poll_metrics(config, executed=executed, num_points=len(points_W),
+                                           reconstruction_W=lambda: port("reconstruction").Eval(context),
+                                           truth_W=truth_W)
+        stage["reconstruction_metrics"] += time.perf_counter() - t0
         if out_dir is not None:
             write_progress(out_dir, config, category, records, points_W, port("tactile_normals").Eval(context))
         if progress is not None:
@@ -320,6 +321,18 @@ def checkpoint_metrics(reconstruction_W: np.ndarray, truth_W: np.ndarray) -> dic
     if not len(reconstruction_W):
         return None
     return surface_metrics(reconstruction_W, truth_W)
+
+
+def poll_metrics(config: ExploreConfig, *, executed: int, num_points: int,
+                 reconstruction_W: Callable[[], np.ndarray], truth_W: np.ndarray) -> dict[str, float] | None:
+    """What the run loop measures after a poll that left ``executed`` actions and
+    ``num_points`` tactile points: the reconstruction's :func:`checkpoint_metrics` against
+    ``truth_W`` where :func:`measures_reconstruction`, else None. The one measurement of the
+    episode and of its replay (:func:`~actor_drake.pipeline.episode_trace.replayed_result`);
+    ``reconstruction_W()`` is called only when measured, since it runs the network."""
+    if not measures_reconstruction(config, executed, num_points):
+        return None
+    return checkpoint_metrics(reconstruction_W(), truth_W)
 
 
 def _moved_m(X_WO_now: RigidTransform, model_O: np.ndarray, start_W: np.ndarray) -> float:
