@@ -26,8 +26,12 @@ from actor_drake.files import write_text
 from actor_drake.pointcloud import write_ply
 
 if TYPE_CHECKING:
+    from pydrake.geometry import Meshcat
     from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import Context
 
+    from actor_drake.pipeline.diagram import ActorDiagram
     from actor_drake.planning.planner import PlannerConfig
     from actor_drake.world.scenario import Scenario
 
@@ -141,21 +145,63 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
     written first, as ``scenario.yaml``, which ``explore --scenario`` repeats. Every result
     is read from the diagram's exported output ports; the Simulator's monitor ends the run
     when the action budget is spent."""
-    from actor_drake.actions.episode import RunEnd
-    from actor_drake.pipeline.diagram import build_for_explore
-    from actor_drake.pipeline.reach import check_reachable
-    from actor_drake.world.simulation import make_simulator
-
     validate_explore(config)
     wall_start = time.perf_counter()
-    scenario = scenario if scenario is not None else scenario_for(config)
-    check_reachable(scenario)  # out of reach, too tall: refused before anything is built
-    if out_dir is not None:
-        out_dir = prepare_out_dir(out_dir)
-    if config.reconstruction.method == "actor":
-        from actor_drake.reconstruction.inference import load_model
+    episode = _start_episode(config, out_dir, scenario=scenario, planner_base=planner_base)
+    polls = _PollRecorder(episode, progress)
+    simulation_s = _simulate(episode, polls)
+    result = _final_result(episode, polls, simulation_s=simulation_s, wall_start=wall_start)
+    if episode.out_dir is not None:
+        write_outputs(result, episode.out_dir, meshcat=episode.meshcat)
+    return result
 
-        load_model(config.reconstruction.weights)  # fail now, not after the simulation, on missing weights
+
+# --- the episode, built and initialised -------------------------------------------------------
+
+@dataclass
+class _Episode:
+    """An explore episode ready to run: its diagram and Simulator, where it writes, and the
+    truth every metric uses (the object's pose at the start and the known model's surface
+    samples, in O and placed there in W)."""
+
+    config: ExploreConfig
+    actor: ActorDiagram
+    simulator: Simulator
+    context: Context
+    out_dir: Path | None
+    meshcat: Meshcat | None
+    category: str | None
+    #: The object's axis-aligned bounding box in W at the start, ``(lower, upper)``.
+    object_bounds_W: tuple[np.ndarray, np.ndarray]
+    X_WO: RigidTransform
+    model_O: np.ndarray
+    truth_W: np.ndarray
+
+    def output(self, name: str):
+        """The value of the diagram's exported output ``name`` now."""
+        return self.actor.diagram.GetOutputPort(name).Eval(self.context)
+
+    def object_pose(self) -> RigidTransform:
+        """X_WO now."""
+        return _object_pose(self.actor, self.context)
+
+
+def _object_pose(actor: ActorDiagram, context: Context) -> RigidTransform:
+    """X_WO now, from the plant's body poses (a welded object stays where the scenario put it)."""
+    world = actor.world
+    if world.object_body_index is None:
+        return world.X_WO(None)
+    return actor.diagram.GetOutputPort("body_poses").Eval(context)[int(world.object_body_index)]
+
+
+def _start_episode(config: ExploreConfig, out_dir: str | Path | None, *, scenario: Scenario | None,
+                   planner_base: PlannerConfig | None) -> _Episode:
+    """Check what can fail before the simulation (the reach, the output folder, the network's
+    weights), build the diagram, write the run's settings and initialise the Simulator."""
+    from actor_drake.pipeline.diagram import build_for_explore
+
+    scenario = scenario if scenario is not None else scenario_for(config)
+    out_dir = _check_before_building(config, scenario, out_dir)
     meshcat = None
     if config.html and out_dir is not None:
         from pydrake.geometry import Meshcat
@@ -166,138 +212,134 @@ def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
         from actor_drake.pipeline.scenario import SCENARIO_FILE, ActorScenario, write_actor_scenario
 
         write_actor_scenario(out_dir / SCENARIO_FILE, ActorScenario(scenario, resolved_defaults(config)))
-    world = actor.world
     bounds = actor.stack.obstacle
     if meshcat is not None:
         from actor_drake.world.visualization import frame_camera
 
         frame_camera(meshcat, bounds.lower, bounds.upper)
-    category = config.category or world.scene_object.category
-    port = actor.diagram.GetOutputPort
-
-    simulator = make_simulator(actor.diagram, world.scenario)
-    simulator.set_monitor(budget_monitor(actor.diagram, ActionBudget(config.actions)))
+    simulator = _initialised_simulator(actor, config.actions, meshcat)
     context = simulator.get_mutable_context()
-    actor.stack.initialize(context)
+    # The truth: the object's pose in the plant at the start, and the known model's samples.
+    X_WO = _object_pose(actor, context)
+    model_O = np.asarray(actor.diagram.GetOutputPort("model_points_O").Eval(context))
+    return _Episode(config=config, actor=actor, simulator=simulator, context=context, out_dir=out_dir,
+                    meshcat=meshcat, category=config.category or actor.world.scene_object.category,
+                    object_bounds_W=(bounds.lower, bounds.upper), X_WO=X_WO, model_O=model_O,
+                    truth_W=model_O @ X_WO.rotation().matrix().T + X_WO.translation())
+
+
+def _check_before_building(config: ExploreConfig, scenario: Scenario, out_dir: str | Path | None) -> Path | None:
+    """Refuse an object out of reach or too tall, a bad output folder (created here) and
+    missing network weights now, not after the simulation; the output folder, or None."""
+    from actor_drake.pipeline.reach import check_reachable
+
+    check_reachable(scenario)
+    if out_dir is not None:
+        out_dir = prepare_out_dir(out_dir)
+    if config.reconstruction.method == "actor":
+        from actor_drake.reconstruction.inference import load_model
+
+        load_model(config.reconstruction.weights)
+    return out_dir
+
+
+def _initialised_simulator(actor: ActorDiagram, actions: int, meshcat: Meshcat | None) -> Simulator:
+    """The diagram's Simulator, initialised, with the monitor that ends the run after
+    ``actions`` actions (and recording into ``meshcat`` if any)."""
+    from actor_drake.world.simulation import make_simulator
+
+    simulator = make_simulator(actor.diagram, actor.world.scenario)
+    simulator.set_monitor(budget_monitor(actor.diagram, ActionBudget(actions)))
+    actor.stack.initialize(simulator.get_mutable_context())
     simulator.Initialize()
     if meshcat is not None:
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=False)
+    return simulator
 
-    # The truth: the object's pose in the plant at the start, and the known model's samples.
-    body_poses = port("body_poses")
 
-    def object_pose():
-        """X_WO now, from the plant's body poses (a welded object stays where the scenario put it)."""
-        if world.object_body_index is None:
-            return world.X_WO(None)
-        return body_poses.Eval(context)[int(world.object_body_index)]
+# --- the run loop -----------------------------------------------------------------------------
 
-    X_WO = object_pose()
-    model_O = np.asarray(port("model_points_O").Eval(context))
-    truth_W = model_O @ X_WO.rotation().matrix().T + X_WO.translation()
+class _PollRecorder:
+    """The run loop's ``progressed`` callback (:meth:`after_poll`): the results the cloud has
+    taken in since the last poll become action records, the reconstruction is measured after
+    the last of them (:func:`poll_metrics`), the progress files are rewritten and ``progress``
+    is told."""
 
-    records: list[ActionRecord] = []
-    executed = 0
-    last_result_wall = time.perf_counter()
-    stage = {"simulation": 0.0, "reconstruction_metrics": 0.0}
-    handling_s = 0.0  # the run loop's wall time spent on new results, not simulating
-    peak_moved_m = 0.0  # the object's largest displacement since the last result
+    def __init__(self, episode: _Episode, progress: Callable[[ActionRecord], None] | None):
+        self.episode = episode
+        self.progress = progress
+        self.records: list[ActionRecord] = []
+        self.executed = 0
+        self.handling_s = 0.0  # the run loop's wall time spent on new results, not simulating
+        self.measuring_s = 0.0  # of it, measuring the reconstruction
+        self._last_result_wall = time.perf_counter()
+        self._peak_moved_m = 0.0  # the object's largest displacement since the last result
 
-    def take_results() -> bool:
+    def after_poll(self) -> bool:
         """Record the results the cloud has taken in since the last call (metrics, files,
         progress); whether there were any."""
-        nonlocal executed, last_result_wall, handling_s, peak_moved_m
         # Sampled at every poll: a pinch can tip an object that falls back once released.
-        peak_moved_m = max(peak_moved_m, _moved_m(object_pose(), model_O, truth_W))
-        results = port("action_results").Eval(context)
-        if len(results) == len(records):
+        self._peak_moved_m = max(self._peak_moved_m, self._displacement_m())
+        results = self.episode.output("action_results")
+        if len(results) == len(self.records):
             return False
-        start = wall_now = time.perf_counter()
-        for result in results[len(records):]:
-            result = replace(result, wall_duration_s=wall_now - last_result_wall)
-            last_result_wall = wall_now
-            if result.outcome != Outcome.REJECTED:
-                executed += 1
-            num_points = sum(len(r.contact_points_W) for r in results[:len(records) + 1])
-            records.append(ActionRecord(index=len(records), result=result, num_points=num_points,
-                                        end_time_s=context.get_time(),
-                                        object_displacement_m=peak_moved_m, end_of_poll=False))
-            peak_moved_m = _moved_m(object_pose(), model_O, truth_W)
-        records[-1].end_of_poll = True
-        points_W = port("tactile_points").Eval(context)
-        t0 = time.perf_counter()
-        records[-1].metrics = poll_metrics(config, executed=executed, num_points=len(points_W),
-                                           reconstruction_W=lambda: port("reconstruction").Eval(context),
-                                           truth_W=truth_W)
-        stage["reconstruction_metrics"] += time.perf_counter() - t0
-        if out_dir is not None:
-            write_progress(out_dir, config, category, records, points_W, port("tactile_normals").Eval(context))
-        if progress is not None:
-            progress(records[-1])
-        handling_s += time.perf_counter() - start
+        start = time.perf_counter()
+        self._record(results, wall_now=start)
+        points_W = self.episode.output("tactile_points")
+        self._measure(len(points_W))
+        self._report(points_W)
+        self.handling_s += time.perf_counter() - start
         return True
 
-    t0 = time.perf_counter()
-    end = actor.stack.run(simulator, progressed=take_results)
-    stage["simulation"] = time.perf_counter() - t0 - handling_s
+    def _displacement_m(self) -> float:
+        return _moved_m(self.episode.object_pose(), self.episode.model_O, self.episode.truth_W)
+
+    def _record(self, results, *, wall_now: float) -> None:
+        """One record per new result; the last of them ends the poll."""
+        for result in results[len(self.records):]:
+            result = replace(result, wall_duration_s=wall_now - self._last_result_wall)
+            self._last_result_wall = wall_now
+            if result.outcome != Outcome.REJECTED:
+                self.executed += 1
+            num_points = sum(len(r.contact_points_W) for r in results[:len(self.records) + 1])
+            self.records.append(ActionRecord(index=len(self.records), result=result, num_points=num_points,
+                                             end_time_s=self.episode.context.get_time(),
+                                             object_displacement_m=self._peak_moved_m, end_of_poll=False))
+            self._peak_moved_m = self._displacement_m()
+        self.records[-1].end_of_poll = True
+
+    def _measure(self, num_points: int) -> None:
+        start = time.perf_counter()
+        self.records[-1].metrics = poll_metrics(self.episode.config, executed=self.executed, num_points=num_points,
+                                                reconstruction_W=lambda: self.episode.output("reconstruction"),
+                                                truth_W=self.episode.truth_W)
+        self.measuring_s += time.perf_counter() - start
+
+    def _report(self, points_W: np.ndarray) -> None:
+        episode = self.episode
+        if episode.out_dir is not None:
+            write_progress(episode.out_dir, episode.config, episode.category, self.records, points_W,
+                           episode.output("tactile_normals"))
+        if self.progress is not None:
+            self.progress(self.records[-1])
+
+
+def _simulate(episode: _Episode, polls: _PollRecorder) -> float:
+    """Run the episode until its budget is spent; the wall time spent simulating (not on the
+    results). A run stuck on one action, or one that executed none, is an error."""
+    from actor_drake.actions.episode import RunEnd
+
+    start = time.perf_counter()
+    end = episode.actor.stack.run(episode.simulator, progressed=polls.after_poll)
+    simulation_s = time.perf_counter() - start - polls.handling_s
     if end == RunEnd.TIMED_OUT:
-        kept = f"; kept the {executed} finished actions in {out_dir}" if out_dir is not None else ""
-        raise ActorError(f"no action finished in {actor.stack.config.action_timeout_s:.0f} s of simulated time "
-                         f"(after {executed} actions); the executor is stuck{kept}")
-    if executed == 0:  # a run that did nothing is a failure, not an empty result
-        raise EpisodeError(nothing_executed(records, out_dir))
-
-    tactile_W = np.asarray(port("tactile_points").Eval(context))
-    normals_W = np.asarray(port("tactile_normals").Eval(context))
-    reconstruction_W = np.asarray(port("reconstruction").Eval(context))
-    if len(reconstruction_W) == 0:
-        reconstruction_W = None
-
-    result = ExploreResult(config=config, category=category, X_WO=X_WO, truth_points_W=truth_W,
-                           model_points_O=model_O, tactile_points_W=tactile_W, tactile_normals_W=normals_W,
-                           records=records, reconstruction_W=reconstruction_W,
-                           sim_time_s=context.get_time(), object_bounds_W=(bounds.lower, bounds.upper))
-    t0 = time.perf_counter()
-    if len(tactile_W) >= 3:
-        category_estimate = _estimate(port("pose_estimate"), context) if reconstruction_W is not None else None
-        result.pose = pose_document(config.estimator.method, X_WO=X_WO, model_points_O=model_O,
-                                    truth_points_W=truth_W, instance=_estimate(port("instance_pose_estimate"), context),
-                                    category=category_estimate,
-                                    X_WR=port("reconstruction_frame").Eval(context),
-                                    reconstruction_R=port("reconstruction_R").Eval(context))
-    else:
-        result.pose = {"method": config.estimator.method, "error": f"only {len(tactile_W)} tactile points"}
-    result.stage_wall_s["pose_estimation"] = time.perf_counter() - t0
-
-    metrics: dict = {}
-    if reconstruction_W is not None:
-        t0 = time.perf_counter()
-        metrics.update(reconstruction_metrics(reconstruction_W, truth_W))
-        try:
-            from actor_drake.reconstruction.inference import surface_from_points
-
-            result.surface = surface_from_points(reconstruction_W)
-        except ActorError as error:
-            metrics["surface_error"] = str(error)
-        result.stage_wall_s["final_reconstruction"] = time.perf_counter() - t0
-    metrics.update(pose_metrics(result.pose))
-    result.stage_wall_s.update(stage)
-    result.wall_time_s = time.perf_counter() - wall_start
-    metrics.update({"num_actions": executed, "num_attempts": len(records), "num_tactile_points": int(len(tactile_W)),
-                    "wall_time_s": result.wall_time_s, "sim_time_s": result.sim_time_s,
-                    "real_time_factor": result.sim_time_s / max(stage["simulation"], 1e-9),
-                    "stage_wall_s": dict(result.stage_wall_s)})
-    result.metrics = metrics
-
-    if out_dir is not None:
-        write_outputs(result, out_dir, meshcat=meshcat)
-    return result
-
-
-def measures_reconstruction(config: ExploreConfig, executed: int, num_points: int) -> bool:
-    """Whether the run loop measures the reconstruction after a poll that left ``executed``
-    actions and ``num_points`` tactile points (the paper infers from the 4th action on)."""
-    return executed >= config.reconstruction.from_action and num_points > config.reconstruction.n_min_points
+        out_dir = episode.out_dir
+        kept = f"; kept the {polls.executed} finished actions in {out_dir}" if out_dir is not None else ""
+        raise ActorError(f"no action finished in {episode.actor.stack.config.action_timeout_s:.0f} s of simulated "
+                         f"time (after {polls.executed} actions); the executor is stuck{kept}")
+    if polls.executed == 0:  # a run that did nothing is a failure, not an empty result
+        raise EpisodeError(nothing_executed(polls.records, episode.out_dir))
+    return simulation_s
 
 
 def nothing_executed(records: list[ActionRecord], out_dir: Path | None = None) -> str:
@@ -312,6 +354,73 @@ def nothing_executed(records: list[ActionRecord], out_dir: Path | None = None) -
     kept = f"; the attempts are in {out_dir}/actions.json" if out_dir is not None else ""
     return (f"no action was executed: all {len(records)} attempts were rejected "
             f"({count} of them: {reason}){kept}")
+
+
+# --- the final stage: pose, metrics -----------------------------------------------------------
+
+def _final_result(episode: _Episode, polls: _PollRecorder, *, simulation_s: float, wall_start: float) -> ExploreResult:
+    """The episode's result once the run has ended: the final cloud and reconstruction, the
+    pose estimates, and the metrics with the stages' wall times."""
+    tactile_W = np.asarray(episode.output("tactile_points"))
+    normals_W = np.asarray(episode.output("tactile_normals"))
+    reconstruction_W = np.asarray(episode.output("reconstruction"))
+    result = ExploreResult(config=episode.config, category=episode.category, X_WO=episode.X_WO,
+                           truth_points_W=episode.truth_W, model_points_O=episode.model_O,
+                           tactile_points_W=tactile_W, tactile_normals_W=normals_W, records=polls.records,
+                           reconstruction_W=reconstruction_W if len(reconstruction_W) else None,
+                           sim_time_s=episode.context.get_time(), object_bounds_W=episode.object_bounds_W)
+    start = time.perf_counter()
+    result.pose = _pose(episode, result)
+    result.stage_wall_s["pose_estimation"] = time.perf_counter() - start
+    metrics = _final_reconstruction_metrics(result)
+    metrics.update(pose_metrics(result.pose))
+    result.stage_wall_s.update({"simulation": simulation_s, "reconstruction_metrics": polls.measuring_s})
+    result.wall_time_s = time.perf_counter() - wall_start
+    metrics.update({"num_actions": polls.executed, "num_attempts": len(result.records),
+                    "num_tactile_points": int(len(tactile_W)), "wall_time_s": result.wall_time_s,
+                    "sim_time_s": result.sim_time_s, "real_time_factor": result.sim_time_s / max(simulation_s, 1e-9),
+                    "stage_wall_s": dict(result.stage_wall_s)})
+    result.metrics = metrics
+    return result
+
+
+def _pose(episode: _Episode, result: ExploreResult) -> dict:
+    """pose.json's document (:func:`pose_document`), from the diagram's estimates of the final cloud."""
+    method = episode.config.estimator.method
+    if len(result.tactile_points_W) < 3:
+        return {"method": method, "error": f"only {len(result.tactile_points_W)} tactile points"}
+    port = episode.actor.diagram.GetOutputPort
+    category = _estimate(port("pose_estimate"), episode.context) if result.reconstruction_W is not None else None
+    return pose_document(method, X_WO=episode.X_WO, model_points_O=episode.model_O, truth_points_W=episode.truth_W,
+                         instance=_estimate(port("instance_pose_estimate"), episode.context), category=category,
+                         X_WR=episode.output("reconstruction_frame"),
+                         reconstruction_R=episode.output("reconstruction_R"))
+
+
+def _final_reconstruction_metrics(result: ExploreResult) -> dict:
+    """The final reconstruction's metrics (EMD included) and its surface (set on ``result``);
+    none without a reconstruction."""
+    metrics: dict = {}
+    if result.reconstruction_W is None:
+        return metrics
+    start = time.perf_counter()
+    metrics.update(reconstruction_metrics(result.reconstruction_W, result.truth_points_W))
+    try:
+        from actor_drake.reconstruction.inference import surface_from_points
+
+        result.surface = surface_from_points(result.reconstruction_W)
+    except ActorError as error:
+        metrics["surface_error"] = str(error)
+    result.stage_wall_s["final_reconstruction"] = time.perf_counter() - start
+    return metrics
+
+
+# --- what the run loop measures ---------------------------------------------------------------
+
+def measures_reconstruction(config: ExploreConfig, executed: int, num_points: int) -> bool:
+    """Whether the run loop measures the reconstruction after a poll that left ``executed``
+    actions and ``num_points`` tactile points (the paper infers from the 4th action on)."""
+    return executed >= config.reconstruction.from_action and num_points > config.reconstruction.n_min_points
 
 
 def checkpoint_metrics(reconstruction_W: np.ndarray, truth_W: np.ndarray) -> dict[str, float] | None:
@@ -340,6 +449,8 @@ def _moved_m(X_WO_now: RigidTransform, model_O: np.ndarray, start_W: np.ndarray)
     now_W = model_O @ X_WO_now.rotation().matrix().T + X_WO_now.translation()
     return float(np.linalg.norm(now_W - start_W, axis=1).max())
 
+
+# --- the files --------------------------------------------------------------------------------
 
 def prepare_out_dir(out_dir: str | Path) -> Path:
     """Check and create the output folder (before any work, so a bad path fails at once)."""
