@@ -226,33 +226,48 @@ def _episode_hours(evaluation: Evaluation) -> float:
 def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
     """The human summary: settings, then each experiment next to the paper's claim."""
     config = evaluation.config
-    settings = _settings(evaluation)
     lines = ["# ACTOR evaluation in simulation", ""]
-    lines += [f"- mode: {'quick (CI)' if config.quick else 'full'}; objects: {', '.join(config.objects)}",
-              f"- seeds: {config.seeds}; strategies: {', '.join(config.strategies)}; actions per episode: "
-              f"{config.actions}; episodes: {settings['episodes']} on {evaluation.workers} worker(s)",
-              f"- wall time: {evaluation.wall_time_s / 60:.1f} min for this run; the episodes' own wall time "
-              f"(simulation and analyses, episodes reused from an earlier run included) sums to "
-              f"{_episode_hours(evaluation):.2f} worker-hours; analysis seed {config.seed}; weights: "
-              f"{config.weights or 'shipped'}{_test_time_options(config)}",
-              f"- pose: {config.pose_trials} trials per episode and point count, initial error up to "
-              f"{settings['max_initial_rotation_deg']:.0f} deg and {100 * config.max_initial_translation_m:.0f} cm",
-              ""]
+    lines += _settings_lines(evaluation)
+    lines += _reconstruction_section(tables["reconstruction"], head["reconstruction"], config)
+    lines += _exploration_section(tables, head["exploration"], config)
+    lines += _pose_section(tables["pose"], head["pose"], config)
+    lines += ["Files: `reconstruction.csv`, `exploration.csv`, `pose.csv`, `final.csv` (aggregates), `episodes.csv`, "
+              "`reconstruction_raw.csv`, `exploration_raw.csv`, `pose_raw.csv` (raw rows), `*.png` (plots)."]
+    return "\n".join(lines) + "\n"
+
+
+def _settings_lines(evaluation: Evaluation) -> list[str]:
+    """The summary's head: what ran, how long it took, and the failed episodes."""
+    config = evaluation.config
+    settings = _settings(evaluation)
+    lines = [f"- mode: {'quick (CI)' if config.quick else 'full'}; objects: {', '.join(config.objects)}",
+             f"- seeds: {config.seeds}; strategies: {', '.join(config.strategies)}; actions per episode: "
+             f"{config.actions}; episodes: {settings['episodes']} on {evaluation.workers} worker(s)",
+             f"- wall time: {evaluation.wall_time_s / 60:.1f} min for this run; the episodes' own wall time "
+             f"(simulation and analyses, episodes reused from an earlier run included) sums to "
+             f"{_episode_hours(evaluation):.2f} worker-hours; analysis seed {config.seed}; weights: "
+             f"{config.weights or 'shipped'}{_test_time_options(config)}",
+             f"- pose: {config.pose_trials} trials per episode and point count, initial error up to "
+             f"{settings['max_initial_rotation_deg']:.0f} deg and {100 * config.max_initial_translation_m:.0f} cm",
+             ""]
     failures = evaluation.failures
     if failures:
         lines += [f"**{len(failures)} episode(s) failed** (left out of every table):", ""]
         lines += [f"- {f['object']} {f['strategy']} seed {f['seed']}: {f['error']}" for f in failures] + [""]
+    return lines
 
-    rec = head["reconstruction"]
-    lines += ["## 1. Reconstruction: ACTOR vs GPIS, the convex hull of the input, and the input", "",
-              f"{rec['clouds']} clouds of 100 to 120 points (the final clouds of the NBT episodes, cut to a random "
-              f"size in [{config.cloud_min_points}, {config.cloud_max_points}]); {rec['short_clouds']} had fewer than "
-              f"{config.cloud_min_points} points and were used whole (column `short`). Hull: 2048 points on the "
-              "convex hull of the input; input: the cloud itself. Distances in mm.", "",
-              "| object | clouds (short) | ACTOR CD | GPIS CD | hull CD | input CD | ACTOR HD | GPIS HD "
-              "| ACTOR EMD | GPIS EMD | hull EMD | CD lower (GPIS) | HD lower | EMD lower | CD lower (hull) |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for row in tables["reconstruction"]:
+
+def _reconstruction_section(table: list[dict], rec: dict, config) -> list[str]:
+    """Experiment 1: the distances per object and method, the improvements, the F-scores."""
+    lines = ["## 1. Reconstruction: ACTOR vs GPIS, the convex hull of the input, and the input", "",
+             f"{rec['clouds']} clouds of 100 to 120 points (the final clouds of the NBT episodes, cut to a random "
+             f"size in [{config.cloud_min_points}, {config.cloud_max_points}]); {rec['short_clouds']} had fewer than "
+             f"{config.cloud_min_points} points and were used whole (column `short`). Hull: 2048 points on the "
+             "convex hull of the input; input: the cloud itself. Distances in mm.", "",
+             "| object | clouds (short) | ACTOR CD | GPIS CD | hull CD | input CD | ACTOR HD | GPIS HD "
+             "| ACTOR EMD | GPIS EMD | hull EMD | CD lower (GPIS) | HD lower | EMD lower | CD lower (hull) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for row in table:
         cells = [f"{row['clouds']} ({row['short_clouds']})"]
         cells += [_mm_text(row.get(f"{method}_chamfer_m")) for method in RECONSTRUCTION_METHODS]
         cells += [_mm_text(row.get(f"{method}_hausdorff_m")) for method in ("actor", "gpis")]
@@ -266,34 +281,49 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
                           for m in METRIC_NAMES) + "; over the convex hull of the input: "
               + ", ".join(f"{METRIC_LABELS[m]} {_pct((rec.get('improvement_vs_hull') or {}).get(m))}"
                           for m in METRIC_NAMES) + ".", ""]
-    lines += _fscore_reconstruction_lines(tables["reconstruction"])
+    return lines + _fscore_reconstruction_lines(table)
 
-    explo = head["exploration"]
-    lines += ["## 2. Active exploration", "",
-              f"Reconstruction Chamfer (mm, mean over objects, then mean +- std over seeds) after the first and the "
-              f"last action count that every strategy reached. Paper: {explo['paper']}.", "",
-              "| strategy | " + f"CD after {explo['first_actions']} | CD after {explo['final_actions']} |",
-              "|---|---|---|"]
-    if explo["first_actions"] is None:
-        lines[-2:] = ["No action count at which every object had a reconstruction under every strategy "
-                      f"(more than n_min tactile points, from the {config.reconstruct_from_action}th action on); "
-                      "per-object values are in `exploration.csv`, final ones in `episodes.csv`."]
-    averaged = {(r["strategy"], r["actions"]): r for r in tables["exploration"] if r["object"] == "mean"}
-    for strategy in (config.strategies if explo["first_actions"] is not None else ()):
+
+def _exploration_section(tables: dict, explo: dict, config) -> list[str]:
+    """Experiment 2: the strategies' Chamfer curves, their final reconstructions, NBT against each."""
+    lines = _exploration_curve_lines(tables["exploration"], explo, config)
+    lines += _final_reconstruction_lines(tables["final"], tables["final_by_object"], config)
+    if explo["nbt_versus"]:
+        lines += _nbt_versus_lines(explo)
+    lines.append("")
+    return lines
+
+
+def _exploration_curve_lines(table: list[dict], explo: dict, config) -> list[str]:
+    """The Chamfer (and F-scores) after the first and the last action count every strategy reached."""
+    lines = ["## 2. Active exploration", "",
+             f"Reconstruction Chamfer (mm, mean over objects, then mean +- std over seeds) after the first and the "
+             f"last action count that every strategy reached. Paper: {explo['paper']}.", ""]
+    first, final = explo["first_actions"], explo["final_actions"]
+    if first is None:  # the message stands where the table would
+        return lines + ["No action count at which every object had a reconstruction under every strategy "
+                        f"(more than n_min tactile points, from the {config.reconstruct_from_action}th action on); "
+                        "per-object values are in `exploration.csv`, final ones in `episodes.csv`."]
+    lines += ["| strategy | " + f"CD after {first} | CD after {final} |", "|---|---|---|"]
+    averaged = {(r["strategy"], r["actions"]): r for r in table if r["object"] == "mean"}
+    for strategy in config.strategies:
         cells = []
-        for count in (explo["first_actions"], explo["final_actions"]):
+        for count in (first, final):
             row = averaged.get((strategy, count))
             cells.append("-" if row is None else
                          f"{_mm_text(row['chamfer_mean_m'])} +- {_mm_text(row['chamfer_std_m'])} (n {row['n']})")
         lines.append(f"| {METHOD_LABELS[strategy]} | " + " | ".join(cells) + " |")
-    if explo["first_actions"] is not None:
-        lines += _fscore_exploration_lines(averaged, config.strategies, explo["first_actions"], explo["final_actions"])
-    lines += ["", "After the last action, over all episodes of each strategy (Chamfer in mm; episodes whose "
-              "cloud never exceeded n_min points have no reconstruction):", "",
-              "| strategy | episodes | reconstructed | final CD mean | final CD median | tactile points "
-              "| episodes moving the object > 1 mm (max, mm) | episode wall s (robot s), median | analysis wall s, median |",
-              "|---|---|---|---|---|---|---|---|---|"]
-    for row in tables["final"]:
+    return lines + _fscore_exploration_lines(averaged, config.strategies, first, final)
+
+
+def _final_reconstruction_lines(final: list[dict], final_by_object: list[dict], config) -> list[str]:
+    """After the last action: per strategy over all episodes, then per object."""
+    lines = ["", "After the last action, over all episodes of each strategy (Chamfer in mm; episodes whose "
+             "cloud never exceeded n_min points have no reconstruction):", "",
+             "| strategy | episodes | reconstructed | final CD mean | final CD median | tactile points "
+             "| episodes moving the object > 1 mm (max, mm) | episode wall s (robot s), median | analysis wall s, median |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for row in final:
         lines.append(f"| {METHOD_LABELS[row['strategy']]} | {row['episodes']} | {row['reconstructed']} | "
                      f"{_mm_text(row['final_chamfer_mean_m'])} | {_mm_text(row['final_chamfer_median_m'])} "
                      f"| {_count_text(row['num_points_mean'])} "
@@ -304,66 +334,78 @@ def summary_markdown(evaluation: Evaluation, tables: dict, head: dict) -> str:
               "(episodes reconstructed of all, mean tactile points):", "",
               "| object | " + " | ".join(METHOD_LABELS[s] for s in config.strategies) + " |",
               "|---|" + "---|" * len(config.strategies)]
-    by_object = {(r["object"], r["strategy"]): r for r in tables["final_by_object"]}
+    by_object = {(r["object"], r["strategy"]): r for r in final_by_object}
     for name in config.objects:
         cells = [by_object[(name, strategy)] for strategy in config.strategies]
         lines.append(f"| {name} | " + " | ".join(
             f"{_mm_text(c['final_chamfer_mean_m'])} ({c['reconstructed']}/{c['episodes']}, "
             f"{_count_text(c['num_points_mean'])})" for c in cells) + " |")
-    lines += _fscore_final_lines(by_object, tables["final"], config.objects, config.strategies)
-    if explo["nbt_versus"]:
-        lines += ["", "NBT against each baseline after the last action, over the objects on which both have a "
-                      "reconstruction then (mean over objects of the per-object mean Chamfer over seeds):", "",
-                  "| baseline | actions | objects | NBT CD | baseline CD | NBT reaches the baseline's CD after |",
-                  "|---|---|---|---|---|---|"]
-        for other, v in explo["nbt_versus"].items():
-            reach = "-" if v["actions_to_reach"] is None else f"{v['actions_to_reach']} actions"
-            lines.append(f"| {METHOD_LABELS[other]} | {v['count']} | {len(v['objects'])} | {_mm_text(v['nbt_m'])} "
-                         f"| {_mm_text(v['other_m'])} | {reach} |")
-        if explo["nbt_lowest_at_final"] is not None:
-            lines += ["", f"NBT {'has' if explo['nbt_lowest_at_final'] else 'does not have'} the lowest mean Chamfer "
-                          "against every baseline. Per-object curves: `exploration.csv`, `exploration.png`."]
-    lines.append("")
+    return lines + _fscore_final_lines(by_object, final, config.objects, config.strategies)
 
-    lines += ["## 3. Pose: TIQF vs ICP vs Sparse ICP", "",
-              "Median ADI (mm) [interquartile range] over episodes and trials. Instance-level: the paper's ADI with "
-              "the true model. Category-level: the model is the episode's reconstruction (in O) with per-axis scale "
-              "estimated; the error is the mean distance from the true surface to the nearest point of the placed "
-              "model, which equals ADI for the true model and cannot fall below the reconstruction's own error "
-              "(`model at true pose`).", ""]
+
+def _nbt_versus_lines(explo: dict) -> list[str]:
+    """NBT against each baseline after the last action, and whether it has the lowest Chamfer."""
+    lines = ["", "NBT against each baseline after the last action, over the objects on which both have a "
+                 "reconstruction then (mean over objects of the per-object mean Chamfer over seeds):", "",
+             "| baseline | actions | objects | NBT CD | baseline CD | NBT reaches the baseline's CD after |",
+             "|---|---|---|---|---|---|"]
+    for other, v in explo["nbt_versus"].items():
+        reach = "-" if v["actions_to_reach"] is None else f"{v['actions_to_reach']} actions"
+        lines.append(f"| {METHOD_LABELS[other]} | {v['count']} | {len(v['objects'])} | {_mm_text(v['nbt_m'])} "
+                     f"| {_mm_text(v['other_m'])} | {reach} |")
+    if explo["nbt_lowest_at_final"] is not None:
+        lines += ["", f"NBT {'has' if explo['nbt_lowest_at_final'] else 'does not have'} the lowest mean Chamfer "
+                      "against every baseline. Per-object curves: `exploration.csv`, `exploration.png`."]
+    return lines
+
+
+def _pose_section(table: list[dict], claims: dict, config) -> list[str]:
+    """Experiment 3: the median ADI per level, point count and method, next to the paper's claim."""
+    lines = ["## 3. Pose: TIQF vs ICP vs Sparse ICP", "",
+             "Median ADI (mm) [interquartile range] over episodes and trials. Instance-level: the paper's ADI with "
+             "the true model. Category-level: the model is the episode's reconstruction (in O) with per-axis scale "
+             "estimated; the error is the mean distance from the true surface to the nearest point of the placed "
+             "model, which equals ADI for the true model and cannot fall below the reconstruction's own error "
+             "(`model at true pose`).", ""]
     for level in POSE_LEVELS:
-        level_rows = [r for r in tables["pose"] if r["level"] == level]
-        lines += [f"**{level}-level**", "", "| points | " + " | ".join(METHOD_LABELS[m] for m in config.pose_methods)
-                  + " | model at true pose | TIQF lower than " + ", ".join(
-                      METHOD_LABELS[m] for m in config.pose_methods if m != "tiqf") + " |",
-                  "|---|" + "---|" * (len(config.pose_methods) + 2)]
-        for n in sorted({r["num_points"] for r in level_rows}):
-            by_method = {r["method"]: r for r in level_rows if r["num_points"] == n}
-            cells = []
-            for method in config.pose_methods:
-                r = by_method.get(method)
-                cells.append("-" if r is None or r["adi_median_m"] is None else
-                             f"{_mm_text(r['adi_median_m'])} [{_mm_text(r['adi_q25_m'])}, {_mm_text(r['adi_q75_m'])}]")
-            any_row = next(iter(by_method.values()))
-            cells.append(_mm_text(any_row["error_at_true_pose_median_m"]) if level == "category" else "0")
-            cells.append(", ".join(_pct(by_method[m]["tiqf_reduction"]) for m in config.pose_methods
-                                   if m != "tiqf" and m in by_method))
-            lines.append(f"| {n} | " + " | ".join(cells) + " |")
-        claim = head["pose"][level]
-        if claim.get("num_points") is None:
-            lines += ["", "No scene was large enough for this level.", ""]
-            continue
-        tiqf = claim["median_adi_m"].get("tiqf")
-        lines += ["", f"Paper: TIQF median ADI under {100 * claim['paper_bound_m']:.0f} cm at "
-                      f"{claim['paper_num_points']} points and at least "
-                      f"{100 * claim['paper_reduction_vs_baselines']:.0f} % lower than the baselines. Ours at "
-                      f"{claim['num_points']} points: {_mm_text(tiqf)} mm ("
-                      f"{'under' if claim['tiqf_under_bound'] else 'not under'} the bound), lower by "
-                      + ", ".join(f"{_pct(v)} than {METHOD_LABELS[m]}" for m, v in claim["tiqf_reduction"].items())
-                      + ".", ""]
-    lines += ["Files: `reconstruction.csv`, `exploration.csv`, `pose.csv`, `final.csv` (aggregates), `episodes.csv`, "
-              "`reconstruction_raw.csv`, `exploration_raw.csv`, `pose_raw.csv` (raw rows), `*.png` (plots)."]
-    return "\n".join(lines) + "\n"
+        lines += _pose_level_table(level, [r for r in table if r["level"] == level], config.pose_methods)
+        lines += _pose_claim_lines(claims[level])
+    return lines
+
+
+def _pose_level_table(level: str, level_rows: list[dict], methods) -> list[str]:
+    """One level's table: a row per point count, a cell per method, TIQF's reductions."""
+    lines = [f"**{level}-level**", "", "| points | " + " | ".join(METHOD_LABELS[m] for m in methods)
+             + " | model at true pose | TIQF lower than " + ", ".join(
+                 METHOD_LABELS[m] for m in methods if m != "tiqf") + " |",
+             "|---|" + "---|" * (len(methods) + 2)]
+    for n in sorted({r["num_points"] for r in level_rows}):
+        by_method = {r["method"]: r for r in level_rows if r["num_points"] == n}
+        cells = []
+        for method in methods:
+            r = by_method.get(method)
+            cells.append("-" if r is None or r["adi_median_m"] is None else
+                         f"{_mm_text(r['adi_median_m'])} [{_mm_text(r['adi_q25_m'])}, {_mm_text(r['adi_q75_m'])}]")
+        any_row = next(iter(by_method.values()))
+        cells.append(_mm_text(any_row["error_at_true_pose_median_m"]) if level == "category" else "0")
+        cells.append(", ".join(_pct(by_method[m]["tiqf_reduction"]) for m in methods
+                               if m != "tiqf" and m in by_method))
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _pose_claim_lines(claim: dict) -> list[str]:
+    """The paper's pose claim for one level, and ours."""
+    if claim.get("num_points") is None:
+        return ["", "No scene was large enough for this level.", ""]
+    tiqf = claim["median_adi_m"].get("tiqf")
+    return ["", f"Paper: TIQF median ADI under {100 * claim['paper_bound_m']:.0f} cm at "
+                f"{claim['paper_num_points']} points and at least "
+                f"{100 * claim['paper_reduction_vs_baselines']:.0f} % lower than the baselines. Ours at "
+                f"{claim['num_points']} points: {_mm_text(tiqf)} mm ("
+                f"{'under' if claim['tiqf_under_bound'] else 'not under'} the bound), lower by "
+                + ", ".join(f"{_pct(v)} than {METHOD_LABELS[m]}" for m, v in claim["tiqf_reduction"].items())
+                + ".", ""]
 
 
 def _fscore_header() -> str:
