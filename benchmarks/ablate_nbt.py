@@ -53,10 +53,12 @@ def parse_variant(text: str) -> tuple[str, dict, tuple | None]:
     return name.strip(), values, (tuple(only.split("+")) if only else None)
 
 
-def planner_base(settings: dict):
-    from actor_drake.planning.planner import PlannerConfig
+def variant_config(settings: dict, **flat):
+    """The explore tree of a variant: its planner settings (``explore.planner``) and the
+    settings named flat (:func:`~actor_drake.pipeline.config.with_settings`)."""
+    from actor_drake.pipeline.config import explore_from_mapping, with_settings
 
-    return PlannerConfig.from_dict(settings)
+    return with_settings(explore_from_mapping({"planner": settings}), **flat)
 
 
 def run_one(task: dict) -> dict:
@@ -64,16 +66,14 @@ def run_one(task: dict) -> dict:
     from actor_drake.actions.types import Outcome
     from actor_drake.pipeline.evaluate import exploration_rows
     from actor_drake.pipeline.explore import run_explore
-    from actor_drake.pipeline.config import explore_config
-
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[name] = "1"
-    config = explore_config(object=task["object"], category=TEST_OBJECTS[task["object"]], strategy=task["strategy"],
-                            actions=task["actions"], seed=task["seed"], html=False)
     start = time.perf_counter()
     row = {**task, "error": ""}
     try:
-        result = run_explore(config, planner_base=planner_base(task["settings"]))
+        result = run_explore(variant_config(task["settings"], object=task["object"],
+                                            category=TEST_OBJECTS[task["object"]], strategy=task["strategy"],
+                                            actions=task["actions"], seed=task["seed"], html=False))
     except Exception as error:  # reported, the sweep goes on
         row.update(error=f"{type(error).__name__}: {error}".splitlines()[0], wall_s=time.perf_counter() - start)
         return row
@@ -114,7 +114,7 @@ def run_sweep(args) -> None:
     out.mkdir(parents=True, exist_ok=True)
     variants = [parse_variant(v) for v in (args.variant or ["default"])]
     for _, settings, _ in variants:
-        planner_base(settings)  # fail now on a bad setting
+        variant_config(settings)  # fail now on a bad setting
     done = {_key(row) for row in load_rows(out) if not row.get("error")}
     tasks = [{"variant": name, "settings": settings, "object": obj, "strategy": strategy, "seed": seed,
               "actions": args.actions}

@@ -1,7 +1,7 @@
 """The main job's cost: wall time of an NBT explore episode and of each stage, on the default
 path (free space driven kinematically and the object held while the robot is away,
 :mod:`actor_drake.actions.free_space`) and, as the baseline measured in the same run, on the
-full physics (every step simulated: ``ExploreConfig.executor.full_physics``). Target: a 20-action
+full physics (every step simulated: ``explore.episode.free_space.enabled: false``). Target: a 20-action
 episode in 30 s or less, against 5 to 7 minutes per object on the paper's real robot. Both
 paths must make the same decisions and find the same points (within 1 mm): the table says
 whether they did, action by action. (A taxel at its threshold can read contact on one path

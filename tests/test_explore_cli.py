@@ -53,8 +53,8 @@ def test_actor_scenario_reads_world_and_explore_settings(tmp_path):
 
     for text, needle in (("worlds: {}\nexplore: {}\n", "worlds"), ("worlds: {}\n", "worlds"),
                          ("explore: {budget: 3}\n", "budget"), ("world: {object: {nam: can}}\n", "nam"),
-                         ("- 1\n", "mapping"), ("explore: {planner: {grid_height_m: nan}}\n", "grid_height_m must be"),
-                         ("explore: {actions: true}\n", "'actions'"), ("explore: {actions: 0}\n", "explore.actions"),
+                         ("- 1\n", "mapping"), ("explore: {planner: {grid_height_m: nan}}\n", "explore.planner.grid_height_m: must be"),
+                         ("explore: {actions: true}\n", "explore.actions: expected an integer"), ("explore: {actions: 0}\n", "explore.actions"),
                          ("explore: {planner: {strategy: greedy}}\n", "explore.planner.strategy"),
                          ("world: {plant_config: {time_step: 0}}\nexplore: {}\n", "plant_config.time_step")):
         path.write_text(text)

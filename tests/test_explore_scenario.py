@@ -19,8 +19,8 @@ from actor_drake.pointcloud import read_ply  # noqa: E402
 def test_flat_names_set_the_nested_settings_and_leave_the_original_alone():
     config = explore_config(object="can", strategy="uniform", pose_method="icp", full_physics=True,
                             reconstruct_from_action=6)
-    assert (config.planner.strategy, config.estimator.method, config.executor.full_physics,
-            config.reconstruction.from_action) == ("uniform", "icp", True, 6)
+    assert (config.planner.strategy, config.estimator.method, config.episode.free_space.enabled,
+            config.reconstruct_from_action) == ("uniform", "icp", False, 6)
     changed = with_settings(config, strategy="random", seed=None)
     assert changed.planner.strategy == "random" and config.planner.strategy == "uniform"
     assert changed.seed == config.seed and changed.estimator is config.estimator
@@ -33,7 +33,7 @@ def test_flat_names_set_the_nested_settings_and_leave_the_original_alone():
                          ({"yaw_hypotheses": 0}, "explore.reconstruction.yaw_hypotheses"),
                          ({"canonical_aspect": 1}, "explore.reconstruction.canonical_aspect"),
                          ({"reconstruction": "gpis", "yaw_hypotheses": 4}, "actor method only")):
-        with pytest.raises(ConfigError, match=path):
+        with pytest.raises(ConfigError, match=path):  # named when set, or when checked
             validate_explore(explore_config(**values))
 
 
@@ -109,12 +109,12 @@ def test_a_quasi_static_run_names_its_contact_mode_and_repeats_from_its_scenario
     assert main(["explore", "--object", "can", "--strategy", "random", "--actions", "3", "--seed", "2",
                  "--contact", "quasi-static", "--no-html", "--out", str(first)]) == 0
     assert "contact: quasi_static" in (first / "scenario.yaml").read_text()
-    assert load_actor_scenario(first / "scenario.yaml").explore.contact == "quasi_static"
+    assert load_actor_scenario(first / "scenario.yaml").explore.episode.contact == "quasi_static"
     assert main(["explore", "--scenario", str(first / "scenario.yaml"), "--out", str(again)]) == 0
     runs = [json.loads((out / "actions.json").read_text())["actions"] for out in (first, again)]
     assert [a["contact_points_W"] for a in runs[0]] == [a["contact_points_W"] for a in runs[1]]
     assert all(a["sim_duration_s"] > 0 for a in runs[0] if a["outcome"] != "rejected")
     metrics = json.loads((first / "metrics.json").read_text())
     assert metrics["sim_time_s"] > 0 and metrics["stage_wall_s"]["simulation"] > 0
-    with pytest.raises(ConfigError, match="explore.contact"):
+    with pytest.raises(ConfigError, match="explore.episode.contact"):
         validate_explore(explore_config(contact="kinematic"))

@@ -55,7 +55,7 @@ def positive_float(text: str) -> float:
 
 
 def add_test_time_options(parser) -> None:
-    """The network's test-time options (``ReconstructionSettings``), as ``explore`` and
+    """The network's test-time options (``explore.reconstruction``), as ``explore`` and
     ``evaluate`` take them (None: the setting as it is)."""
     parser.add_argument("--canonical-aspect", action=argparse.BooleanOptionalAction, default=None,
                         help="the network sees a cloud that surrounds its section turned to its principal axes "

@@ -1,84 +1,60 @@
 """The settings of one explore run as one typed tree, the ``explore`` section of an ACTOR
-scenario (:mod:`actor_drake.pipeline.scenario`), read and written by ``pydrake.common.yaml``::
+scenario (:mod:`actor_drake.pipeline.scenario`)::
 
     explore:
       object: bottle_1
       actions: 20
       seed: 0
-      contact: dynamic
-      planner: {strategy: nbt}
-      executor: {full_physics: false}
-      reconstruction: {method: actor, n_min_points: 20, from_action: 4}
-      estimator: {method: tiqf}
+      planner: {strategy: nbt, n_nbt: 100}                    # planning.planner.PlannerConfig
+      episode:                                                # actions.episode.EpisodeConfig
+        contact: dynamic
+        motion: {touch_force_n: 0.6}                          #   actions.motion.MotionConfig
+        executor: {period_s: 0.002}                           #   actions.sequencer.ExecutorConfig
+        free_space: {enabled: true}                           #   actions.free_space.FreeSpaceConfig
+        quasi_static: {scan_step_m: 0.002}                    #   actions.quasi_static.QuasiStaticConfig
+      reconstruction: {method: actor, n_min: 20}              # reconstruction.system.ReconstructionSystemConfig
+      estimator: {method: tiqf, tiqf: {pairs_per_update: 50}} # estimation.system.EstimatorConfig
 
-Each section holds the settings of one part of the ACTOR diagram (the defaults are the
-paper's); :func:`validate_explore` checks the whole tree once, naming a bad value by its
-path. :func:`with_settings` changes settings named flat, as the command line's flags
-name them (``strategy`` is ``planner.strategy``), returning a new tree.
+Each section IS the config of the system it sets (the defaults are the paper's), so every
+setting of the diagram can be named in a scenario, and a run's written ``scenario.yaml``
+lists them all. Two fields of the systems' configs are the job's own and are left out of
+the tree (:data:`JOB_FILLED`): the planner is seeded by ``explore.seed`` and the network is
+told ``explore.category``.
+
+:func:`validate_explore` checks the whole tree in one place, naming a bad value by its path
+(``explore.planner: n_nbt must be an integer of at least 2...``). :func:`with_settings`
+changes settings named flat, as the command line's flags name them (:data:`FLAT_NAMES`:
+``strategy`` is ``planner.strategy``), returning a new tree.
 """
 
-# No "from __future__ import annotations": pydrake.common.yaml reads the field types.
+# No "from __future__ import annotations": the tree's reader (pipeline.typed_yaml) reads the field types.
 
 import math
 from dataclasses import dataclass, field, replace
 
+from actor_drake.actions.episode import EpisodeConfig
 from actor_drake.errors import ConfigError
-from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_METHODS
+from actor_drake.estimation.system import EstimatorConfig
+from actor_drake.names import RECONSTRUCTION_METHODS
+from actor_drake.planning.planner import PlannerConfig
+from actor_drake.reconstruction.system import ReconstructionSystemConfig
+
+#: The planner's grid ends this far above the object's bounding box by default. The paper
+#: presets a grid height and knows the 2D box; knowing the box's height too keeps a
+#: 20-action budget from being spent on the empty space above short objects.
+GRID_MARGIN_ABOVE_M = 0.03
+#: The table top (world z up): the object stands on it, which the pose search uses.
+TABLE_TOP_Z_M = 0.0
 
 
-@dataclass
-class PlannerSettings:
-    """The NbtPlanner's choices (the rest of its settings: planning.planner.PlannerConfig)."""
-
-    #: Action selection: ``nbt`` (information gain), ``uniform``, ``random``, ``learned``
-    #: (:data:`~actor_drake.names.BUILTIN_STRATEGIES`), or a user's class named
-    #: ``path/to/file.py:ClassName`` or ``module.name:ClassName`` (planning.strategy_plugins).
-    strategy: str = "nbt"
-    #: The random baseline draws its patches with replacement (default: each patch once
-    #: before any repeats; see planning.planner.PlannerConfig).
-    random_with_replacement: bool = False
-    #: Height of the planner's occupancy grid above the table (the paper's preset height,
-    #: metres). None: 3 cm above the object's bounding box, which the planner knows a priori
-    #: (pipeline.diagram.GRID_MARGIN_ABOVE_M); the planner's own default is 0.4 m.
-    grid_height_m: float | None = None
+def _explore_reconstruction() -> ReconstructionSystemConfig:
+    # One turn of the cloud (no yaw search), named rather than left to reconstruct's default.
+    return ReconstructionSystemConfig(yaw_hypotheses=1)
 
 
-@dataclass
-class ExecutorSettings:
-    """How the actions are simulated."""
-
-    #: Simulate every step on the full contact physics, free motion included (the slow
-    #: reference, about twice the wall time); by default free space is driven kinematically
-    #: and the object held while the robot is away (actions.free_space), with the same result.
-    full_physics: bool = False
-
-
-@dataclass
-class ReconstructionSettings:
-    """The ReconstructionSystem's settings."""
-
-    #: :data:`~actor_drake.names.RECONSTRUCTION_METHODS`: ``actor`` (the network) or ``gpis``.
-    method: str = "actor"
-    #: Minimum tactile points before the network runs (the paper's N_min).
-    n_min_points: int = 20
-    #: Reconstruct after every action from this one on (the paper: the 4th).
-    from_action: int = 4
-    #: Network weights (None: the shipped ones).
-    weights: str | None = None
-    #: Stretch a cloud that surrounds its section into its category's trained proportions
-    #: before the network and back after (:mod:`reconstruction.canonical`); None: as
-    #: ``reconstruct`` does by default (:data:`~actor_drake.reconstruction.inference.CANONICAL_ASPECT`, on).
-    canonical_aspect: bool | None = None
-    #: Turns of the cloud about z the network sees; the answer closest to the input is kept.
-    yaw_hypotheses: int = 1
-
-
-@dataclass
-class EstimatorSettings:
-    """The pose estimators' settings (both levels)."""
-
-    #: :data:`~actor_drake.names.POSE_METHODS`: ``tiqf``, ``icp`` or ``sparse-icp``.
-    method: str = "tiqf"
+def _explore_estimator() -> EstimatorConfig:
+    # Category level (the model is the reconstruction), the object standing on the table.
+    return EstimatorConfig(estimate_scale=True, support_z_m=TABLE_TOP_Z_M)
 
 
 @dataclass
@@ -91,18 +67,28 @@ class ExploreConfig:
     category: str | None = None
     #: Action budget: executed actions (rejected ones do not count).
     actions: int = 20
+    #: The episode's seed: the planner's random draws and the instance model's surface samples.
     seed: int = 0
     #: Record a Meshcat replay (replay.html).
     html: bool = True
-    #: How touches and pinches execute contact (:data:`~actor_drake.names.CONTACT_MODES`):
-    #: ``dynamic`` on the plant's 1 ms hydroelastic step (the reference), ``quasi_static``
-    #: with the robot placed kinematically and each stop found by a search on the contact
-    #: reading at a configuration (actions.quasi_static: the object does not move).
-    contact: str = "dynamic"
-    planner: PlannerSettings = field(default_factory=PlannerSettings)
-    executor: ExecutorSettings = field(default_factory=ExecutorSettings)
-    reconstruction: ReconstructionSettings = field(default_factory=ReconstructionSettings)
-    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
+    #: Reconstruct after every action from this one on (the paper: the 4th).
+    reconstruct_from_action: int = 4
+    #: The planner's grid ends this far above the object's bounding box, which the planner
+    #: knows a priori (its action space is told the box's height too); None: the grid is
+    #: ``planner.grid_height_m`` tall, the paper's preset height.
+    grid_above_box_m: float | None = GRID_MARGIN_ABOVE_M
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    #: How the actions run: motion, executor, free space, contact mode and its search.
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    reconstruction: ReconstructionSystemConfig = field(default_factory=_explore_reconstruction)
+    #: The category-level estimator (the instance-level one runs its method at unit scale;
+    #: pipeline.diagram.build_actor_diagram).
+    estimator: EstimatorConfig = field(default_factory=_explore_estimator)
+
+
+#: Fields of the systems' configs that the job sets itself (from the explore field named),
+#: so the tree leaves them out: a scenario that names one is an error.
+JOB_FILLED = {("planner", "seed"): "seed", ("reconstruction", "category"): "category"}
 
 
 def _check(condition: bool, message: str) -> None:
@@ -114,47 +100,67 @@ def _is_int(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def _check_strategy(spec, where: str) -> None:
-    from actor_drake.planning.strategy_plugins import check_strategy_spec
-
-    try:
-        check_strategy_spec(spec)  # a user's class is imported and checked now, not mid-episode
-    except ConfigError as error:
-        raise ConfigError(f"{where}: {error}") from None
-
-
 def validate_explore(config: ExploreConfig, where: str = "explore") -> ExploreConfig:
     """Raise :class:`ConfigError` naming the first invalid setting by its path (``where``
-    is the tree's own name in messages); returns ``config``."""
+    is the tree's own name in messages); returns ``config``.
+
+    The tree is read back from its plain values (pipeline.typed_yaml), so each value's type
+    and every section's own checks (their ``__post_init__``) are checked here too."""
+    from actor_drake.pipeline.typed_yaml import from_mapping
+
+    from_mapping(ExploreConfig, explore_mapping(config), where)
     _check(_is_int(config.actions) and config.actions >= 1,
            f"{where}.actions (the action budget) must be a positive integer, got {config.actions!r}")
     _check(_is_int(config.seed) and config.seed >= 0,
            f"{where}.seed must be a non-negative integer, got {config.seed!r}")
-    _check(config.contact in CONTACT_MODES,
-           f"{where}.contact: unknown contact mode {config.contact!r}; choose one of {', '.join(CONTACT_MODES)}")
-    p = config.planner
-    _check_strategy(p.strategy, f"{where}.planner.strategy")
-    _check(p.grid_height_m is None or (math.isfinite(p.grid_height_m) and p.grid_height_m > 0),
-           f"{where}.planner.grid_height_m must be a positive number of metres, got {p.grid_height_m!r}")
+    _check(_is_int(config.reconstruct_from_action) and config.reconstruct_from_action >= 1,
+           f"{where}.reconstruct_from_action must be a positive integer, got {config.reconstruct_from_action!r}")
+    above = config.grid_above_box_m
+    _check(above is None or (math.isfinite(above) and above >= 0),
+           f"{where}.grid_above_box_m must be a non-negative number of metres or null, got {above!r}")
+    _check(above is None or config.planner.grid_height_m == PlannerConfig().grid_height_m,
+           f"{where}.planner.grid_height_m: the grid is fitted to the object's box ({where}.grid_above_box_m); "
+           f"set that to null to preset a height")
+    for (section, name), source in JOB_FILLED.items():
+        default = getattr(ExploreConfig(), section)
+        _check(getattr(getattr(config, section), name) == getattr(default, name),
+               f"{where}.{section}.{name}: set by {where}.{source}; leave it out")
     r = config.reconstruction
     _check(r.method in RECONSTRUCTION_METHODS,
            f"{where}.reconstruction.method: unknown reconstruction method {r.method!r}; "
            f"choose one of {', '.join(RECONSTRUCTION_METHODS)}")
-    _check(_is_int(r.n_min_points) and r.n_min_points >= 0,
-           f"{where}.reconstruction.n_min_points must be a non-negative integer, got {r.n_min_points!r}")
-    _check(_is_int(r.from_action) and r.from_action >= 1,
-           f"{where}.reconstruction.from_action must be a positive integer, got {r.from_action!r}")
+    _check(_is_int(r.n_min) and r.n_min >= 0,
+           f"{where}.reconstruction.n_min must be a non-negative integer, got {r.n_min!r}")
     _check(r.canonical_aspect is None or isinstance(r.canonical_aspect, bool),
            f"{where}.reconstruction.canonical_aspect must be true or false, got {r.canonical_aspect!r}")
-    _check(_is_int(r.yaw_hypotheses) and r.yaw_hypotheses >= 1,
+    _check(r.yaw_hypotheses is None or (_is_int(r.yaw_hypotheses) and r.yaw_hypotheses >= 1),
            f"{where}.reconstruction.yaw_hypotheses must be a positive integer, got {r.yaw_hypotheses!r}")
-    _check(r.method == "actor" or (not r.canonical_aspect and r.yaw_hypotheses == 1),
+    _check(r.method == "actor" or (not r.canonical_aspect and r.yaw_hypotheses in (None, 1)),
            f"{where}.reconstruction.canonical_aspect and yaw_hypotheses apply to the actor method only, "
            f"not {r.method!r}")
-    _check(config.estimator.method in POSE_METHODS,
-           f"{where}.estimator.method: unknown pose method {config.estimator.method!r}; "
-           f"choose one of {', '.join(POSE_METHODS)}")
     return config
+
+
+def explore_mapping(config: ExploreConfig) -> dict:
+    """Every setting of the tree as plain YAML values, less :data:`JOB_FILLED` (what a
+    written scenario's ``explore`` section holds)."""
+    from actor_drake.pipeline.typed_yaml import to_mapping
+
+    values = to_mapping(config)
+    for section, name in JOB_FILLED:
+        del values[section][name]
+    return values
+
+
+def explore_from_mapping(data, where: str = "explore") -> ExploreConfig:
+    """The validated tree of a scenario's ``explore`` section (a mapping naming only what
+    differs from the defaults)."""
+    from actor_drake.pipeline.typed_yaml import from_mapping
+
+    for (section, name), source in JOB_FILLED.items():
+        if isinstance(data, dict) and isinstance(data.get(section), dict) and name in data[section]:
+            raise ConfigError(f"{where}.{section}.{name}: set by {where}.{source}; leave it out")
+    return validate_explore(from_mapping(ExploreConfig, data, where), where)
 
 
 #: Flat names of the settings (the command line's flags: ``--strategy`` sets
@@ -165,19 +171,23 @@ FLAT_NAMES = {
     "actions": ("actions",),
     "seed": ("seed",),
     "html": ("html",),
-    "contact": ("contact",),
+    "contact": ("episode", "contact"),
     "strategy": ("planner", "strategy"),
     "random_with_replacement": ("planner", "random_with_replacement"),
     "grid_height_m": ("planner", "grid_height_m"),
-    "full_physics": ("executor", "full_physics"),
+    "full_physics": ("episode", "free_space", "enabled"),
     "reconstruction": ("reconstruction", "method"),
-    "n_min_points": ("reconstruction", "n_min_points"),
-    "reconstruct_from_action": ("reconstruction", "from_action"),
+    "n_min_points": ("reconstruction", "n_min"),
+    "reconstruct_from_action": ("reconstruct_from_action",),
     "weights": ("reconstruction", "weights"),
     "canonical_aspect": ("reconstruction", "canonical_aspect"),
     "yaw_hypotheses": ("reconstruction", "yaw_hypotheses"),
     "pose_method": ("estimator", "method"),
 }
+#: Flat names whose value the tree holds converted: full physics is the free-space shortcut off.
+_FLAT_VALUES = {"full_physics": lambda full_physics: not full_physics}
+#: Flat names that set another path too: a grid height given is the height the grid has.
+_FLAT_ALSO = {"grid_height_m": {("grid_above_box_m",): None}}
 
 
 def with_settings(config: ExploreConfig, **values) -> ExploreConfig:
@@ -188,9 +198,25 @@ def with_settings(config: ExploreConfig, **values) -> ExploreConfig:
         raise ConfigError(f"unknown explore setting(s) {unknown}; known: {sorted(FLAT_NAMES)}")
     for name, value in values.items():
         if value is not None:
-            *sections, leaf = FLAT_NAMES[name]
-            config = _replace_path(config, sections, leaf, value)
+            config = set_path(config, FLAT_NAMES[name], _FLAT_VALUES.get(name, lambda v: v)(value))
+            for path, also in _FLAT_ALSO.get(name, {}).items():
+                config = set_path(config, path, also)
     return config
+
+
+def set_path(config: ExploreConfig, path: tuple, value, where: str = "explore") -> ExploreConfig:
+    """A copy of ``config`` with the setting at ``path`` (``("planner", "n_nbt")``) set to
+    ``value``; a section's check that fails names the section."""
+    from actor_drake.pipeline.typed_yaml import check_message
+
+    head, *rest = path
+    if not rest:
+        return replace(config, **{head: value})
+    section = getattr(config, head)
+    try:
+        return replace(config, **{head: set_path(section, tuple(rest), value, f"{where}.{head}")})
+    except (ConfigError, TypeError, ValueError) as error:
+        raise ConfigError(check_message(type(section), str(error), f"{where}.{head}")) from None
 
 
 def resolved_defaults(config: ExploreConfig) -> ExploreConfig:
@@ -211,12 +237,6 @@ def explore_config(**values) -> ExploreConfig:
     return with_settings(ExploreConfig(), **values)
 
 
-def _replace_path(node, sections, leaf, value):
-    if not sections:
-        return replace(node, **{leaf: value})
-    head, *rest = sections
-    return replace(node, **{head: _replace_path(getattr(node, head), rest, leaf, value)})
-
-
-__all__ = ["FLAT_NAMES", "ExecutorSettings", "EstimatorSettings", "ExploreConfig", "PlannerSettings",
-           "ReconstructionSettings", "explore_config", "resolved_defaults", "validate_explore", "with_settings"]
+__all__ = ["FLAT_NAMES", "GRID_MARGIN_ABOVE_M", "JOB_FILLED", "TABLE_TOP_Z_M", "ExploreConfig", "explore_config",
+           "explore_from_mapping", "explore_mapping", "resolved_defaults", "set_path", "validate_explore",
+           "with_settings"]

@@ -33,25 +33,16 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantValueSource
 
 from actor_drake.actions.episode import ActionStack, EpisodeConfig, make_action_stack, object_bounds_W
-from actor_drake.actions.free_space import FreeSpaceConfig
 from actor_drake.estimation.initialization import GlobalInitConfig
 from actor_drake.estimation.system import EstimatorConfig, TiqfEstimator
 from actor_drake.pipeline.cloud import TactileCloudAccumulator
-from actor_drake.pipeline.config import ExploreConfig
+from actor_drake.pipeline.config import GRID_MARGIN_ABOVE_M, ExploreConfig
 from actor_drake.planning.planner import PlannerConfig
 from actor_drake.planning.system import NbtPlanner
 from actor_drake.planning.visualization import OccupancyGridVisualizer
 from actor_drake.pointcloud import N_IN, sample_surface
 from actor_drake.reconstruction.system import ReconstructionSystem, ReconstructionSystemConfig
 from actor_drake.world.builder import World
-
-
-#: The planner's grid ends this far above the object's bounding box. The paper presets a
-#: grid height and knows the 2D box; knowing the box's height too keeps a 20-action budget
-#: from being spent on the empty space above short objects.
-GRID_MARGIN_ABOVE_M = 0.03
-#: The table top (world z up): the object stands on it, which the pose search uses.
-TABLE_TOP_Z_M = 0.0
 
 
 class ReconstructionFrame(LeafSystem):
@@ -131,9 +122,10 @@ def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
 
     The planner's grid reaches ``grid_margin_above_m`` above the object's bounding box
     (None: keep ``planner_config.grid_height_m``, the paper's preset height). The
-    instance-level estimator (``instance_estimator_config``, unit scale; by default the
-    category estimator's method with the global search) places the known object: ``N_IN``
-    samples of its surface in O drawn with ``model_seed`` (exported as ``model_points_O``)."""
+    instance-level estimator (``instance_estimator_config``; by default the category
+    estimator's settings at unit scale, with the global search) places the known object:
+    ``N_IN`` samples of its surface in O drawn with ``model_seed`` (exported as
+    ``model_points_O``)."""
     builder = DiagramBuilder()
     stack = make_action_stack(scenario, config=episode_config or EpisodeConfig(), meshcat=meshcat)
     builder.AddSystem(stack.diagram)
@@ -142,9 +134,8 @@ def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
         planner_config = fitted_to_box(planner_config, box_height_m=float(bounds.upper[2]),
                                        grid_margin_above_m=grid_margin_above_m)
     if instance_estimator_config is None:
-        instance_estimator_config = EstimatorConfig(method=estimator_config.method, estimate_scale=False,
-                                                    initialization=GlobalInitConfig(),
-                                                    support_z_m=estimator_config.support_z_m)
+        instance_estimator_config = replace(estimator_config, estimate_scale=False,
+                                            initialization=estimator_config.initialization or GlobalInitConfig())
     # The planner knows the object's 2D bounding box a priori (as the paper assumes).
     planner = builder.AddSystem(NbtPlanner(planner_config, (bounds.lower[:2], bounds.upper[:2])))
     planner.set_name("nbt_planner")
@@ -208,33 +199,22 @@ def build_from_scenario(actor_scenario, meshcat=None) -> ActorDiagram:
 
 
 def reconstruction_system_config(config: ExploreConfig) -> ReconstructionSystemConfig:
-    """The reconstruction system's settings for an explore job's."""
-    r = config.reconstruction
-    return ReconstructionSystemConfig(n_min=r.n_min_points, method=r.method, category=config.category,
-                                      weights=r.weights, canonical_aspect=r.canonical_aspect,
-                                      yaw_hypotheses=r.yaw_hypotheses)
+    """The reconstruction system's settings for an explore job: its section, told the job's category."""
+    return replace(config.reconstruction, category=config.category)
 
 
-def build_for_explore(config: ExploreConfig, scenario, meshcat=None, *,
-                      planner_base: PlannerConfig | None = None) -> ActorDiagram:
-    """The ACTOR diagram for an explore job's settings (each section of the tree configures
-    its system). ``planner_base`` holds planner settings the job does not name (default:
-    PlannerConfig's); the job's strategy, seed and random draw rule override it."""
-    p = config.planner
-    planner = replace(planner_base or PlannerConfig(), strategy=p.strategy, seed=config.seed,
-                      random_with_replacement=p.random_with_replacement)
-    if p.grid_height_m is not None:
-        planner = replace(planner, grid_height_m=p.grid_height_m)
+def build_for_explore(config: ExploreConfig, scenario, meshcat=None) -> ActorDiagram:
+    """The ACTOR diagram for an explore job's settings: each section of the tree is the
+    config of its system; the planner is seeded by the job's seed and the network told
+    its category (pipeline.config.JOB_FILLED)."""
     return build_actor_diagram(
-        scenario, planner_config=planner,
+        scenario, planner_config=replace(config.planner, seed=config.seed),
         reconstruction_config=reconstruction_system_config(config),
-        estimator_config=EstimatorConfig(method=config.estimator.method, estimate_scale=True,
-                                         support_z_m=TABLE_TOP_Z_M),
+        estimator_config=config.estimator,
         model_seed=config.seed,
-        episode_config=EpisodeConfig(contact=config.contact,
-                                     free_space=FreeSpaceConfig(enabled=not config.executor.full_physics)),
+        episode_config=config.episode,
         meshcat=meshcat,
-        grid_margin_above_m=GRID_MARGIN_ABOVE_M if p.grid_height_m is None else None)
+        grid_margin_above_m=config.grid_above_box_m)
 
 
 def render_svg(diagram, max_depth: int = 1) -> str:

@@ -117,7 +117,7 @@ class EvaluationConfig:
     reconstruct_from_action: int = 4
     #: Network weights (None: the shipped ones).
     weights: str | None = None
-    #: The network's test-time options (ReconstructionSettings'), in the episodes and experiment 1
+    #: The network's test-time options (the explore tree's reconstruction section), in the episodes and experiment 1
     #: (None: ``reconstruct``'s default).
     canonical_aspect: bool | None = None
     yaw_hypotheses: int = 1

@@ -32,7 +32,6 @@ if TYPE_CHECKING:
     from pydrake.systems.framework import Context
 
     from actor_drake.pipeline.diagram import ActorDiagram
-    from actor_drake.planning.planner import PlannerConfig
     from actor_drake.world.scenario import Scenario
 
 #: A rejected action (unreachable, colliding) costs no robot time; this many rejections
@@ -133,21 +132,18 @@ def _estimate(port, context):
 
 def run_explore(config: ExploreConfig, out_dir: str | Path | None = None, *,
                 progress: Callable[[ActionRecord], None] | None = None,
-                scenario: Scenario | None = None, planner_base: PlannerConfig | None = None) -> ExploreResult:
+                scenario: Scenario | None = None) -> ExploreResult:
     """Run one episode (see the module docstring); writes the outputs if ``out_dir``.
 
     ``scenario`` is the world (:class:`~actor_drake.world.scenario.Scenario`, e.g. from
     :func:`~actor_drake.pipeline.scenario.load_actor_scenario`); by default the default
-    world with ``config.object`` on the table at the origin. ``planner_base`` (a
-    :class:`~actor_drake.planning.planner.PlannerConfig`) sets what ``config`` does not
-    name (NBT's candidates, grid, criterion); by default PlannerConfig's defaults. With
-    ``out_dir``, the resolved scenario (the world and ``config``; not ``planner_base``) is
-    written first, as ``scenario.yaml``, which ``explore --scenario`` repeats. Every result
+    world with ``config.object`` on the table at the origin. With ``out_dir``, the
+    resolved scenario (the world and every setting of ``config``) is written first, as ``scenario.yaml``, which ``explore --scenario`` repeats. Every result
     is read from the diagram's exported output ports; the Simulator's monitor ends the run
     when the action budget is spent."""
     validate_explore(config)
     wall_start = time.perf_counter()
-    episode = _start_episode(config, out_dir, scenario=scenario, planner_base=planner_base)
+    episode = _start_episode(config, out_dir, scenario=scenario)
     polls = _PollRecorder(episode, progress)
     simulation_s = _simulate(episode, polls)
     result = _final_result(episode, polls, simulation_s=simulation_s, wall_start=wall_start)
@@ -194,8 +190,7 @@ def _object_pose(actor: ActorDiagram, context: Context) -> RigidTransform:
     return actor.diagram.GetOutputPort("body_poses").Eval(context)[int(world.object_body_index)]
 
 
-def _start_episode(config: ExploreConfig, out_dir: str | Path | None, *, scenario: Scenario | None,
-                   planner_base: PlannerConfig | None) -> _Episode:
+def _start_episode(config: ExploreConfig, out_dir: str | Path | None, *, scenario: Scenario | None) -> _Episode:
     """Check what can fail before the simulation (the reach, the output folder, the network's
     weights), build the diagram, write the run's settings and initialise the Simulator."""
     from actor_drake.pipeline.diagram import build_for_explore
@@ -207,7 +202,7 @@ def _start_episode(config: ExploreConfig, out_dir: str | Path | None, *, scenari
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
-    actor = build_for_explore(config, scenario, meshcat, planner_base=planner_base)
+    actor = build_for_explore(config, scenario, meshcat)
     if out_dir is not None:  # the run's settings, before any of its results
         from actor_drake.pipeline.scenario import SCENARIO_FILE, ActorScenario, write_actor_scenario
 
@@ -420,7 +415,7 @@ def _final_reconstruction_metrics(result: ExploreResult) -> dict:
 def measures_reconstruction(config: ExploreConfig, executed: int, num_points: int) -> bool:
     """Whether the run loop measures the reconstruction after a poll that left ``executed``
     actions and ``num_points`` tactile points (the paper infers from the 4th action on)."""
-    return executed >= config.reconstruction.from_action and num_points > config.reconstruction.n_min_points
+    return executed >= config.reconstruct_from_action and num_points > config.reconstruction.n_min
 
 
 def checkpoint_metrics(reconstruction_W: np.ndarray, truth_W: np.ndarray) -> dict[str, float] | None:

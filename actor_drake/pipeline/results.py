@@ -28,7 +28,7 @@ class ActionRecord:
     #: Tactile points collected so far (cumulative).
     num_points: int
     #: Reconstruction metrics against the true surface after this action, or None
-    #: before ``reconstruction.from_action`` / ``reconstruction.n_min_points``.
+    #: before ``reconstruct_from_action`` / ``reconstruction.n_min``.
     metrics: dict[str, float] | None = None
     #: Simulated time at which the episode received the action's result (its start is this
     #: less ``result.sim_duration_s``).

@@ -1,8 +1,7 @@
 """ACTOR scenario files: one typed tree, the world (a :class:`~actor_drake.world.scenario.Scenario`,
 with Drake's ``MultibodyPlantConfig`` and ``SimulatorConfig`` in it) and the settings of the
-explore job (an :class:`~actor_drake.pipeline.config.ExploreConfig`, with its planner, executor,
-reconstruction and estimator sections), read and written by ``pydrake.common.yaml``
-(``diagrams/actor_*.yaml``)::
+explore job (an :class:`~actor_drake.pipeline.config.ExploreConfig`, with its planner, episode,
+reconstruction and estimator sections), read and written as YAML (``diagrams/actor_*.yaml``)::
 
     world:                    # what differs from the default world (see world.scenario)
       object: {name: bottle_1, position_m: [0.02, -0.01, 0.0], rpy_deg: [0, 0, 30]}
@@ -11,7 +10,10 @@ reconstruction and estimator sections), read and written by ``pydrake.common.yam
       planner: {strategy: nbt}
 
 A file without ``world``/``explore`` keys is read as a plain world scenario with the
-default explore settings. Unknown keys and values of the wrong type are errors naming them.
+default explore settings. The world is read by ``pydrake.common.yaml.yaml_load_typed``, the
+explore tree, whose sections are the systems' frozen configs, by :mod:`.typed_yaml` (which
+builds each with its constructor, so its checks run). Unknown keys and values of the wrong
+type are errors naming them by their path (``explore.planner.n_nbt: ...``).
 
 Every explore run writes its resolved scenario (every setting, defaults included) as
 ``scenario.yaml`` in its output folder (:func:`write_actor_scenario`);
@@ -24,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from actor_drake.errors import ConfigError
-from actor_drake.pipeline.config import ExploreConfig, validate_explore
+from actor_drake.pipeline.config import ExploreConfig, explore_from_mapping, explore_mapping
 from actor_drake.world.scenario import EXPLORATION_SECTIONS, Scenario
 
 #: The file an explore run writes its resolved scenario to, in its output folder.
@@ -41,7 +43,7 @@ class ActorScenario:
 
 def load_actor_scenario(path) -> ActorScenario:
     """Read and validate an ACTOR scenario file (see the module docstring)."""
-    from pydrake.common.yaml import yaml_load_typed
+    from pydrake.common.yaml import yaml_load, yaml_load_typed
 
     from actor_drake.files import read_text
     from actor_drake.world.scenario import load_scenario, scenario_mapping, validate
@@ -54,32 +56,38 @@ def load_actor_scenario(path) -> ActorScenario:
     if not any(key in data for key in EXPLORATION_SECTIONS):
         world = load_scenario(path)
         return ActorScenario(world, _explore_for_world(ExploreConfig(), world))
-    try:
-        scenario = yaml_load_typed(schema=ActorScenario, data=text)
+    unknown = sorted(set(data) - set(EXPLORATION_SECTIONS))
+    if unknown:
+        raise ConfigError(f"scenario {path}: unknown section {unknown[0]!r}; an ACTOR scenario has "
+                          f"{' and '.join(EXPLORATION_SECTIONS)}")
+    try:  # the world with Drake's reader (its plant and simulator configs are Drake's own)
+        world = yaml_load_typed(schema=Scenario, data=text, child_name="world") if data.get("world") else Scenario()
     except (RuntimeError, ValueError, TypeError) as error:
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise ConfigError(f"scenario {path}: {message}") from None
-    world = scenario.world
     if world.object.mesh and not Path(world.object.mesh).is_absolute():  # relative to the file
         world.object.mesh = str(path.parent / world.object.mesh)
     try:
         validate(world)
-        validate_explore(scenario.explore)
+        # Drake's YAML rules for the plain values (its nan), the frozen systems' configs built whole.
+        explore = explore_from_mapping(yaml_load(data=text).get("explore"))
     except ConfigError as error:
         raise ConfigError(f"scenario {path}: {str(error).removeprefix('scenario: ')}") from None
-    return ActorScenario(world, _explore_for_world(scenario.explore, world))
+    return ActorScenario(world, _explore_for_world(explore, world))
 
 
 def write_actor_scenario(path, scenario: ActorScenario) -> Path:
     """Write ``scenario`` with every setting (defaults included) as YAML that
     :func:`load_actor_scenario` reads back to the same tree."""
+    import yaml
     from pydrake.common.yaml import yaml_dump_typed
 
     from actor_drake.files import write_text
 
     header = ("# The resolved scenario of an actor-drake explore run: every setting, defaults included.\n"
               "# Run it again with: actor-drake explore --scenario <this file> --out DIR\n")
-    return write_text(path, header + yaml_dump_typed(scenario))
+    explore = yaml.safe_dump({"explore": explore_mapping(scenario.explore)}, sort_keys=False, default_flow_style=False)
+    return write_text(path, header + yaml_dump_typed(scenario.world, child_name="world") + explore)
 
 
 def _explore_for_world(config: ExploreConfig, world: Scenario) -> ExploreConfig:

@@ -117,6 +117,8 @@ class PlannerConfig(SharedOnCopy):
             raise ConfigError(f"avoid_blocked_radius_m must be non-negative, got {self.avoid_blocked_radius_m!r}")
         if not (np.isfinite(self.patch_size_m) and self.patch_size_m > 0):
             raise ConfigError(f"patch_size_m must be positive, got {self.patch_size_m!r}")
+        if not (np.isfinite(self.grid_height_m) and self.grid_height_m > 0):
+            raise ConfigError(f"grid_height_m must be a positive number of metres, got {self.grid_height_m!r}")
         self.grid_config()  # validates the grid parameters
 
     def grid_config(self) -> OccupancyGridConfig:
