@@ -106,3 +106,15 @@ def test_explore_runs_a_scenarios_nested_settings_and_its_written_scenario_repea
     runs = [json.loads((out / "actions.json").read_text())["actions"] for out in (first, again)]
     assert [a["action"] for a in runs[0]] == [a["action"] for a in runs[1]]
     assert np.array_equal([a["contact_points_W"] for a in runs[0]], [a["contact_points_W"] for a in runs[1]])
+
+
+def test_the_scenario_doc_lists_the_tree_as_it_is():
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    spec = importlib.util.spec_from_file_location("make_scenario_doc", root / "scripts" / "make_scenario_doc.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.document() == (root / "docs" / "scenario.md").read_text(), \
+        "docs/scenario.md is stale: python scripts/make_scenario_doc.py --out docs/scenario.md"
