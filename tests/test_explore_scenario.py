@@ -109,12 +109,12 @@ def test_a_quasi_static_run_names_its_contact_mode_and_repeats_from_its_scenario
     assert main(["explore", "--object", "can", "--strategy", "random", "--actions", "3", "--seed", "2",
                  "--contact", "quasi-static", "--no-html", "--out", str(first)]) == 0
     assert "contact: quasi_static" in (first / "scenario.yaml").read_text()
-    assert load_actor_scenario(first / "scenario.yaml").explore.episode.contact == "quasi_static"
+    assert load_actor_scenario(first / "scenario.yaml").explore.contact == "quasi_static"
     assert main(["explore", "--scenario", str(first / "scenario.yaml"), "--out", str(again)]) == 0
     runs = [json.loads((out / "actions.json").read_text())["actions"] for out in (first, again)]
     assert [a["contact_points_W"] for a in runs[0]] == [a["contact_points_W"] for a in runs[1]]
     assert all(a["sim_duration_s"] > 0 for a in runs[0] if a["outcome"] != "rejected")
     metrics = json.loads((first / "metrics.json").read_text())
     assert metrics["sim_time_s"] > 0 and metrics["stage_wall_s"]["simulation"] > 0
-    with pytest.raises(ConfigError, match="explore.episode.contact"):
+    with pytest.raises(ConfigError, match="explore.contact"):
         validate_explore(explore_config(contact="kinematic"))

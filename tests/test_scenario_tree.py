@@ -18,9 +18,9 @@ world:
 explore:
   actions: 1
   html: false
+  contact: quasi_static
   planner: {n_nbt: 30, action_space: {touch_jitter_rad: 0.1}}
   episode:
-    contact: quasi_static
     motion: {touch_force_n: 0.5}
     executor: {period_s: 0.004}
     free_space: {margin_m: 0.02}
@@ -69,6 +69,8 @@ def test_each_sections_nested_setting_reaches_its_system(tmp_path):
     ("{reconstruction: {n_min: -1}}", "explore.reconstruction.n_min"),
     ("{estimator: {tiqf: {pairs_per_update: [1]}}}", "explore.estimator.tiqf.pairs_per_update: expected an integer"),
     ("{planner: {seed: 3}}", "explore.planner.seed: set by explore.seed"),
+    ("{episode: {contact: quasi_static}}", "explore.episode.contact: set by explore.contact"),
+    ("{contact: kinematic}", "explore.contact: unknown contact mode"),
     ("{planner: {grid_height_m: 0.3}}", "explore.grid_above_box_m"),
 ])
 def test_a_bad_setting_is_one_line_naming_its_path(capsys, tmp_path, explore, needle):

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field, replace
 from actor_drake.actions.episode import EpisodeConfig
 from actor_drake.errors import ConfigError
 from actor_drake.estimation.system import EstimatorConfig
-from actor_drake.names import RECONSTRUCTION_METHODS
+from actor_drake.names import CONTACT_MODES, RECONSTRUCTION_METHODS
 from actor_drake.planning.planner import PlannerConfig
 from actor_drake.reconstruction.system import ReconstructionSystemConfig
 
@@ -73,6 +73,12 @@ class ExploreConfig:
     html: bool = True
     #: Reconstruct after every action from this one on (the paper: the 4th).
     reconstruct_from_action: int = 4
+    #: How touches and pinches execute contact (:data:`~actor_drake.names.CONTACT_MODES`):
+    #: ``dynamic`` on the plant's 1 ms hydroelastic step (the reference), ``quasi_static``
+    #: with the robot placed kinematically and each stop found by a search on the contact
+    #: reading at a configuration (actions.quasi_static: the object does not move). It sets
+    #: ``episode.contact``; the quasi-static search's settings are ``episode.quasi_static``.
+    contact: str = "dynamic"
     #: The planner's grid ends this far above the object's bounding box, which the planner
     #: knows a priori (its action space is told the box's height too); None: the grid is
     #: ``planner.grid_height_m`` tall, the paper's preset height.
@@ -88,7 +94,8 @@ class ExploreConfig:
 
 #: Fields of the systems' configs that the job sets itself (from the explore field named),
 #: so the tree leaves them out: a scenario that names one is an error.
-JOB_FILLED = {("planner", "seed"): "seed", ("reconstruction", "category"): "category"}
+JOB_FILLED = {("planner", "seed"): "seed", ("reconstruction", "category"): "category",
+              ("episode", "contact"): "contact"}
 
 
 def _check(condition: bool, message: str) -> None:
@@ -113,6 +120,8 @@ def validate_explore(config: ExploreConfig, where: str = "explore") -> ExploreCo
            f"{where}.actions (the action budget) must be a positive integer, got {config.actions!r}")
     _check(_is_int(config.seed) and config.seed >= 0,
            f"{where}.seed must be a non-negative integer, got {config.seed!r}")
+    _check(config.contact in CONTACT_MODES,
+           f"{where}.contact: unknown contact mode {config.contact!r}; choose one of {', '.join(CONTACT_MODES)}")
     _check(_is_int(config.reconstruct_from_action) and config.reconstruct_from_action >= 1,
            f"{where}.reconstruct_from_action must be a positive integer, got {config.reconstruct_from_action!r}")
     above = config.grid_above_box_m
@@ -171,7 +180,7 @@ FLAT_NAMES = {
     "actions": ("actions",),
     "seed": ("seed",),
     "html": ("html",),
-    "contact": ("episode", "contact"),
+    "contact": ("contact",),
     "strategy": ("planner", "strategy"),
     "random_with_replacement": ("planner", "random_with_replacement"),
     "grid_height_m": ("planner", "grid_height_m"),

@@ -205,14 +205,14 @@ def reconstruction_system_config(config: ExploreConfig) -> ReconstructionSystemC
 
 def build_for_explore(config: ExploreConfig, scenario, meshcat=None) -> ActorDiagram:
     """The ACTOR diagram for an explore job's settings: each section of the tree is the
-    config of its system; the planner is seeded by the job's seed and the network told
-    its category (pipeline.config.JOB_FILLED)."""
+    config of its system; the planner is seeded by the job's seed, the network told its
+    category and the episode its contact mode (pipeline.config.JOB_FILLED)."""
     return build_actor_diagram(
         scenario, planner_config=replace(config.planner, seed=config.seed),
         reconstruction_config=reconstruction_system_config(config),
         estimator_config=config.estimator,
         model_seed=config.seed,
-        episode_config=config.episode,
+        episode_config=replace(config.episode, contact=config.contact),
         meshcat=meshcat,
         grid_margin_above_m=config.grid_above_box_m)
 
