@@ -116,6 +116,26 @@ def load_reconstruction(file: str) -> Source:
     return Source("reconstruction", file, data, _written(path))
 
 
+def load_soak(file: str) -> Source:
+    """The soak's JSON lines (``python -m benchmarks soak --out FILE``), the records of the
+    settings most of them share."""
+    path = Path(file)
+    if not path.is_file():
+        raise ReportError(f"--soak {file}: no such file (run python -m benchmarks soak --out {file} first)")
+    records = []
+    for line in path.read_text().splitlines():
+        try:
+            records.append(json.loads(line))
+        except ValueError:
+            continue  # a torn last line
+    records = [r for r in records if isinstance(r, dict) and "settings" in r]
+    if not records:
+        raise ReportError(f"--soak {file}: no soak episodes in it")
+    settings = max((r["settings"] for r in records), key=lambda x: sum(r["settings"] == x for r in records))
+    return Source("soak", file, {"settings": settings, "records": [r for r in records if r["settings"] == settings]},
+                  _written(path))
+
+
 # ---------------------------------------------------------------- formatting
 
 def _missing(value) -> bool:
@@ -437,6 +457,17 @@ def contact_modes_section(source: Source) -> list[str]:
     return lines
 
 
+def soak_section(source: Source) -> list[str]:
+    from benchmarks.bench_soak import SoakSettings, summarise
+
+    settings = SoakSettings(**source.data["settings"])
+    command = (f"python -m benchmarks soak --episodes {settings.episodes} --actions {settings.actions} "
+               f"--seed {settings.seed} --repeats {settings.repeats}")
+    return ["## Soak: random objects, strategies, settings and placements", "",
+            f"`{command}` (episodes file written {source.written}).", "", "```text",
+            *summarise(source.data["records"], settings), "```", ""]
+
+
 def reconstruction_section(source: Source) -> list[str]:
     d = source.data
     groups = d["summary"]["groups"]
@@ -493,7 +524,7 @@ def readme_block(evaluations: list[Source], today: str, results_link: str) -> li
 # ---------------------------------------------------------------- the whole document
 
 def report_lines(command: str, today: str, host: dict, evaluations: list[Source], contact: Source | None,
-                 reconstruction: Source | None, figures: Path, doc_dir: Path) -> list[str]:
+                 reconstruction: Source | None, figures: Path, doc_dir: Path, soak: Source | None = None) -> list[str]:
     lines = header(command, today, host)
     if evaluations:
         lines += ["## Summary: the paper's claims", "",
@@ -505,6 +536,8 @@ def report_lines(command: str, today: str, host: dict, evaluations: list[Source]
         lines += contact_modes_section(contact)
     if reconstruction is not None:
         lines += reconstruction_section(reconstruction)
+    if soak is not None:
+        lines += soak_section(soak)
     return lines
 
 
@@ -534,6 +567,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="python -m benchmarks contact_modes --out folder")
     parser.add_argument("--reconstruction", default=None, metavar="FILE",
                         help="python -m benchmarks.bench_reconstruction --json FILE")
+    parser.add_argument("--soak", default=None, metavar="FILE",
+                        help="python -m benchmarks soak --out FILE (its JSON lines)")
     parser.add_argument("--quick", action="store_true",
                         help="with no --evaluation: run actor-drake evaluate --quick into a temporary folder first")
     parser.add_argument("--out", default=str(REPO / "docs" / "results.md"), metavar="FILE",
@@ -550,9 +585,9 @@ def _command_line(argv: list[str]) -> str:
 
 def run(argv: list[str]) -> list[Path]:
     args = build_parser().parse_args(argv)
-    if not (args.evaluation or args.contact_modes or args.reconstruction or args.quick):
-        raise ReportError("nothing to report: give --evaluation DIR, --contact-modes DIR, --reconstruction FILE "
-                          "or --quick")
+    if not (args.evaluation or args.contact_modes or args.reconstruction or args.soak or args.quick):
+        raise ReportError("nothing to report: give --evaluation DIR, --contact-modes DIR, --reconstruction FILE, "
+                          "--soak FILE or --quick")
     readme = Path(args.readme)
     if not args.no_readme and not readme.is_file():
         raise ReportError(f"--readme {args.readme}: no such file")
@@ -566,10 +601,11 @@ def run(argv: list[str]) -> list[Path]:
             raise ReportError(f"--evaluation: two columns named alike ({', '.join(labels)}); name them LABEL=DIR")
         contact = load_contact_modes(args.contact_modes) if args.contact_modes else None
         reconstruction = load_reconstruction(args.reconstruction) if args.reconstruction else None
+        soak = load_soak(args.soak) if args.soak else None
         out = Path(args.out)
         today = datetime.date.today().isoformat()
         lines = report_lines(_command_line(argv), today, machine(), evaluations, contact, reconstruction,
-                             figures=out.parent / "results", doc_dir=out.parent)
+                             figures=out.parent / "results", doc_dir=out.parent, soak=soak)
     readme_text = None
     if evaluations and not args.no_readme:  # the markers are checked before anything is written
         link = os.path.relpath(out, readme.parent)

@@ -189,3 +189,25 @@ def test_reconstruction_benchmark_json(tmp_path):
     assert "| test/robot | 5.93 | 11.35 | 14.66 | 10.00 | 10.00 | 47.7 % | 59.6 % | 24.5 % |" in text
     assert "| test/robot: CD below GPIS on average | >= 45 % | 47.7 % | met |" in text
     assert "30.0 ms" in text
+
+
+def test_the_soak_section_gives_its_summary_and_command(tmp_path):
+    from dataclasses import asdict
+
+    from benchmarks.bench_soak import SoakSettings
+
+    settings = asdict(SoakSettings(episodes=2, actions=3, repeats=0))
+    record = {"settings": settings, "index": 0, "object": "can", "strategy": "nbt", "seed": 0, "executed": 3,
+              "attempts": 3, "rejected": [], "max_displacement_mm": 0.2, "non_finite": [], "exception": "",
+              "stall": "", "wall_s": 9.5, "kept": {"actions": 3, "tactile_points": 40, "reconstruction": 1,
+                                                   "pose_estimates": 1}}
+    episodes = tmp_path / "episodes.jsonl"
+    episodes.write_text("\n".join(json.dumps({**record, "index": i}) for i in range(2)) + "\n{torn")
+    out = tmp_path / "results.md"
+    bench_report.main(["--soak", str(episodes), "--out", str(out), "--no-readme"])
+    text = out.read_text()
+    assert "## Soak" in text and "python -m benchmarks soak --episodes 2 --actions 3 --seed 0 --repeats 0" in text
+    assert "soak: 2 of 2 episodes, 2 clean" in text and "80 tactile points" in text
+    with pytest.raises(SystemExit) as exit:
+        bench_report.main(["--soak", str(tmp_path / "none.jsonl"), "--out", str(out), "--no-readme"])
+    assert exit.value.code == 2
