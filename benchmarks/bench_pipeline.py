@@ -35,22 +35,23 @@ POINT_TOLERANCE_M = 1e-3
 
 
 @contextmanager
-def _timed(cls, name: str, totals: dict, key: str):
-    """Accumulate the wall time of ``cls.name`` calls into ``totals[key]``."""
-    original = getattr(cls, name)
+def _timed(owner, name: str, totals: dict, key: str):
+    """Accumulate the wall time of calls of ``owner.name`` (a class's method or a module's
+    function) into ``totals[key]``."""
+    original = getattr(owner, name)
 
-    def wrapper(self, *args, **kwargs):
+    def wrapper(*args, **kwargs):
         start = time.perf_counter()
         try:
-            return original(self, *args, **kwargs)
+            return original(*args, **kwargs)
         finally:
             totals[key] += time.perf_counter() - start
 
-    setattr(cls, name, wrapper)
+    setattr(owner, name, wrapper)
     try:
         yield
     finally:
-        setattr(cls, name, original)
+        setattr(owner, name, original)
 
 
 def run_episode(name: str, actions: int, seed: int, weights: str | None = None, full_physics: bool = False,
@@ -58,13 +59,13 @@ def run_episode(name: str, actions: int, seed: int, weights: str | None = None, 
     from actor_drake.pipeline.explore import run_explore
     from actor_drake.pipeline.config import explore_config
     from actor_drake.planning.system import NbtPlanner
-    from actor_drake.reconstruction.system import ReconstructionSystem
+    from actor_drake.reconstruction import system as reconstruction_system
 
     totals = {"planning": 0.0, "inference": 0.0}
     cpu = time.process_time()
     with _timed(NbtPlanner, "_consume_result", totals, "planning"), \
             _timed(NbtPlanner, "_plan_first_action", totals, "planning"), \
-            _timed(ReconstructionSystem, "_reconstruct", totals, "inference"):
+            _timed(reconstruction_system, "reconstruct_cloud", totals, "inference"):
         result = run_explore(explore_config(object=name, strategy="nbt", actions=actions, seed=seed,
                                             html=False, weights=weights, full_physics=full_physics,
                                             contact=contact))
