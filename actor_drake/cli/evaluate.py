@@ -47,8 +47,9 @@ def register(subparsers) -> None:
     parser.add_argument("--weights", default=None, metavar="FILE", help="network weights (default: the shipped ones)")
     add_test_time_options(parser)
     parser.add_argument("--contact", type=contact_mode, choices=CONTACT_MODES, default=None,
-                        help="how the episodes execute contact: dynamic (default) or quasi-static "
-                             "(see explore --contact)")
+                        help="how the episodes execute contact: quasi-static (default; it agrees with the "
+                             "dynamic mode, see the README's contact modes) or dynamic (the full physics, "
+                             "the object's motion included)")
     parser.add_argument("--seed", type=seed, default=None, help="seed of the analysis draws (default: 0)")
     parser.set_defaults(func=run)
 

@@ -122,8 +122,11 @@ class EvaluationConfig:
     canonical_aspect: bool | None = None
     yaw_hypotheses: int = 1
     #: How the episodes execute contact (:data:`~actor_drake.names.CONTACT_MODES`; see
-    #: ExploreConfig.contact).
-    contact: str = "dynamic"
+    #: ExploreConfig.contact). Quasi-static by default: replayed action by action on the
+    #: nine test objects, it agrees with the dynamic mode within the contact-mode
+    #: benchmark's tolerances (outcomes, points, the final Chamfer) at a tenth of the cost;
+    #: ``dynamic`` keeps what it neglects (the object's motion: displacement, tipping).
+    contact: str = "quasi_static"
     #: Seed of the analysis draws (cloud cuts, scene subsets, initial poses).
     seed: int = 0
     #: Recorded in the summary: whether this is the reduced CI protocol.
