@@ -168,6 +168,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         keys = ("object", "path", "total", "cpu", "startup", "simulation", "planning", "inference", "metrics", "final")
         document = {"command": "python -m benchmarks pipeline " + " ".join(argv or []),
                     "rows": [{**{k: row[k] for k in keys}, "robot_time_s": row["result"].sim_time_s} for row in rows]}
+        if args.profile and not args.no_quasi_static:
+            document["quasi_static_profile"] = profile.strip().splitlines()
         with open(args.json, "w") as f:
             json.dump(document, f, indent=1)
     if args.profile and not args.no_quasi_static:

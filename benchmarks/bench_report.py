@@ -116,6 +116,15 @@ def load_reconstruction(file: str) -> Source:
     return Source("reconstruction", file, data, _written(path))
 
 
+def load_pipeline(file: str) -> Source:
+    """``python -m benchmarks pipeline --json FILE``: the episode's phase split per path."""
+    path = Path(file)
+    data = _read_json(path, f"--pipeline {file}", f"run python -m benchmarks pipeline --json {file} first")
+    if "rows" not in data:
+        raise ReportError(f"--pipeline {file}: not the pipeline benchmark's JSON (no rows)")
+    return Source("pipeline", file, data, _written(path))
+
+
 def load_soak(file: str) -> Source:
     """The soak's JSON lines (``python -m benchmarks soak --out FILE``), the records of the
     settings most of them share."""
@@ -184,7 +193,8 @@ def evaluate_command(settings: dict, folder: str) -> str:
     words = ["actor-drake evaluate"] + (["--quick"] if quick else [])
     unflagged = []
     for field, default in base.items():
-        value = settings.get(field, default)
+        # A summary written before evaluate recorded its contact mode ran the dynamic one.
+        value = settings.get(field, "dynamic" if field == "contact" else default)
         if field in ("quick", "workers") or _same(value, default):
             continue
         if field in EVALUATE_FLAGS:
@@ -457,6 +467,29 @@ def contact_modes_section(source: Source) -> list[str]:
     return lines
 
 
+PIPELINE_STAGES = ("total", "startup", "simulation", "planning", "inference", "metrics", "final")
+
+
+def pipeline_section(source: Source) -> list[str]:
+    d = source.data
+    rows = [[row["object"], row["path"], *(number(row[k]) for k in PIPELINE_STAGES), number(row["robot_time_s"])]
+            for row in d["rows"]]
+    lines = ["## An episode's cost, stage by stage", "",
+             f"`{d.get('command', 'python -m benchmarks pipeline')}` (written {source.written}): one NBT episode per "
+             "path, wall seconds on this machine; simulation is the Simulator's advance less planning.", ""]
+    lines += table(["object", "path", *PIPELINE_STAGES, "robot time"], rows, numeric_from=2) + [""]
+    for qs in (r for r in d["rows"] if r["path"] == "quasi-static"):
+        default = next((r for r in d["rows"] if r["path"] == "default" and r["object"] == qs["object"]), None)
+        if default is not None:
+            lines += [f"{qs['object']}: the quasi-static simulation stage is "
+                      f"{number(default['simulation'] / max(qs['simulation'], 1e-9))} x faster than the default "
+                      f"(dynamic) path's, the whole episode {number(default['total'] / max(qs['total'], 1e-9))} x.", ""]
+    if d.get("quasi_static_profile"):
+        lines += ["The quasi-static episode's functions by own time (cProfile):", "", "```text",
+                  *d["quasi_static_profile"], "```", ""]
+    return lines
+
+
 def soak_section(source: Source) -> list[str]:
     from benchmarks.bench_soak import SoakSettings, summarise
 
@@ -524,7 +557,8 @@ def readme_block(evaluations: list[Source], today: str, results_link: str) -> li
 # ---------------------------------------------------------------- the whole document
 
 def report_lines(command: str, today: str, host: dict, evaluations: list[Source], contact: Source | None,
-                 reconstruction: Source | None, figures: Path, doc_dir: Path, soak: Source | None = None) -> list[str]:
+                 reconstruction: Source | None, figures: Path, doc_dir: Path, soak: Source | None = None,
+                 pipeline: Source | None = None) -> list[str]:
     lines = header(command, today, host)
     if evaluations:
         lines += ["## Summary: the paper's claims", "",
@@ -536,6 +570,8 @@ def report_lines(command: str, today: str, host: dict, evaluations: list[Source]
         lines += contact_modes_section(contact)
     if reconstruction is not None:
         lines += reconstruction_section(reconstruction)
+    if pipeline is not None:
+        lines += pipeline_section(pipeline)
     if soak is not None:
         lines += soak_section(soak)
     return lines
@@ -567,6 +603,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="python -m benchmarks contact_modes --out folder")
     parser.add_argument("--reconstruction", default=None, metavar="FILE",
                         help="python -m benchmarks.bench_reconstruction --json FILE")
+    parser.add_argument("--pipeline", default=None, metavar="FILE",
+                        help="python -m benchmarks pipeline --json FILE (an episode's stages per path)")
     parser.add_argument("--soak", default=None, metavar="FILE",
                         help="python -m benchmarks soak --out FILE (its JSON lines)")
     parser.add_argument("--quick", action="store_true",
@@ -585,7 +623,7 @@ def _command_line(argv: list[str]) -> str:
 
 def run(argv: list[str]) -> list[Path]:
     args = build_parser().parse_args(argv)
-    if not (args.evaluation or args.contact_modes or args.reconstruction or args.soak or args.quick):
+    if not (args.evaluation or args.contact_modes or args.reconstruction or args.soak or args.pipeline or args.quick):
         raise ReportError("nothing to report: give --evaluation DIR, --contact-modes DIR, --reconstruction FILE, "
                           "--soak FILE or --quick")
     readme = Path(args.readme)
@@ -602,10 +640,11 @@ def run(argv: list[str]) -> list[Path]:
         contact = load_contact_modes(args.contact_modes) if args.contact_modes else None
         reconstruction = load_reconstruction(args.reconstruction) if args.reconstruction else None
         soak = load_soak(args.soak) if args.soak else None
+        pipeline = load_pipeline(args.pipeline) if args.pipeline else None
         out = Path(args.out)
         today = datetime.date.today().isoformat()
         lines = report_lines(_command_line(argv), today, machine(), evaluations, contact, reconstruction,
-                             figures=out.parent / "results", doc_dir=out.parent, soak=soak)
+                             figures=out.parent / "results", doc_dir=out.parent, soak=soak, pipeline=pipeline)
     readme_text = None
     if evaluations and not args.no_readme:  # the markers are checked before anything is written
         link = os.path.relpath(out, readme.parent)

@@ -98,8 +98,9 @@ def test_results_header_names_version_machine_and_commands(stored):
     assert "cores" in text and "torch" in text and "Drake" in text and "Python" in text
     assert f"python -m benchmarks report --evaluation dynamic={stored['dynamic']}" in text
     # evaluate's command rebuilt from its recorded settings, the benchmark's as it recorded it
-    assert f"actor-drake evaluate --seeds 2 --workers 2 --out {stored['dynamic']}" in text
-    assert f"actor-drake evaluate --seeds 2 --contact quasi-static --workers 2 --out {stored['qs']}" in text
+    # (evaluate runs quasi-static by default: the dynamic run's command names its mode)
+    assert f"actor-drake evaluate --seeds 2 --contact dynamic --workers 2 --out {stored['dynamic']}" in text
+    assert f"actor-drake evaluate --seeds 2 --workers 2 --out {stored['qs']}" in text
     assert "`python -m benchmarks contact_modes --objects can --seeds 1`" in text
 
 
@@ -211,3 +212,18 @@ def test_the_soak_section_gives_its_summary_and_command(tmp_path):
     with pytest.raises(SystemExit) as exit:
         bench_report.main(["--soak", str(tmp_path / "none.jsonl"), "--out", str(out), "--no-readme"])
     assert exit.value.code == 2
+
+
+def test_the_pipeline_section_gives_the_stages_the_speed_up_and_the_profile(tmp_path):
+    row = {"object": "bottle_1", "total": 50.0, "cpu": 50.0, "startup": 2.0, "simulation": 45.0, "planning": 0.2,
+           "inference": 0.3, "metrics": 0.0, "final": 2.0, "robot_time_s": 77.0}
+    data = {"command": "python -m benchmarks pipeline --no-baseline --json x.json",
+            "rows": [{**row, "path": "default"}, {**row, "path": "quasi-static", "total": 5.0, "simulation": 3.0}],
+            "quasi_static_profile": ["   ncalls  tottime", "       13    2.371  linear_sum_assignment"]}
+    source = tmp_path / "pipeline.json"
+    source.write_text(json.dumps(data))
+    out = tmp_path / "results.md"
+    bench_report.main(["--pipeline", str(source), "--out", str(out), "--no-readme"])
+    text = out.read_text()
+    assert "python -m benchmarks pipeline --no-baseline --json x.json" in text
+    assert "15.0 x faster" in text and "10.0 x." in text and "linear_sum_assignment" in text
