@@ -11,14 +11,15 @@ placed where it is commanded instead of driven there:
 2. **guarded line**: the first point of the line (a touch's push, a pinch's descent) where
    a taxel reads contact, or where something no taxel senses pushes with more than the
    executor's limit (``blocked``), found by a scan of ``scan_step_m`` and a bisection to
-   ``tolerance_m`` on :class:`~actions.contact_probe.ContactProbe` readings;
+   ``tolerance_m`` on :class:`~actions.contact_probe.ContactProbe` readings, then taken at
+   the sensor's next sample and acted on one executor period later, as the dynamic mode does;
 3. **press** (a touch): on along the line until the pads push with
    ``MotionConfig.touch_force_limit_n`` at the touch's height, the indentation cap, or an
    unsensed push (blocked); **closing** (a pinch): after a tip stop's lift, both fingers
    close on their schedules (``closing_segments``), each stopping on its inner pad's first
    contact, both on an unsensed push or a sideways push of the tips and outer pads; then,
    with both pads on the object, each squeezes until it carries ``pinch_force_n`` or the
-   squeeze cap;
+   squeeze cap (force thresholds are looked for on the sensor's samples themselves);
 4. **record**: the dynamic executor's own recording (``ActionSequencer.record``) from the
    reading at the final configuration and the stop readings;
 5. **retreat**: back to the start pose (the fingers open first after a pinch).
@@ -60,7 +61,8 @@ class QuasiStaticConfig:
     #: Stiffness of point contacts (the gripper's rigid links on the object or the table):
     #: the unsensed-force limit (1 N) is then a 0.05 mm penetration.
     point_stiffness_n_per_m: float = 2.0e4
-    #: Time step of the differential IK that gives the arm's joint path.
+    #: Time step of the differential IK that tracks a motion off the guarded line (the
+    #: plan's own joint path comes from the reachability check's tracking).
     ik_time_step_s: float = 0.01
     #: Period of the executor's update in the diagram (its reaction to a new action).
     period_s: float = 0.01
