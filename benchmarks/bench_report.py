@@ -277,9 +277,19 @@ def _improvement(summary: dict) -> str:
 
 def _final_chamfers(summary: dict) -> str:
     explo = summary["headline"]["exploration"]
-    values = ", ".join(f"{STRATEGY_LABELS.get(s, s)} {mm(v)}" for s, v in explo["final_chamfer_mean_m"].items())
-    lowest = {True: "NBT lowest", False: "NBT not lowest", None: ""}[explo.get("nbt_lowest_at_final")]
-    return f"{values} mm" + (f" ({lowest})" if lowest else "")
+    means = explo.get("final_chamfer_mean_m") or {}
+    lowest = explo.get("nbt_lowest_at_final")
+    where = ""
+    if not means:
+        # No action count at which every strategy reconstructs every object (a baseline
+        # short of points somewhere): the means over each strategy's reconstructed episodes.
+        means = {row["strategy"]: row["final_chamfer_mean_m"] for row in summary["headline"].get("final", [])
+                 if row.get("final_chamfer_mean_m") is not None}
+        lowest = bool(means) and min(means, key=means.get) == "nbt"
+        where = ", over the episodes each strategy reconstructs"
+    values = ", ".join(f"{STRATEGY_LABELS.get(s, s)} {mm(v)}" for s, v in means.items())
+    lowest_text = {True: "NBT lowest", False: "NBT not lowest", None: ""}[lowest]
+    return f"{values} mm" + (f" ({lowest_text}{where})" if lowest_text else "")
 
 
 def _reaches_random(summary: dict) -> str:

@@ -227,3 +227,11 @@ def test_the_pipeline_section_gives_the_stages_the_speed_up_and_the_profile(tmp_
     text = out.read_text()
     assert "python -m benchmarks pipeline --no-baseline --json x.json" in text
     assert "15.0 x faster" in text and "10.0 x." in text and "linear_sum_assignment" in text
+
+
+def test_the_final_chamfers_fall_back_to_each_strategys_reconstructed_episodes():
+    summary = _evaluation_summary()
+    summary["headline"]["exploration"].update(final_chamfer_mean_m={}, nbt_lowest_at_final=None)
+    text = bench_report._final_chamfers(summary)
+    assert "NBT 11.21" in text and "random 12.81" in text
+    assert "NBT lowest, over the episodes each strategy reconstructs" in text
