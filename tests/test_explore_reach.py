@@ -83,7 +83,8 @@ def test_explore_refuses_a_mesh_too_tall_to_pass_over(tmp_path, capsys, monkeypa
 
 def _reject_everything(monkeypatch):
     """Every action's plan is refused, as an object that the pre-check lets through but no
-    motion reaches would have it."""
+    motion reaches would have it (in both contact modes: each plans with plan_action)."""
+    import actor_drake.actions.quasi_static as quasi_static
     import actor_drake.actions.sequencer as sequencer
     from actor_drake.actions.motion import MotionRejected
 
@@ -92,6 +93,7 @@ def _reject_everything(monkeypatch):
                              "the object's bounding box")
 
     monkeypatch.setattr(sequencer, "plan_action", refuse)
+    monkeypatch.setattr(quasi_static, "plan_action", refuse)
 
 
 def test_an_episode_that_executes_no_action_fails_and_says_why(tmp_path, capsys, monkeypatch):
