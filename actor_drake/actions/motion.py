@@ -39,7 +39,7 @@ class MotionConfig:
     #: plus the arm's braking) does not push the object, and that a finger link without
     #: taxels striking an overhang first (the wine glass's bowl, over a touch at its stem)
     #: does not kick a light object (at 0.05, uniform's wine-glass touches moved the
-    #: glass 1.12 mm in the protocol at commit 6bc748e).
+    #: glass 1.12 mm in the protocol).
     guarded_speed_m_per_s: float = 0.04
     #: Speed of a pinch's descent inside the margin: only the small fingertip pads lead,
     #: and they press the object onto the table rather than push it sideways.

@@ -53,8 +53,8 @@ class PlannerConfig(SharedOnCopy):
     #: What those random actions are: "touches" from NBT's own candidate sampler (random
     #: heights up to the box's top, aimed at its axis; the paper's "random touches"), or
     #: "patches", the random baseline's actions (the box's 3 cm side and top patches in a
-    #: random order, without repeats). "patches" was worse on the nine objects (README,
-    #: Exploration on main): on cup_1 it never reached the 20 points, as random does not.
+    #: random order, without repeats). "patches" was worse on the nine objects in a
+    #: protocol run (``benchmarks/ablate_nbt.py``): on cup_1 it never reached the 20 points.
     init_actions: str = "touches"
     #: Seed of the random generator that the NbtPlanner system keeps in its state.
     seed: int = 0
@@ -64,7 +64,7 @@ class PlannerConfig(SharedOnCopy):
     #: How a candidate's measurement is predicted: "expected" (over the stop distribution of
     #: each ray alone, the default), "most_likely", or "guarded" (each motion stops at its
     #: pad's first contact, as the executor's do; see nbt). "guarded" gathered more points
-    #: but ended level with random on two seeds of the nine objects (README, Planner).
+    #: but ended level with random on two seeds of the nine objects (``benchmarks/ablate_nbt.py``).
     measurement_model: str = "expected"
     #: Probability above which a cell stops a ray in the "most_likely" model (see sensor_model).
     occupied_threshold: float = 0.5
