@@ -125,6 +125,11 @@ def train_policy(config: PolicyTrainingConfig, out_dir: str | Path, *, weights=N
     else:
         model = MaskablePPO("MultiInputPolicy", envs, n_steps=config.n_steps, batch_size=config.batch_size,
                             learning_rate=config.learning_rate, seed=config.seed, device="cpu", verbose=0)
+    # SB3's own logger would make a folder in the system's temp directory: its CSV goes
+    # beside the checkpoint instead.
+    from stable_baselines3.common.logger import configure
+
+    model.set_logger(configure(str(out / "sb3_log"), ["csv"]))
     start_steps, wall_start = model.num_timesteps, time.perf_counter()
 
     def save_checkpoint(steps: int) -> None:
