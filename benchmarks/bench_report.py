@@ -486,7 +486,9 @@ def pipeline_section(source: Source) -> list[str]:
             for row in d["rows"]]
     lines = ["## An episode's cost, stage by stage", "",
              f"`{d.get('command', 'python -m benchmarks pipeline')}` (written {source.written}): one NBT episode per "
-             "path, wall seconds on this machine; simulation is the Simulator's advance less planning.", ""]
+             "path, wall seconds on this machine; simulation is the Simulator's advance less planning"
+             + ("; the quasi-static row ran under cProfile, which slows it." if d.get("quasi_static_profile")
+                else "."), ""]
     lines += table(["object", "path", *PIPELINE_STAGES, "robot time"], rows, numeric_from=2) + [""]
     for qs in (r for r in d["rows"] if r["path"] == "quasi-static"):
         default = next((r for r in d["rows"] if r["path"] == "default" and r["object"] == qs["object"]), None)
