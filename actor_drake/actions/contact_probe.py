@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from actor_drake.tactile.sensor import (TactileFrame, TactileSensorConfig, frame_from_state, gather_query_faces,
-                                        taxel_state)
+                                        pad_poses_W, taxel_state)
 from actor_drake.tactile.taxels import TaxelGrid
 
 
@@ -59,7 +59,6 @@ class ContactProbe:
     def __init__(self, scenario, *, sensor_config: TactileSensorConfig, point_stiffness_n_per_m: float,
                  meshcat=None):
         from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
-        from pydrake.multibody.tree import BodyIndex
         from pydrake.systems.framework import DiagramBuilder
 
         from actor_drake.actions.contact_guard import unsensed_geometry_ids
@@ -89,8 +88,6 @@ class ContactProbe:
         self._pad_of_geometry = {pad.geometry_id: i for i, pad in enumerate(pads)}
         self._pad_keys = tuple(pad.key for pad in pads)
         self._pad_slices = tuple(self._grid.pad_slice(i) for i in range(len(pads)))
-        self._pad_bodies = [plant.get_body(BodyIndex(pad.body_index)) for pad in pads]
-        self._X_BP = [pad.X_BP for pad in pads]
         self._unsensed = unsensed_geometry_ids(plant, self.world.scene_graph, self.world.gripper)
         self._visualized = bool(self.world.visualizers)
 
@@ -98,14 +95,6 @@ class ContactProbe:
     def plant_context(self):
         """The probe's plant context (the object at its pose; the robot where last placed)."""
         return self._plant_context
-
-    @property
-    def pad_keys(self) -> tuple:
-        return self._pad_keys
-
-    @property
-    def pad_slices(self) -> tuple:
-        return self._pad_slices
 
     def empty_frame(self, time_s: float = 0.0) -> TactileFrame:
         return TactileFrame.at_rest(self._pad_keys, self._pad_slices, self._grid.num_taxels, time_s)
@@ -128,12 +117,7 @@ class ContactProbe:
         query = self._plant.get_geometry_query_input_port().Eval(self._plant_context)
         surfaces, pairs = query.ComputeContactSurfacesWithFallback(HydroelasticContactRepresentation.kPolygon)
         faces = gather_query_faces(surfaces, pairs, self._pad_of_geometry, self._stiffness)
-        if len(faces[0]):
-            X = [body.EvalPoseInWorld(self._plant_context) @ X_BP for body, X_BP in zip(self._pad_bodies, self._X_BP)]
-            R_WP = np.stack([x.rotation().matrix() for x in X])
-            p_WP = np.stack([x.translation() for x in X])
-        else:
-            R_WP = p_WP = None
+        R_WP, p_WP = pad_poses_W(self.body_poses(), self.world.pads) if len(faces[0]) else (None, None)
         state = taxel_state(self._grid, R_WP, p_WP, faces)
         frame = frame_from_state(state, time_s=time_s, pad_keys=self._pad_keys, pad_slices=self._pad_slices,
                                  config=self._config)

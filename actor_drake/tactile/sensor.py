@@ -262,6 +262,13 @@ def compute_taxels(grid: TaxelGrid, R_WP: np.ndarray, p_WP: np.ndarray, faces) -
             "centroid_W": bins.centroid}
 
 
+def pad_poses_W(body_poses, pads) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations ``(pads, 3, 3)`` and origins ``(pads, 3)`` in W of the frames of ``pads``
+    (:class:`PadSpec`), from the plant's body poses."""
+    X = [body_poses[int(pad.body_index)] @ pad.X_BP for pad in pads]
+    return np.stack([x.rotation().matrix() for x in X]), np.stack([x.translation() for x in X])
+
+
 def taxel_state(grid: TaxelGrid, R_WP: np.ndarray, p_WP: np.ndarray, faces) -> np.ndarray:
     """The sensor's state ``(9N,)`` from gathered faces: the force each taxel applies to
     what it touches (compression along +z_P) in P (3N) and in W (3N), and the taxels'
@@ -302,8 +309,6 @@ class TactileSensor(LeafSystem):
         self._config = config
         self._grid = TaxelGrid(tuple(pad.layout for pad in pads))
         self._pad_of_geometry = {pad.geometry_id: i for i, pad in enumerate(pads)}
-        self._body_index = np.array([int(pad.body_index) for pad in pads])
-        self._X_BP = [pad.X_BP for pad in pads]
         n = self._grid.num_taxels
         self._n = n
         # Fixed for the system's life: built once, not on every read.
@@ -351,8 +356,7 @@ class TactileSensor(LeafSystem):
 
     def pad_poses_W(self, body_poses) -> tuple[np.ndarray, np.ndarray]:
         """Rotations ``(pads, 3, 3)`` and origins ``(pads, 3)`` of the pad frames in W."""
-        X = [body_poses[b] @ X_BP for b, X_BP in zip(self._body_index, self._X_BP)]
-        return (np.stack([x.rotation().matrix() for x in X]), np.stack([x.translation() for x in X]))
+        return pad_poses_W(body_poses, self._pads)
 
     def _update(self, context, discrete_state):
         faces = gather_faces(self._contact_results_port.Eval(context), self._pad_of_geometry)
