@@ -198,7 +198,9 @@ def main(argv: list[str] | None = None) -> None:
     strategies = [s for s in args.strategies.split(",") if s]
     unknown = [n for n in objects if n not in TEST_OBJECTS] + [s for s in strategies if s not in STRATEGIES]
     if unknown:
-        raise SystemExit(f"unknown object(s) or strategy(ies): {', '.join(unknown)}")
+        parser.error(f"unknown object(s) or strategy(ies): {', '.join(unknown)}")
+    if args.seeds < 1 or args.actions < 1 or args.workers < 1:
+        parser.error("need --seeds, --actions and --workers of at least 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(out, name, strategy, seed, args.actions) for seed in range(args.seeds) for name in objects
