@@ -47,10 +47,22 @@ def parse_variant(text: str) -> tuple[str, dict, tuple | None]:
     name, _, settings = text.partition(":")
     name, _, only = name.partition("@")
     values = {}
-    for item in filter(None, settings.split(",")):
+    for item in filter(None, _top_level_items(settings)):
         key, _, value = item.partition("=")
         values[key.strip()] = ast.literal_eval(value.strip())
     return name.strip(), values, (tuple(only.split("+")) if only else None)
+
+
+def _top_level_items(text: str) -> list[str]:
+    """``text`` split at the commas outside brackets (a value may be a dict or a tuple)."""
+    items, depth, start = [], 0, 0
+    for i, char in enumerate(text):
+        depth += char in "([{"
+        depth -= char in ")]}"
+        if char == "," and depth == 0:
+            items.append(text[start:i])
+            start = i + 1
+    return items + [text[start:]]
 
 
 def variant_config(settings: dict, **flat):
@@ -72,8 +84,9 @@ def run_one(task: dict) -> dict:
     row = {**task, "error": ""}
     try:
         result = run_explore(variant_config(task["settings"], object=task["object"],
-                                            category=TEST_OBJECTS[task["object"]], strategy=task["strategy"],
-                                            actions=task["actions"], seed=task["seed"], html=False))
+                                            category=object_category(task["object"]), strategy=task["strategy"],
+                                            actions=task["actions"], seed=task["seed"], html=False,
+                                            contact=task.get("contact", "dynamic")))
     except Exception as error:  # reported, the sweep goes on
         row.update(error=f"{type(error).__name__}: {error}".splitlines()[0], wall_s=time.perf_counter() - start)
         return row
@@ -91,8 +104,25 @@ def run_one(task: dict) -> dict:
     return row
 
 
+def object_category(name: str) -> str:
+    """A test object's category, or the first field of ``category:seed`` / ``category:family:seed``."""
+    return TEST_OBJECTS.get(name) or name.split(":")[0]
+
+
+def held_out_objects(objects: tuple | None, count: int) -> tuple:
+    """``objects`` (None: the nine test objects, or none when ``count`` is given) and then
+    ``count`` instances of each category's held-out family."""
+    from actor_drake.objects.families import HELD_OUT_FAMILIES
+
+    if objects is None:
+        objects = () if count else tuple(TEST_OBJECTS)
+    return tuple(objects) + tuple(f"{category}:{family}:{seed}" for category, family in HELD_OUT_FAMILIES.items()
+                                  for seed in range(count))
+
+
 def _key(task: dict) -> tuple:
-    return (task["variant"], task["object"], task["strategy"], task["seed"], task["actions"])
+    return (task["variant"], task["object"], task["strategy"], task["seed"], task["actions"],
+            task.get("contact", "dynamic"))
 
 
 def load_rows(out: Path) -> list[dict]:
@@ -117,7 +147,7 @@ def run_sweep(args) -> None:
         variant_config(settings)  # fail now on a bad setting
     done = {_key(row) for row in load_rows(out) if not row.get("error")}
     tasks = [{"variant": name, "settings": settings, "object": obj, "strategy": strategy, "seed": seed,
-              "actions": args.actions}
+              "actions": args.actions, "contact": args.contact}
              for seed in range(args.seeds) for obj in args.objects for name, settings, only in variants
              for strategy in args.strategies if only is None or strategy in only]
     tasks = [t for t in tasks if _key(t) not in done]
@@ -219,14 +249,21 @@ def summarize(args) -> None:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True)
-    parser.add_argument("--objects", type=lambda s: tuple(s.split(",")), default=tuple(TEST_OBJECTS))
+    parser.add_argument("--objects", type=lambda s: tuple(s.split(",")), default=None,
+                        help="test objects (default: the nine, unless --held-out is given) or CATEGORY:FAMILY:SEED (choose settings on the held-out "
+                             "families, --held-out, never on the test objects)")
+    parser.add_argument("--held-out", type=int, metavar="N", default=0,
+                        help="N instances of every category's held-out family (objects.families), after --objects")
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--strategies", type=lambda s: tuple(s.split(",")), default=("nbt", "random", "uniform"))
     parser.add_argument("--actions", type=int, default=20)
     parser.add_argument("--variant", action="append", help="name:key=value,... (PlannerConfig settings)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--contact", choices=("dynamic", "quasi_static"), default="quasi_static",
+                        help="contact mode of every episode (default quasi_static)")
     parser.add_argument("--summary", action="store_true", help="print the summary of OUT and exit")
     args = parser.parse_args(argv)
+    args.objects = held_out_objects(args.objects, args.held_out)
     if args.summary:
         summarize(args)
     else:

@@ -423,6 +423,25 @@ def evaluation_section(source: Source, figures: Path, doc_dir: Path) -> list[str
         lines += table(["object"] + [STRATEGY_LABELS.get(x, x) for x in strategies],
                        [[o] + [mm(cells.get((o, x), {}).get("final_chamfer_mean_m")) for x in strategies]
                         for o in objects]) + [""]
+        if any(r.get("blocked_share_mean") is not None for r in by_object):
+            lines += ["Per object: the share of actions stopped by something no taxel senses (blocked), and of "
+                      "episodes with a tactile point within 5 mm of the object's true top:", ""]
+            lines += table(["object"] + [f"{STRATEGY_LABELS.get(x, x)} blocked / top reached" for x in strategies],
+                           [[o] + [f"{pct(cells.get((o, x), {}).get('blocked_share_mean'), 0)} / "
+                                   f"{pct(cells.get((o, x), {}).get('top_reached_share'), 0)}" for x in strategies]
+                            for o in objects]) + [""]
+    calibration = tables.get("gain_calibration", ())
+    if calibration:
+        lines += ["Gain calibration: each action's predicted gain (on the grid it was chosen on) against what "
+                  "integrating its result gained, in bits and in new surface cells (means):", ""]
+        lines += table(["strategy", "kind", "blocked", "actions", "predicted bits", "realised bits",
+                        "predicted new cells", "realised new cells"],
+                       [[STRATEGY_LABELS.get(r["strategy"], r["strategy"]), r["kind"], "yes" if r["blocked"] else "no",
+                         str(r["actions"]), number(r["predicted_gain_bits"], 2), number(r["realised_gain_bits"], 2),
+                         number(r["predicted_new_surface_cells"], 2), number(r["realised_new_surface_cells"], 2)]
+                        for r in calibration], numeric_from=3) + [""]
+        _figure(lines, folder / "gain_calibration.png", figures, f"{label}-gain-calibration.png", doc_dir,
+                f"Gain calibration ({label}): realised against predicted gain per action")
     _figure(lines, folder / "exploration.png", figures, f"{label}-exploration.png", doc_dir,
             f"Experiment 2 ({label}): Chamfer against the action count")
     lines += ["### Experiment 3: pose from starts within the paper's error bounds", ""]

@@ -180,21 +180,29 @@ def place_on_table(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
 
 def load_object(name_or_path):
     """``(mesh, category or None)`` for a test object name (``bottle_1``), a training
-    instance ``category:seed`` (``cup:12``) or a mesh file (placed on the table)."""
+    instance ``category:seed`` (``cup:12``), an instance of one generator family
+    ``category:family:seed`` (``cup:square-handle:3``; the held-out families are where
+    settings are chosen) or a mesh file (placed on the table)."""
     from actor_drake.objects.catalog import CATEGORIES, make_object, make_test_object
+    from actor_drake.objects.families import families, make_family_object
     from actor_drake.objects.test_objects import TEST_OBJECTS
 
     text = os.fspath(name_or_path)
     if text in TEST_OBJECTS:
         return make_test_object(text), TEST_OBJECTS[text]
-    category, colon, seed = text.partition(":")
-    if colon and category in CATEGORIES and seed.isdigit():
-        return make_object(category, int(seed)), category
+    parts = text.split(":")
+    if len(parts) == 2 and parts[0] in CATEGORIES and parts[1].isdigit():
+        return make_object(parts[0], int(parts[1])), parts[0]
+    if len(parts) == 3 and parts[0] in CATEGORIES and parts[2].isdigit():
+        category, family, seed = parts
+        if family not in families(category):
+            raise UnknownCategoryError(f"unknown {category} family {family!r}; choose one of {', '.join(families(category))}")
+        return place_on_table(make_family_object(category, int(seed), family)), category
     if Path(text).suffix.lower() in MESH_SUFFIXES or os.sep in text or Path(text).exists():
         return place_on_table(load_mesh(text)), None
     raise UnknownCategoryError(
         f"unknown object {text!r}; use a test object ({', '.join(TEST_OBJECTS)}), "
-        f"CATEGORY:SEED ({', '.join(CATEGORIES)}) or a mesh file")
+        f"CATEGORY:SEED or CATEGORY:FAMILY:SEED ({', '.join(CATEGORIES)}) or a mesh file")
 
 
 def write_obj(mesh: trimesh.Trimesh, path) -> Path:

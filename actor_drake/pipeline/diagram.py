@@ -79,7 +79,7 @@ class ReconstructionFrame(LeafSystem):
 #: The diagram's exported output ports: what a run reads of its results.
 OUTPUT_PORTS = ("tactile_points", "tactile_normals", "action_results", "num_actions", "num_decisions",
                 "occupancy", "reconstruction", "reconstruction_R", "reconstruction_frame", "pose_estimate",
-                "model_points_O", "instance_pose_estimate", "body_poses")
+                "model_points_O", "instance_pose_estimate", "body_poses", "gain_log")
 
 
 def fitted_to_box(planner_config: PlannerConfig, *, box_height_m: float,
@@ -183,7 +183,8 @@ def build_actor_diagram(scenario, *, planner_config: PlannerConfig,
                 "pose_estimate": estimator.GetOutputPort("pose_estimate"),
                 "model_points_O": model.get_output_port(),
                 "instance_pose_estimate": instance_estimator.GetOutputPort("pose_estimate"),
-                "body_poses": actions.GetOutputPort("body_poses")}
+                "body_poses": actions.GetOutputPort("body_poses"),
+                "gain_log": planner.GetOutputPort("gain_log")}
     assert tuple(exported) == OUTPUT_PORTS
     for name, port in exported.items():
         builder.ExportOutput(port, name)

@@ -299,6 +299,43 @@ def exploration_rows(result: ExploreResult) -> list[dict]:
             for count, values in sorted(by_count.items())]
 
 
+#: The object's top: the true surface within this distance of its highest point.
+TOP_BAND_M = 0.003
+
+
+def top_gap_m(truth_W: np.ndarray, tactile_W: np.ndarray) -> float | None:
+    """How far the true top (the surface samples within ``TOP_BAND_M`` of the highest) is
+    from the nearest tactile point (None without points)."""
+    tactile = np.asarray(tactile_W, dtype=np.float64).reshape(-1, 3)
+    if len(tactile) == 0:
+        return None
+    truth = np.asarray(truth_W, dtype=np.float64)
+    top = truth[truth[:, 2] >= truth[:, 2].max() - TOP_BAND_M]
+    from scipy.spatial import cKDTree
+
+    return float(cKDTree(tactile).query(top)[0].min())
+
+
+def blocked_share(result: ExploreResult) -> float | None:
+    """The share of executed actions stopped by something no taxel senses."""
+    executed = [r.result for r in result.records if r.result.outcome != Outcome.REJECTED]
+    return float(np.mean([r.blocked for r in executed])) if executed else None
+
+
+def gain_rows(result: ExploreResult) -> list[dict]:
+    """Every action's predicted and realised gain as the planner logged it (rejected
+    proposals and records without a log, from before it existed, left out)."""
+    rows = []
+    for record in result.records:
+        gain = getattr(record, "gain", None)  # records pickled before the log lack it
+        if gain is None or gain.rejected:
+            continue
+        rows.append({"object": result.config.object, "strategy": result.config.planner.strategy,
+                     "seed": result.config.seed, "index": record.index, "kind": gain.kind, "blocked": gain.blocked,
+                     "points": int(len(record.result.contact_points_W)), **gain.to_dict()})
+    return rows
+
+
 # --- experiment 3: pose -----------------------------------------------------------------------
 
 def random_rotation(rng: np.random.Generator, max_angle_rad: float) -> np.ndarray:
@@ -401,9 +438,10 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
                       final_chamfer_m=final.get("chamfer_m"), final_hausdorff_m=final.get("hausdorff_m"),
                       final_emd_m=final.get("emd_m"), **{f"final_{name}": final.get(name) for name in FSCORE_NAMES},
                       max_object_displacement_m=max((r.object_displacement_m for r in result.records), default=0.0),
+                      blocked_share=blocked_share(result), top_gap_m=top_gap_m(result.truth_points_W, result.tactile_points_W),
                       sim_time_s=result.sim_time_s,
                       episode_wall_s=result.wall_time_s, analysis_wall_s=time.perf_counter() - start)
-    return EpisodeOutcome(row, exploration, reconstruction, pose)
+    return EpisodeOutcome(row, exploration, reconstruction, pose, gain_rows(result))
 
 
 def run_episode(episode: ExploreConfig, config: EvaluationConfig) -> EpisodeOutcome:
@@ -458,6 +496,10 @@ class Evaluation:
     @property
     def pose_rows(self) -> list[dict]:
         return self._rows("pose")
+
+    @property
+    def gain_rows(self) -> list[dict]:
+        return self._rows("gains")
 
     @property
     def failures(self) -> list[dict]:

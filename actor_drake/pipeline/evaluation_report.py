@@ -35,6 +35,7 @@ from actor_drake.pipeline.evaluation_tables import (
     exploration_table,
     final_by_object_table,
     final_table,
+    gain_calibration_table,
     headline,
     pose_table,
     reconstruction_table,
@@ -147,6 +148,34 @@ def plot_exploration(table: list[dict], objects, strategies, path: Path) -> Path
         axes[index // cols][index % cols].set_visible(False)
     axes[0][0].legend(handles=_legend_handles(strategies, colors, marker="."))
     figure.suptitle("Active exploration: reconstruction Chamfer vs number of actions (mean +- std over seeds)")
+    figure.savefig(path, dpi=110)
+    return path
+
+
+def plot_gain_calibration(gain_rows: list[dict], strategies, path: Path) -> Path:
+    """Every action's realised against predicted gain (bits; new surface cells), one colour
+    per strategy, blocked actions as crosses, with the line where they agree."""
+    figure, axes = _figure(1, 2, 10.0, 4.2)
+    colors = _colors(strategies)
+    units = (("gain_bits", "gain (bits)"), ("new_surface_cells", "new surface cells"))
+    for ax, (unit, label) in zip(axes[0], units):
+        top = 0.0
+        for strategy in strategies:
+            for blocked, marker in ((False, "."), (True, "x")):
+                mine = [r for r in gain_rows if r["strategy"] == strategy and bool(r["blocked"]) == blocked
+                        and r.get(f"predicted_{unit}") is not None]
+                if not mine:
+                    continue
+                x = np.array([r[f"predicted_{unit}"] for r in mine], dtype=float)
+                y = np.array([r[f"realised_{unit}"] for r in mine], dtype=float)
+                top = max(top, float(np.nanmax(np.r_[x, y])))
+                ax.scatter(x, y, s=10, marker=marker, color=colors[strategy], alpha=0.5)
+        ax.plot([0.0, top], [0.0, top], color="0.4", linewidth=1.0)
+        ax.set_xlabel(f"predicted {label}")
+        ax.set_ylabel(f"realised {label}")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(handles=_legend_handles(strategies, colors, marker="."))
+    figure.suptitle("Gain calibration: what each action was predicted to gain and what it gained (x: blocked)")
     figure.savefig(path, dpi=110)
     return path
 
@@ -290,6 +319,7 @@ def _exploration_section(tables: dict, explo: dict, config) -> list[str]:
     lines += _final_reconstruction_lines(tables["final"], tables["final_by_object"], config)
     if explo["nbt_versus"]:
         lines += _nbt_versus_lines(explo)
+    lines += gain_calibration_lines(tables.get("gain_calibration", []))
     lines.append("")
     return lines
 
@@ -340,7 +370,46 @@ def _final_reconstruction_lines(final: list[dict], final_by_object: list[dict], 
         lines.append(f"| {name} | " + " | ".join(
             f"{_mm_text(c['final_chamfer_mean_m'])} ({c['reconstructed']}/{c['episodes']}, "
             f"{_count_text(c['num_points_mean'])})" for c in cells) + " |")
-    return lines + _fscore_final_lines(by_object, final, config.objects, config.strategies)
+    return (lines + _fscore_final_lines(by_object, final, config.objects, config.strategies)
+            + _reach_lines(by_object, config.objects, config.strategies))
+
+
+def _share_text(value) -> str:
+    return "-" if value is None else f"{100.0 * float(value):.0f} %"
+
+
+def _reach_lines(by_object: dict, objects, strategies) -> list[str]:
+    """Per object and strategy: the share of actions blocked by something no taxel senses,
+    and of episodes with a tactile point within 5 mm of the object's true top."""
+    lines = ["", "Per object: actions stopped by something no taxel senses (blocked) / episodes with a tactile "
+                 "point within 5 mm of the true top:", "",
+             "| object | " + " | ".join(METHOD_LABELS[s] for s in strategies) + " |",
+             "|---|" + "---|" * len(strategies)]
+    for name in objects:
+        lines.append(f"| {name} | " + " | ".join(
+            f"{_share_text(by_object[(name, s)].get('blocked_share_mean'))} / "
+            f"{_share_text(by_object[(name, s)].get('top_reached_share'))}" for s in strategies) + " |")
+    return lines
+
+
+def gain_calibration_lines(table: list[dict]) -> list[str]:
+    """The gain calibration table (mean predicted and realised gain per kind and blocked state)."""
+    if not table:
+        return []
+    lines = ["", "Gain calibration: each action's gain as the planner predicted it on the grid it chose on, and "
+                 "what integrating its result gained (bits of entropy; new surface cells, expected hits on cells "
+                 "not yet believed occupied against cells that became occupied). `gain_calibration.png`, "
+                 "`gains_raw.csv`.", "",
+             "| strategy | kind | blocked | actions | predicted bits | realised bits | predicted new cells "
+             "| realised new cells |",
+             "|---|---|---|---:|---:|---:|---:|---:|"]
+    for row in table:
+        lines.append(f"| {METHOD_LABELS.get(row['strategy'], row['strategy'])} | {row['kind']} | "
+                     f"{'yes' if row['blocked'] else 'no'} | {row['actions']} | "
+                     + " | ".join("-" if row[k] is None else f"{row[k]:.2f}" for k in
+                                  ("predicted_gain_bits", "realised_gain_bits", "predicted_new_surface_cells",
+                                   "realised_new_surface_cells")) + " |")
+    return lines
 
 
 def _nbt_versus_lines(explo: dict) -> list[str]:
@@ -493,6 +562,7 @@ def write_report(evaluation: Evaluation, out_dir: str | Path) -> tuple[dict[str,
         "pose": pose_table(evaluation.pose_rows, config.pose_methods),
         "final": final_table(evaluation.episode_rows, config.strategies),
         "final_by_object": final_by_object_table(evaluation.episode_rows, config.objects, config.strategies),
+        "gain_calibration": gain_calibration_table(evaluation.gain_rows, config.strategies),
     }
     head = headline(tables["reconstruction"], tables["exploration"], tables["pose"], config.strategies,
                     config.pose_methods)
@@ -505,6 +575,9 @@ def write_report(evaluation: Evaluation, out_dir: str | Path) -> tuple[dict[str,
     paths["exploration_plot"] = plot_exploration(tables["exploration"], config.objects, config.strategies,
                                                  out / "exploration.png")
     paths["pose_plot"] = plot_pose(tables["pose"], config.pose_methods, out / "pose.png")
+    paths["gains_raw"] = write_csv(out / "gains_raw.csv", evaluation.gain_rows)
+    paths["gain_calibration_plot"] = plot_gain_calibration(evaluation.gain_rows, config.strategies,
+                                                           out / "gain_calibration.png")
     summary = {"settings": _settings(evaluation), "paper": PAPER, "headline": head,
                "failures": evaluation.failures, "tables": tables}
     paths["summary_json"] = out / "summary.json"

@@ -23,8 +23,9 @@ METRIC_NAMES = ("chamfer", "hausdorff", "emd")
 #: Rows stored before they existed lack them, and the tables read them as missing.
 FSCORE_NAMES = tuple(fscore_key(threshold) for threshold in FSCORE_THRESHOLDS_M)
 
-#: The rows of each experiment, as :class:`EpisodeOutcome` holds them and a stored episode names them.
-EXPERIMENTS = ("exploration", "reconstruction", "pose")
+#: The rows of each experiment, as :class:`EpisodeOutcome` holds them and a stored episode names
+#: them; ``gains``: every action's predicted and realised gain (planning.gain_calibration).
+EXPERIMENTS = ("exploration", "reconstruction", "pose", "gains")
 
 
 @dataclass
@@ -35,6 +36,7 @@ class EpisodeOutcome:
     exploration: list[dict] = field(default_factory=list)
     reconstruction: list[dict] = field(default_factory=list)
     pose: list[dict] = field(default_factory=list)
+    gains: list[dict] = field(default_factory=list)
     #: The simulated episode, for a later analysis (:func:`episode_trace.trace_of`); kept in
     #: a file of its own beside the rows, never in them.
     trace: ExploreResult | None = field(default=None, repr=False, compare=False)
@@ -68,7 +70,7 @@ def episode_row(episode: ExploreConfig, **values) -> dict:
            "seed": episode.seed, "actions": None, "num_points": None, "final_chamfer_m": None,
            "final_hausdorff_m": None, "final_emd_m": None,
            **{f"final_{name}": None for name in FSCORE_NAMES}, "max_object_displacement_m": None,
-           "sim_time_s": None, "episode_wall_s": None, "analysis_wall_s": None, "error": ""}
+           "blocked_share": None, "top_gap_m": None, "sim_time_s": None, "episode_wall_s": None, "analysis_wall_s": None, "error": ""}
     row.update(values)
     return row
 

@@ -198,6 +198,8 @@ def pose_table(rows: list[dict], methods) -> list[dict]:
 
 #: An action that moves the object more than this breaks the paper's condition (the object stays still).
 MOVED_THRESHOLD_M = 0.001
+#: An episode "reached the top" when a tactile point lies this near the object's true top.
+TOP_REACHED_M = 0.005
 
 
 def _final_row(rows: list[dict]) -> dict:
@@ -210,6 +212,11 @@ def _final_row(rows: list[dict]) -> dict:
                for name in FSCORE_NAMES},
             "num_points_mean": _mean_or_none(_float_or_none(r["num_points"]) for r in rows),
             "moved_episodes": sum(d > MOVED_THRESHOLD_M for d in displacement),
+            # Rows stored before these were measured lack them (None).
+            "blocked_share_mean": _mean_or_none(_float_or_none(r.get("blocked_share")) for r in rows),
+            "top_reached_share": _mean_or_none(None if _float_or_none(r.get("top_gap_m")) is None
+                                               else float(_float_or_none(r.get("top_gap_m")) <= TOP_REACHED_M)
+                                               for r in rows),
             "max_object_displacement_m": max(displacement, default=None),
             "episode_wall_median_s": _stats(_float_or_none(r.get("episode_wall_s")) for r in rows)["median"],
             "sim_time_median_s": _stats(_float_or_none(r.get("sim_time_s")) for r in rows)["median"],
@@ -235,6 +242,30 @@ def final_by_object_table(episode_rows: list[dict], objects, strategies) -> list
              **_final_row([r for r in episode_rows if r["object"] == name and r["strategy"] == strategy
                            and not r.get("error")])}
             for name in objects for strategy in strategies]
+
+
+def gain_calibration_table(gain_rows: list[dict], strategies) -> list[dict]:
+    """Per strategy, action kind and blocked state: the actions, and their mean predicted and
+    realised gain in bits and in new surface cells (planning.gain_calibration)."""
+    table = []
+    for strategy in strategies:
+        for kind in ("touch", "pinch"):
+            for blocked in (False, True):
+                mine = [r for r in gain_rows if r["strategy"] == strategy and r["kind"] == kind
+                        and _truthy(r["blocked"]) == blocked]
+                if not mine:
+                    continue
+                row = {"strategy": strategy, "kind": kind, "blocked": blocked, "actions": len(mine)}
+                for name in ("predicted_gain_bits", "realised_gain_bits", "predicted_new_surface_cells",
+                             "realised_new_surface_cells"):
+                    row[name] = _mean_or_none(_float_or_none(r.get(name)) for r in mine)
+                table.append(row)
+    return table
+
+
+def _truthy(value) -> bool:
+    """A bool from a row (CSV rows hold "True" / "False")."""
+    return value in (True, "True", "true", 1, "1")
 
 
 def _float_or_none(value) -> float | None:

@@ -280,6 +280,7 @@ class _PollRecorder:
             return False
         start = time.perf_counter()
         self._record(results, wall_now=start)
+        self.attach_gains(self.episode.output("gain_log"))
         points_W = self.episode.output("tactile_points")
         self._measure(len(points_W))
         self._report(points_W)
@@ -302,6 +303,13 @@ class _PollRecorder:
                                              object_displacement_m=self._peak_moved_m, end_of_poll=False))
             self._peak_moved_m = self._displacement_m()
         self.records[-1].end_of_poll = True
+
+    def attach_gains(self, gain_log) -> None:
+        """The planner's gain record of each action it has taken in (a result is taken in
+        at the planner's next update, so the last is attached at a later poll or at the
+        end, where the budget monitor waits for it)."""
+        for record, gain in zip(self.records, gain_log):
+            record.gain = gain
 
     def _measure(self, num_points: int) -> None:
         start = time.perf_counter()
@@ -327,6 +335,7 @@ def _simulate(episode: _Episode, polls: _PollRecorder) -> float:
     start = time.perf_counter()
     end = episode.actor.stack.run(episode.simulator, progressed=polls.after_poll)
     simulation_s = time.perf_counter() - start - polls.handling_s
+    polls.attach_gains(episode.output("gain_log"))
     if end == RunEnd.TIMED_OUT:
         out_dir = episode.out_dir
         kept = f"; kept the {polls.executed} finished actions in {out_dir}" if out_dir is not None else ""
@@ -461,6 +470,8 @@ def _actions_document(config: ExploreConfig, category, records: list[ActionRecor
         entry.update({"index": record.index, "cumulative_points": record.num_points,
                       "object_displacement_m": record.object_displacement_m,
                       "reconstruction_metrics": record.metrics})
+        entry.update(record.gain.to_dict() if record.gain is not None
+                     else {"predicted_gain_bits": None, "realised_gain_bits": None, "gain_factor": None})
         actions.append(entry)
     return {"object": config.object, "category": category, "strategy": config.planner.strategy,
             "seed": config.seed, "actions": actions}

@@ -18,6 +18,8 @@ if TYPE_CHECKING:
     import trimesh
     from pydrake.math import RigidTransform
 
+    from actor_drake.planning.gain_calibration import GainRecord
+
 
 @dataclass
 class ActionRecord:
@@ -42,6 +44,9 @@ class ActionRecord:
     #: Whether this was the last of the results the run loop took in at one poll: the loop
     #: measures the reconstruction after the last of them only.
     end_of_poll: bool = True
+    #: The planner's predicted and realised gain of this action (planning.gain_calibration),
+    #: or None where the planner had not taken the result in.
+    gain: "GainRecord | None" = None
 
 
 @dataclass

@@ -207,6 +207,13 @@ def sample_pinches(rng: np.random.Generator, bbox: BoundingBox2D, n: int, height
     return [PinchAction(s, yaw_rad=float(w), depth_m=float(d)) for s, w, d in zip(starts, yaw, depth)]
 
 
+def sample_candidates_touches(rng: np.random.Generator, bbox: BoundingBox2D, n: int, height_m: float,
+                              space: ActionSpaceConfig = ActionSpaceConfig()) -> CandidateSet:
+    """``n`` touches (as ``sample_touches`` draws them) as a CandidateSet without pinches."""
+    starts, directions, travel = _sample_touch_arrays(rng, bbox, n, height_m, space)
+    return CandidateSet(starts, directions, travel, np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+
+
 def sample_candidates(rng: np.random.Generator, bbox: BoundingBox2D, n: int, height_m: float,
                       space: ActionSpaceConfig = ActionSpaceConfig()) -> CandidateSet:
     """``n`` candidates, equally many touches and pinches (an odd one is a touch); draws the
@@ -285,8 +292,18 @@ def _kept(traversal, mask: np.ndarray):
 
 def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Sequence[TouchAction | PinchAction],
                               model: str = "expected", occupied_threshold: float = 0.5,
-                              gripper: GripperGeometry = DEFAULT_GRIPPER, *, blocking_edges: bool = False) -> np.ndarray:
+                              gripper: GripperGeometry = DEFAULT_GRIPPER, *, blocking_edges: bool = False,
+                              with_new_surface: bool = False, free_at_clamp: bool = False):
     """Expected information gain (bits) of every candidate, ``(len(candidates),)``, in one batch.
+
+    ``free_at_clamp``: cells at the grid's lower clamp count as free under ``"expected"`` too,
+    as ``"guarded"`` takes them (see :func:`_guarded_probability`): otherwise each such cell
+    that a touch's rays cross on their way to the box (the margin known free) subtracts the
+    rise in entropy a hit there would bring, and a touch's gain nets out near zero.
+
+    ``with_new_surface``: also return each candidate's expected number of new surface cells
+    (cells not yet believed occupied that it would hit: ``sum reach * p`` over them; under
+    ``"most_likely"`` the count of its predicted hits there), as ``(gains, new_cells)``.
 
     ``occupied_threshold`` is used by the ``"most_likely"`` model, and by ``blocking_edges``:
     a finger's taxel rays end where its pad's unsensed lower edge (a touch's leading pad, a
@@ -311,18 +328,24 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
         action, cell, hit = _max_per_pair(rays.action_index[scan.visit_ray], scan.visit_cell, grid.num_cells,
                                           scan.visit_hit)  # a hit wins over a miss
         gain = np.where(hit, gain_if_hit[cell], gain_if_miss[cell])
+        new_surface = hit & (p[cell] <= occupied_threshold)
     else:
         if traversal is None:
             traversal = traverse(rays.origins_W, rays.ends_W, grid.geometry, distances=model == "guarded")
-        if model == "guarded":
+        if model == "guarded" or free_at_clamp:
             p = _guarded_probability(p, grid)
+        if model == "guarded":
             reach = guarded_reach_probability(p, traversal, rays)
         else:
             reach = reach_probability(p, traversal)
         action, cell, reach = _max_per_pair(rays.action_index[traversal.ray_index], traversal.cell_index,
                                             grid.num_cells, reach)
         gain = reach * (p[cell] * gain_if_hit[cell] + (1.0 - p[cell]) * gain_if_miss[cell])
-    return np.bincount(action, weights=gain, minlength=len(candidates))
+        new_surface = reach * p[cell] * (p[cell] <= occupied_threshold)
+    gains = np.bincount(action, weights=gain, minlength=len(candidates))
+    if with_new_surface:
+        return gains, np.bincount(action, weights=np.asarray(new_surface, dtype=np.float64), minlength=len(candidates))
+    return gains
 
 
 def expected_information_gain_brute_force(grid: OccupancyGrid, candidates: CandidateSet | Sequence[TouchAction | PinchAction],
@@ -406,11 +429,20 @@ class NbtDecision(SharedOnCopy):
     candidates: CandidateSet
     gains_bits: np.ndarray
     best: int
+    #: Each candidate's correction by realised gains (planning.gain_calibration); None: none.
+    factors: np.ndarray | None = None
 
     def __post_init__(self):
-        gains = np.array(self.gains_bits, dtype=np.float64)
-        gains.setflags(write=False)
-        object.__setattr__(self, "gains_bits", gains)
+        for name in ("gains_bits", "factors"):
+            if getattr(self, name) is not None:
+                values = np.array(getattr(self, name), dtype=np.float64)
+                values.setflags(write=False)
+                object.__setattr__(self, name, values)
+
+    @property
+    def factor(self) -> float:
+        """The chosen candidate's correction (1 without one)."""
+        return 1.0 if self.factors is None else float(self.factors[self.best])
 
     @property
     def action(self) -> TouchAction | PinchAction:
@@ -451,15 +483,21 @@ def choose_next_best_touch(rng: np.random.Generator, grid: OccupancyGrid, n_cand
                            space: ActionSpaceConfig = ActionSpaceConfig(), model: str = "expected",
                            occupied_threshold: float = 0.5, gripper: GripperGeometry = DEFAULT_GRIPPER, *,
                            blocked: Sequence[TouchAction | PinchAction] = (),
-                           blocked_radius_m: float = 0.0, blocking_edges: bool = False) -> NbtDecision:
+                           blocked_radius_m: float = 0.0, blocking_edges: bool = False,
+                           gain_factors=None, free_at_clamp: bool = False) -> NbtDecision:
     """Sample ``n_candidates`` actions around the grid's box and pick the largest expected gain
     (the first one on ties), leaving out candidates that repeat a ``blocked`` action (see
     :func:`near_blocked`) unless all do. A blocked action's rays end short of what stopped
-    it, so the grid keeps the gain that drew the planner there, and it would be chosen again."""
+    it, so the grid keeps the gain that drew the planner there, and it would be chosen again.
+    ``gain_factors``: a function of the candidates giving each one's correction, which
+    multiplies its gain for the choice (planning.gain_calibration)."""
     candidates = sample_candidates(rng, grid.bbox, n_candidates, grid.config.height_m, space)
     gains = expected_information_gain(grid, candidates, model, occupied_threshold, gripper,
-                                      blocking_edges=blocking_edges)
+                                      blocking_edges=blocking_edges, free_at_clamp=free_at_clamp)
+    factors = None if gain_factors is None else np.asarray(gain_factors(candidates), dtype=np.float64)
+    # A believed-free candidate's gain is a little negative: a factor must not raise it.
+    score = gains if factors is None else np.where(gains > 0, gains * factors, gains)
     excluded = near_blocked(candidates, blocked, blocked_radius_m)
     if excluded.all():
         excluded[:] = False
-    return NbtDecision(candidates, gains, int(np.argmax(np.where(excluded, -np.inf, gains))))
+    return NbtDecision(candidates, gains, int(np.argmax(np.where(excluded, -np.inf, score))), factors)

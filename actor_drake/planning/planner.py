@@ -22,7 +22,10 @@ from actor_drake.errors import ConfigError
 from actor_drake.names import BUILTIN_STRATEGIES, LEARNED_STRATEGY
 from actor_drake.planning.action_space import ActionSpaceConfig
 from actor_drake.planning.baselines import bounding_box_patches, patch_action
-from actor_drake.planning.nbt import MEASUREMENT_MODELS, NbtDecision, choose_next_best_touch, sample_touches
+from actor_drake.planning.gain_calibration import (GainCalibrationConfig, GainRecord, action_signature,
+                                                   candidate_factors, region_factors)
+from actor_drake.planning.nbt import (MEASUREMENT_MODELS, NbtDecision, choose_next_best_touch, expected_information_gain,
+                                      sample_candidates_touches, sample_touches)
 from actor_drake.planning.occupancy import BoundingBox2D, OccupancyGrid, OccupancyGridConfig, make_grid
 from actor_drake.values import SharedOnCopy
 
@@ -98,6 +101,13 @@ class PlannerConfig(SharedOnCopy):
     #: choices as they were, since a pinch's gain there comes from its descent, whose tips
     #: sweep the free space around the neck, more than from its closing.
     blocking_edges: bool = False
+    #: Cells at the grid's lower clamp (believed free as firmly as the map can say, such as
+    #: the margin outside the footprint) count as free in the "expected" model, as in
+    #: "guarded" (nbt.expected_information_gain): False, the paper's expectation, in which a
+    #: touch's rays crossing the free margin lose about what they gain in the box.
+    free_at_clamp: bool = False
+    #: How NBT corrects its predicted gains by the realised ones (planning.gain_calibration).
+    gain_calibration: GainCalibrationConfig = field(default_factory=GainCalibrationConfig)
 
     def __post_init__(self):
         from actor_drake.planning.strategy_plugins import check_strategy_spec
@@ -113,6 +123,9 @@ class PlannerConfig(SharedOnCopy):
             raise ConfigError(f"unknown measurement_model {self.measurement_model!r}; choose one of {', '.join(MEASUREMENT_MODELS)}")
         if not 0.0 < self.occupied_threshold < 1.0:
             raise ConfigError(f"occupied_threshold must lie in (0, 1), got {self.occupied_threshold!r}")
+        for name in ("free_at_clamp", "learn_from_blocked", "blocking_edges", "free_outside_footprint"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if not (np.isfinite(self.avoid_blocked_radius_m) and self.avoid_blocked_radius_m >= 0):
             raise ConfigError(f"avoid_blocked_radius_m must be non-negative, got {self.avoid_blocked_radius_m!r}")
         if not (np.isfinite(self.patch_size_m) and self.patch_size_m > 0):
@@ -140,6 +153,13 @@ class PlannerConfig(SharedOnCopy):
             if bad:
                 raise ConfigError(f"unknown action space setting(s) {', '.join(bad)}; known: {', '.join(sorted(space_known))}")
             data["action_space"] = ActionSpaceConfig(**space)
+        if "gain_calibration" in data and not isinstance(data["gain_calibration"], GainCalibrationConfig):
+            section = dict(data["gain_calibration"] or {})
+            section_known = {f.name for f in dataclasses.fields(GainCalibrationConfig)}
+            bad = sorted(set(section) - section_known)
+            if bad:
+                raise ConfigError(f"unknown gain calibration setting(s) {', '.join(bad)}; known: {', '.join(sorted(section_known))}")
+            data["gain_calibration"] = GainCalibrationConfig(**section)
         return cls(**data)
 
 
@@ -169,10 +189,12 @@ class Strategy(Protocol):
 
 class Planner(Strategy, Protocol):
     """What the NbtPlanner system (and any other driver) needs: a strategy with its
-    occupancy grid and the number of tactile points found so far."""
+    occupancy grid, the number of tactile points found so far and the log of predicted and
+    realised gains (planning.gain_calibration)."""
 
     grid: OccupancyGrid
     num_tactile_points: int
+    gain_log: list[GainRecord]
 
 
 class GridTrackingStrategy:
@@ -189,10 +211,35 @@ class GridTrackingStrategy:
         self.num_results = 0
         #: Actions that something no taxel senses blocked and that found nothing.
         self.blocked_actions: list[TouchAction | PinchAction] = []
+        #: Every result's predicted and realised gain, in order (planning.gain_calibration).
+        self.gain_log: list[GainRecord] = []
+        #: The correction the strategy applied to the action it chose last (NBT's).
+        self.last_gain_factor = 1.0
+
+    def predicted_gain(self, action: TouchAction | PinchAction) -> tuple[float, float]:
+        """The sensor model's expected gain (bits) and new surface cells of ``action`` on
+        the current grid (NBT's own numbers)."""
+        bits, cells = expected_information_gain(self.grid, [action], self.config.measurement_model,
+                                                self.config.occupied_threshold,
+                                                blocking_edges=self.config.blocking_edges, with_new_surface=True,
+                                                free_at_clamp=self.config.free_at_clamp)
+        return float(bits[0]), float(cells[0])
 
     def update(self, result: ActionResult) -> None:
-        """Integrate one finished action: its swept rays and contacts update the grid."""
+        """Integrate one finished action: its swept rays and contacts update the grid, and
+        its predicted (on the grid it was chosen on) and realised gain are logged."""
+        predicted_bits, predicted_cells = self.predicted_gain(result.action)
+        entropy_before = self.grid.entropy_bits()
+        occupied_before = self.grid.probabilities() > self.config.occupied_threshold
         self.grid.integrate_result(result, blocked_rays=self.config.learn_from_blocked)
+        new_cells = int(np.count_nonzero((self.grid.probabilities() > self.config.occupied_threshold) & ~occupied_before))
+        kind, point_W, angle = action_signature(result.action)
+        self.gain_log.append(GainRecord(kind=kind, point_W=tuple(float(v) for v in point_W), angle_rad=angle,
+                                        predicted_bits=predicted_bits, realised_bits=entropy_before - self.grid.entropy_bits(),
+                                        predicted_cells=predicted_cells, realised_cells=float(new_cells),
+                                        blocked=bool(result.blocked), rejected=result.outcome == Outcome.REJECTED,
+                                        robot_s=float(result.sim_duration_s), factor=self.last_gain_factor))
+        self.last_gain_factor = 1.0
         if result.outcome == Outcome.CONTACT:
             self.num_tactile_points += int(len(result.contact_points_W))
         elif result.blocked:
@@ -234,17 +281,41 @@ class NbtStrategy(GridTrackingStrategy):
         return self.num_tactile_points < self.config.n_init_points
 
     def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction:
+        calibration = self.config.gain_calibration
         if self.initialising:
             self.last_decision = None
             if self.config.init_actions == "patches":
                 return self.start_patches.next_action(rng)
+            if calibration.by_region and self.gain_log:
+                return self._start_touch_away_from_poor(rng)
             return sample_touches(rng, self.bbox, 1, self.config.grid_height_m, self.config.action_space)[0]
+        correction = None
+        if calibration.active:
+            correction = lambda candidates: candidate_factors(candidates, self.gain_log, self.bbox.center_xy_m,
+                                                              calibration)
         self.last_decision = choose_next_best_touch(rng, self.grid, self.config.n_nbt, self.config.action_space,
                                                     self.config.measurement_model, self.config.occupied_threshold,
                                                     blocked=self.blocked_actions,
                                                     blocked_radius_m=self.config.avoid_blocked_radius_m,
-                                                    blocking_edges=self.config.blocking_edges)
+                                                    blocking_edges=self.config.blocking_edges,
+                                                    gain_factors=correction, free_at_clamp=self.config.free_at_clamp)
+        self.last_gain_factor = self.last_decision.factor
         return self.last_decision.action
+
+    #: Random start touches drawn at most, to find one unlike the past poor ones.
+    START_DRAWS = 8
+
+    def _start_touch_away_from_poor(self, rng: np.random.Generator) -> TouchAction:
+        """A random start touch, the first of up to ``START_DRAWS`` whose region realised at
+        least half its predicted gain so far (a touch above a shoulder that was blocked is
+        not drawn again nearby); the best of them when none does."""
+        candidates = sample_candidates_touches(rng, self.bbox, self.START_DRAWS, self.config.grid_height_m,
+                                               self.config.action_space)
+        factors = region_factors(candidates, self.gain_log, self.bbox.center_xy_m, self.config.gain_calibration)
+        good = np.flatnonzero(factors >= 0.5)
+        index = int(good[0]) if len(good) else int(np.argmax(factors))
+        self.last_gain_factor = float(factors[index])
+        return candidates.action(index)
 
 
 class UniformStrategy(GridTrackingStrategy):
@@ -296,6 +367,13 @@ class CheckedStrategy:
     @property
     def num_tactile_points(self) -> int:
         return int(self.strategy.num_tactile_points if self._own_grid else self._tracker.num_tactile_points)
+
+    @property
+    def gain_log(self) -> list[GainRecord]:
+        """The strategy's own log where it keeps one (a GridTrackingStrategy), else the tracker's."""
+        if self._tracker is None:
+            return list(getattr(self.strategy, "gain_log", []))
+        return self._tracker.gain_log
 
     def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction:
         action = self.strategy.next_action(rng)

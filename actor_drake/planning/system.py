@@ -11,6 +11,8 @@ Ports:
   :class:`~actor_drake.planning.occupancy.OccupancyGrid` (for Meshcat and evaluation).
 - output ``num_decisions`` (vector, size 1): how many actions have been planned so far (the
   ``action_id`` of ``next_action``).
+- output ``gain_log`` (abstract): a tuple with each consumed result's
+  :class:`~actor_drake.planning.gain_calibration.GainRecord` (predicted and realised gain), in order.
 
 Everything the planner remembers (the strategy with its grid, the random generator, the
 planned action, which result was consumed last) is one abstract state value. The first action
@@ -74,6 +76,8 @@ class NbtPlanner(LeafSystem):
         self.DeclareAbstractOutputPort("occupancy", lambda: AbstractValue.Make(initial.planner.grid.copy()),
                                        self._calc_occupancy, prerequisites_of_calc=state_ticket)
         self.DeclareVectorOutputPort("num_decisions", 1, self._calc_num_decisions, prerequisites_of_calc=state_ticket)
+        self.DeclareAbstractOutputPort("gain_log", lambda: AbstractValue.Make(()), self._calc_gain_log,
+                                       prerequisites_of_calc=state_ticket)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._plan_first_action)
         self.DeclarePeriodicUnrestrictedUpdateEvent(update_period_s, 0.0, self._consume_result)
 
@@ -119,6 +123,9 @@ class NbtPlanner(LeafSystem):
 
     def _calc_occupancy(self, context, output):
         output.set_value(self.get_state(context).planner.grid.copy())
+
+    def _calc_gain_log(self, context, output):
+        output.set_value(tuple(getattr(self.get_state(context).planner, "gain_log", ())))
 
     def _calc_num_decisions(self, context, output: BasicVector):
         output.SetAtIndex(0, float(self.get_state(context).num_decisions))

@@ -1,0 +1,145 @@
+import numpy as np
+import pytest
+
+from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
+from actor_drake.errors import ConfigError
+from actor_drake.planning.gain_calibration import (GainCalibrationConfig, GainRecord, action_signature,
+                                                   candidate_factors, kind_factors, region_factors, robot_seconds)
+from actor_drake.planning.nbt import CandidateSet, choose_next_best_touch, expected_information_gain
+from actor_drake.planning.occupancy import make_grid
+from actor_drake.planning.planner import PlannerConfig, make_planner
+from actor_drake.planning.sensor_model import touch_rays
+
+BOX = [[-0.04, -0.04], [0.04, 0.04]]
+CENTER = np.zeros(2)
+
+
+def _record(action, *, predicted=10.0, realised=5.0, blocked=False, rejected=False, robot_s=2.0):
+    kind, point, angle = action_signature(action)
+    return GainRecord(kind=kind, point_W=tuple(point), angle_rad=angle, predicted_bits=predicted, realised_bits=realised,
+                      predicted_cells=predicted, realised_cells=realised, blocked=blocked, rejected=rejected,
+                      robot_s=robot_s)
+
+
+def _candidates():
+    return CandidateSet(
+        # From +x at 10 cm; from +x 2 cm higher; from +x 5 cm higher; from +y (90 degrees round).
+        touch_start_W=[[0.12, 0.0, 0.10], [0.12, 0.0, 0.12], [0.12, 0.0, 0.15], [0.0, 0.12, 0.10]],
+        touch_direction_W=[[-1.0, 0, 0], [-1.0, 0, 0], [-1.0, 0, 0], [0, -1.0, 0]],
+        touch_travel_m=[0.2] * 4,
+        # The same bottom and yaw; 1 cm off at a yaw 0.3 rad (mod pi) apart; the same bottom
+        # turned 90 degrees; 5 cm aside.
+        pinch_start_W=[[0.0, 0.0, 0.3], [0.01, 0.0, 0.3], [0.0, 0.0, 0.3], [0.05, 0.0, 0.3]],
+        pinch_yaw_rad=[0.2, np.pi - 0.1, 0.2 + np.pi / 2, 0.2], pinch_depth_m=[0.2] * 4)
+
+
+def test_a_blocked_action_discounts_the_candidates_like_it_and_no_others():
+    config = GainCalibrationConfig(by_region=True)
+    blocked_pinch = _record(PinchAction(np.array([0.0, 0.0, 0.3]), yaw_rad=0.2, depth_m=0.2), predicted=20.0,
+                            realised=15.0, blocked=True)
+    factors = region_factors(_candidates(), [blocked_pinch], CENTER, config)
+    # A blocked action realises at most blocked_ratio, whatever its points gave.
+    assert factors.tolist() == pytest.approx([1, 1, 1, 1, 0.1, 0.1, 1, 1])
+    poor_touch = _record(TouchAction(np.array([0.12, 0.01, 0.105]), np.array([-1.0, 0, 0]), 0.2), predicted=8.0,
+                         realised=2.0)
+    factors = region_factors(_candidates(), [poor_touch], CENTER, config)
+    assert factors.tolist() == pytest.approx([0.25, 0.25, 1, 1, 1, 1, 1, 1])
+    # Rejected actions and actions that realised all they promised teach nothing.
+    assert region_factors(_candidates(), [_record(poor_touch_action(), rejected=True),
+                                          _record(poor_touch_action(), realised=12.0)], CENTER, config).tolist() == [1] * 8
+    floor = GainCalibrationConfig(by_region=True, min_factor=0.3)
+    assert region_factors(_candidates(), [blocked_pinch], CENTER, floor).min() == pytest.approx(0.3)
+
+
+def poor_touch_action():
+    return TouchAction(np.array([0.12, 0.0, 0.10]), np.array([-1.0, 0, 0]), 0.2)
+
+
+def test_the_share_is_of_new_surface_cells_or_of_bits():
+    record = GainRecord(kind="pinch", point_W=(0, 0, 0), angle_rad=0.0, predicted_bits=4.0, realised_bits=12.0,
+                        predicted_cells=20.0, realised_cells=2.0, blocked=False, rejected=False, robot_s=3.0)
+    assert record.ratio(0.1, "surface") == pytest.approx(0.1)
+    assert record.ratio(0.1, "bits") == 1.0  # capped: realising more than predicted earns no bonus
+    nothing = GainRecord(kind="pinch", point_W=(0, 0, 0), angle_rad=0.0, predicted_bits=0.0, realised_bits=1.0,
+                         predicted_cells=0.0, realised_cells=1.0, blocked=False, rejected=False, robot_s=3.0)
+    assert nothing.ratio(0.1) is None
+    with pytest.raises(ConfigError, match="share_of"):
+        GainCalibrationConfig(share_of="points")
+
+
+def test_kind_factors_shrink_towards_one_and_robot_seconds_start_from_the_prior():
+    config = GainCalibrationConfig(by_kind=True, kind_prior=5.0, prior_touch_s=3.0, prior_pinch_s=4.0)
+    pinch = PinchAction(np.array([0.0, 0.0, 0.3]), yaw_rad=0.0, depth_m=0.2)
+    history = [_record(pinch, predicted=15.0, realised=0.0, robot_s=5.0),
+               _record(poor_touch_action(), predicted=5.0, realised=5.0, robot_s=2.0)]
+    factors = kind_factors(history, config)
+    assert factors["pinch"] == pytest.approx(5.0 / 20.0)
+    assert factors["touch"] == pytest.approx(1.0)
+    assert kind_factors([], config) == {"touch": 1.0, "pinch": 1.0}
+    assert robot_seconds([], config) == {"touch": 3.0, "pinch": 4.0}
+    assert robot_seconds(history, config) == {"touch": 2.0, "pinch": 5.0}
+    per_second = GainCalibrationConfig(per_robot_second=True)
+    assert candidate_factors(_candidates(), history, CENTER, per_second).tolist() == pytest.approx([0.5] * 4 + [0.2] * 4)
+
+
+def test_the_planner_logs_each_results_predicted_and_realised_gain():
+    planner = make_planner(PlannerConfig(strategy="random"), BOX)
+    action = TouchAction(np.array([0.12, 0.0, 0.1]), np.array([-1.0, 0.0, 0.0]), 0.2)
+    rays = touch_rays(action.start_W[None], action.direction_W[None], np.array([0.12]))
+    predicted = expected_information_gain(planner.grid, [action], with_new_surface=True)
+    before = planner.grid.entropy_bits()
+    planner.update(ActionResult(action, Outcome.CONTACT, contact_points_W=rays.ends_W[:2],
+                                ray_origins_W=rays.origins_W, ray_ends_W=rays.ends_W,
+                                ray_hit=np.arange(len(rays.origins_W)) < 2, sim_duration_s=2.5))
+    (record,) = planner.gain_log
+    assert record.kind == "touch" and not record.blocked and not record.rejected and record.robot_s == 2.5
+    assert record.predicted_bits == pytest.approx(predicted[0][0])
+    assert record.predicted_cells == pytest.approx(predicted[1][0])
+    assert record.realised_bits == pytest.approx(before - planner.grid.entropy_bits())
+    assert record.realised_cells >= 1  # the hit cells became occupied
+    planner.update(ActionResult(action, Outcome.REJECTED, reason="unreachable"))
+    assert planner.gain_log[-1].rejected and planner.gain_log[-1].realised_bits == 0.0
+
+
+def test_nbt_with_the_region_correction_does_not_repeat_a_blocked_pinch_that_found_points():
+    config = PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0,
+                           gain_calibration=GainCalibrationConfig(by_region=True))
+    plain = make_planner(PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0), BOX)
+    corrected = make_planner(config, BOX)
+    first = plain.next_action(np.random.default_rng(4))
+    assert first.kind == "pinch"
+    blocked = ActionResult(first, Outcome.CONTACT, contact_points_W=np.array([[0.0, 0.0, 0.05]]), blocked=True)
+    for planner in (plain, corrected):
+        planner.update(blocked)
+    again = plain.next_action(np.random.default_rng(4))
+    other = corrected.next_action(np.random.default_rng(4))
+    bottom = lambda a: np.asarray(a.start_W) - [0, 0, a.depth_m]
+    # The paper's planner chooses the same pinch again; the corrected one goes elsewhere.
+    assert np.linalg.norm(bottom(again) - bottom(first)) < 0.02
+    assert other.kind == "touch" or np.linalg.norm(bottom(other) - bottom(first)) > 0.02 or \
+        abs(np.mod(other.yaw_rad - first.yaw_rad + np.pi / 2, np.pi) - np.pi / 2) > 0.5
+    assert corrected.last_decision.factor == pytest.approx(1.0)
+
+
+def test_free_at_clamp_stops_the_free_margin_from_cancelling_a_touchs_gain():
+    grid = make_grid(BOX)
+    grid.mark_free_outside_footprint()
+    touch = [TouchAction(np.array([0.12, 0.0, 0.1]), np.array([-1.0, 0.0, 0.0]), 0.2)]
+    paper = expected_information_gain(grid, touch)[0]
+    clamp_free = expected_information_gain(grid, touch, free_at_clamp=True)[0]
+    assert clamp_free > paper
+    # Without cells at the clamp the two are the same numbers.
+    fresh = make_grid(BOX)
+    assert expected_information_gain(fresh, touch, free_at_clamp=True) == pytest.approx(expected_information_gain(fresh, touch))
+
+
+def test_a_gain_factor_that_zeroes_the_best_candidate_moves_the_choice():
+    grid = make_grid(BOX)
+    best = choose_next_best_touch(np.random.default_rng(1), grid, 30)
+    def without_best(candidates):
+        factors = np.ones(len(candidates))
+        factors[best.best] = 0.0
+        return factors
+    moved = choose_next_best_touch(np.random.default_rng(1), grid, 30, gain_factors=without_best)
+    assert moved.best != best.best and moved.factor == 1.0
+    assert np.array_equal(moved.gains_bits, best.gains_bits)  # the gains stay the model's
