@@ -57,6 +57,11 @@ class ActionSpaceConfig(SharedOnCopy):
     #: 12 such pinches of 20, each closing on the rim's few centimetres.
     enclose_pinches: bool = True
     pinch_enclosure_margin_m: float = 0.005
+    #: With ``enclose_pinches``, this share of the sampled pinches (the first ones drawn) is
+    #: left where it was drawn over the box, so a fingertip may come down on the object's
+    #: top (its tip taxels read it, and the descent stops there): the only actions that
+    #: reach a top, a cap or a rim from above. 0: every pinch encloses (the first releases).
+    top_pinch_share: float = 0.0
     #: Height of the object's bounding box, when known (the explore job knows it: it puts
     #: the grid 3 cm above it); the executor's extent is computed against the footprint
     #: extruded to this height. None: to the grid height, which errs short: a touch whose
@@ -69,6 +74,8 @@ class ActionSpaceConfig(SharedOnCopy):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"action space {name} must be a non-negative number, got {value!r}")
+        if not (np.isfinite(self.top_pinch_share) and 0.0 <= self.top_pinch_share <= 1.0):
+            raise ConfigError(f"action space top_pinch_share must lie in [0, 1], got {self.top_pinch_share!r}")
         for name in ("cut_to_executable", "enclose_pinches"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ConfigError(f"action space {name} must be true or false, got {getattr(self, name)!r}")

@@ -185,7 +185,8 @@ def _sample_pinch_arrays(rng, bbox: BoundingBox2D, n: int, height_m: float, spac
     yaw = rng.uniform(0.0, np.pi, n)
     depth = rng.uniform(depth_low, depth_high, n)
     if space.enclose_pinches:
-        xy = enclosing_pinch_xy_m(xy, yaw, bbox, space)
+        free = int(round(space.top_pinch_share * n))  # left over the box: a tip may land on the top
+        xy[free:] = enclosing_pinch_xy_m(xy[free:], yaw[free:], bbox, space)
     if space.cut_to_executable:
         # The executor stops the descent where the gripper body would come down onto the box.
         starts = np.column_stack([xy, np.full(n, height_m)])
