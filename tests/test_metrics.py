@@ -80,6 +80,24 @@ def test_emd_of_a_translated_cloud_is_the_shift(rng):
     assert emd(a, a + [0.001, 0, 0]) == pytest.approx(0.001, rel=1e-6)
 
 
+def test_warm_started_assignment_is_scipys_optimum(rng):
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial.distance import cdist
+
+    from actor_drake.metrics import optimal_assignment
+    from actor_drake.metrics.distances import ASSIGNMENT_WARM_START_MIN_POINTS
+
+    n = 2 * ASSIGNMENT_WARM_START_MIN_POINTS
+    a, b = rng.random((n, 3)) * 0.1, rng.random((n, 3)) * 0.1 + [0.02, 0.0, 0.0]
+    cost = cdist(a, b)
+    rows, cols = optimal_assignment(cost)
+    assert np.array_equal(rows, np.arange(n)) and np.array_equal(np.sort(cols), np.arange(n))
+    plain_rows, plain_cols = linear_sum_assignment(cost)
+    assert cost[rows, cols].sum() == pytest.approx(cost[plain_rows, plain_cols].sum(), rel=1e-12)
+    assert emd(a, a) == 0.0
+    assert emd(a, a + [0.001, 0, 0]) == pytest.approx(0.001, rel=1e-9)
+
+
 def test_emd_approx_is_an_upper_bound_close_to_exact(rng):
     a, b = rng.random((1024, 3)) * 0.1, rng.random((1024, 3)) * 0.1
     exact = emd(a, b)

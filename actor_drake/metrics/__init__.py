@@ -12,6 +12,7 @@ from actor_drake.metrics.distances import (
     fscore_key,
     hausdorff,
     nearest_distances,
+    optimal_assignment,
     reconstruction_metrics,
     surface_metrics,
 )
@@ -39,6 +40,7 @@ __all__ = [
     "hausdorff",
     "instance_pose_errors",
     "nearest_distances",
+    "optimal_assignment",
     "placement_error",
     "pose_errors",
     "pose_metrics",
