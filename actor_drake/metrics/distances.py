@@ -117,8 +117,8 @@ def optimal_assignment(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     same ``sum(u) + sum(v)``, so the optimal assignments are the same ones, whatever ``u``
     and ``v``. With ``v`` the prices of an epsilon-scaling auction (:func:`_auction_prices`)
     and ``u`` the rows' best reduced costs, the reduced costs are near-optimal duals, on
-    which SciPy's shortest augmenting paths are short: 3 to 8 times faster on two
-    2048-point clouds of an episode. The auction only makes it faster: the assignment is
+    which SciPy's shortest augmenting paths are short: 1.1 to 4.6 times faster on the final
+    2048-point clouds of three NBT episodes (the most where SciPy alone is slowest). The auction only makes it faster: the assignment is
     SciPy's exact one of the reduced matrix, whose entries differ from the costs by a
     constant per row and column and by one rounding, so the assignment's cost is the
     minimum to rounding (within ``1e-15`` relative)."""
