@@ -23,7 +23,6 @@ the markers, is one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import datetime
 import importlib.metadata
 import json
@@ -189,13 +188,13 @@ def evaluate_command(settings: dict, folder: str) -> str:
     from actor_drake.pipeline.evaluate import EvaluationConfig
 
     quick = bool(settings.get("quick"))
-    base = dataclasses.asdict(EvaluationConfig.quick_mode() if quick else EvaluationConfig())
+    base = (EvaluationConfig.quick_mode() if quick else EvaluationConfig()).summary_settings()
     words = ["actor-drake evaluate"] + (["--quick"] if quick else [])
-    unflagged = []
+    unflagged = _template_differences(settings.get("explore"), base["explore"])
     for field, default in base.items():
         # A summary written before evaluate recorded its contact mode ran the dynamic one.
         value = settings.get(field, "dynamic" if field == "contact" else default)
-        if field in ("quick", "workers") or _same(value, default):
+        if field in ("quick", "workers", "explore") or _same(value, default):
             continue
         if field in EVALUATE_FLAGS:
             words += [EVALUATE_FLAGS[field], _flag_value(value)]
@@ -207,6 +206,25 @@ def evaluate_command(settings: dict, folder: str) -> str:
         words += ["--workers", str(settings["workers"])]
     command = " ".join(words + ["--out", folder])
     return command + (f"; settings no flag sets: {', '.join(unflagged)}" if unflagged else "")
+
+
+def _template_differences(template, default: dict, prefix: str = "explore") -> list[str]:
+    """``path=value`` for each setting of a summary's explore template (None: not recorded)
+    that differs from ``default`` and that no flag sets (those are compared by their flat names)."""
+    from actor_drake.pipeline.config import FLAT_NAMES
+    from actor_drake.pipeline.evaluate import TEMPLATE_FLAGS
+
+    if not isinstance(template, dict):
+        return []
+    flagged = {"explore." + ".".join(FLAT_NAMES[name]) for name in TEMPLATE_FLAGS}
+    differences = []
+    for name, value in template.items():
+        path, other = f"{prefix}.{name}", default.get(name)
+        if isinstance(value, dict) and isinstance(other, dict):
+            differences += _template_differences(value, other, path)
+        elif path not in flagged and not _same(value, other):
+            differences.append(f"{path}={value}")
+    return differences
 
 
 def _same(a, b) -> bool:

@@ -1,4 +1,5 @@
-"""Write docs/scenario.md: every setting of a scenario's ``explore`` tree, by its path, with
+"""Write docs/scenario.md: every setting of a scenario's ``explore`` tree and of an evaluation
+scenario's ``evaluation`` section, by its path, with
 its type, default and the ``#:`` comment above its field (or the class docstring's
 ``Attributes:`` line), read from the config dataclasses themselves.
 
@@ -77,7 +78,31 @@ def document() -> str:
            "| path | type | default | meaning |", "|---|---|---|---|"]
     for path, kind, default, comment in rows(ExploreConfig, ExploreConfig(), "explore"):
         out.append(f"| `{path}` | {kind} | {default} | {comment.replace('|', '/')} |")
-    return "\n".join(out) + "\n"
+    return "\n".join(out + evaluation_document()) + "\n"
+
+
+def evaluation_document() -> list[str]:
+    """The ``evaluation`` section of an evaluation scenario (``evaluate --scenario``)."""
+    from actor_drake.pipeline.evaluate import EPISODE_FILLED, EvaluationConfig, evaluation_explore
+    from actor_drake.pipeline.typed_yaml import to_mapping
+
+    from actor_drake.pipeline.config import ExploreConfig
+
+    template, explore = to_mapping(evaluation_explore()), to_mapping(ExploreConfig())
+    changed = [f"`evaluation.explore.{name}`: `{_yaml_scalar(value)}`" for name, value in template.items()
+               if value != explore[name] and (name,) not in EPISODE_FILLED]
+    filled = ", ".join(f"`evaluation.explore.{'.'.join(path)}`" for path in EPISODE_FILLED)
+    out = ["", "# The evaluation scenario tree", "",
+           "`actor-drake evaluate --scenario E.yaml` reads an `evaluation:` section (only what differs from",
+           "the defaults, or from `--quick`'s protocol when given; the flags override it), and every run",
+           "writes its resolved one to `--out/evaluation.yaml`. `evaluation.explore` is the explore template",
+           "of every episode: each `explore.*` setting above is `evaluation.explore.*` there, with these",
+           f"defaults changed: {', '.join(changed)}. Each episode sets {filled} itself (naming one is an error).",
+           "", "| path | type | default | meaning |", "|---|---|---|---|"]
+    for path, kind, default, comment in rows(EvaluationConfig, EvaluationConfig(), "evaluation"):
+        if not path.startswith("evaluation.explore."):
+            out.append(f"| `{path}` | {kind} | {default} | {comment.replace('|', '/')} |")
+    return out
 
 
 def main(argv=None) -> int:

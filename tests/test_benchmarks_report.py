@@ -18,12 +18,10 @@ REPO = Path(__file__).resolve().parents[1]
 
 def _evaluation_summary(contact: str = "dynamic") -> dict:
     """The parts of evaluate's summary.json the report reads, at the full protocol's settings."""
-    from dataclasses import asdict
-
-    from actor_drake.pipeline.evaluate import EvaluationConfig
+    from actor_drake.pipeline.evaluate import evaluation_config
     from actor_drake.pipeline.evaluation_tables import PAPER
 
-    settings = asdict(EvaluationConfig(seeds=2, workers=2, contact=contact))
+    settings = evaluation_config(seeds=2, workers=2, contact=contact).summary_settings()
     settings.update(episodes=54, wall_time_s=600.0, max_initial_rotation_deg=30.0)
     final = [{"strategy": s, "episodes": 18, "reconstructed": 17, "final_chamfer_mean_m": cd,
               "final_chamfer_median_m": cd, "final_fscore_5mm_mean": 0.5, "final_fscore_10mm_mean": 0.8,
@@ -235,3 +233,21 @@ def test_the_final_chamfers_fall_back_to_each_strategys_reconstructed_episodes()
     text = bench_report._final_chamfers(summary)
     assert "NBT 11.21" in text and "random 12.81" in text
     assert "NBT lowest, over the episodes each strategy reconstructs" in text
+
+
+def test_the_evaluate_command_is_rebuilt_from_a_summarys_settings_template_included():
+    """The flags of the settings that have one (an explore template's under their flat
+    names), the template's other settings named by their path; a summary written before the
+    template (flat settings only) gives the same command."""
+    from dataclasses import replace
+
+    from actor_drake.pipeline.evaluate import EvaluationConfig, evaluation_config
+
+    config = evaluation_config(EvaluationConfig.quick_mode(), actions=12, contact="dynamic")
+    config = replace(config, explore=replace(config.explore, planner=replace(config.explore.planner, n_nbt=40)))
+    command = bench_report.evaluate_command(config.summary_settings(), "runs/x")
+    assert command == ("actor-drake evaluate --quick --actions 12 --contact dynamic --out runs/x; "
+                       "settings no flag sets: explore.planner.n_nbt=40")
+    flat = {k: v for k, v in evaluation_config(EvaluationConfig.quick_mode(), actions=12).summary_settings().items()
+            if k != "explore"}
+    assert bench_report.evaluate_command(flat, "runs/x") == "actor-drake evaluate --quick --actions 12 --out runs/x"

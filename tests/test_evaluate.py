@@ -5,6 +5,8 @@ report files and the worker orchestration."""
 import csv
 import json
 import math
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +19,7 @@ from actor_drake.metrics import adi, placement_error, rotation_angle_deg
 from actor_drake.objects import make_test_object
 from actor_drake.pipeline.evaluate import (
     EvaluationConfig,
+    evaluation_config,
     analyse_episode,
     exploration_rows,
     perturbed_pose,
@@ -287,7 +290,7 @@ def _small_config(**overrides):
     values = dict(objects=("can", "cup_1"), seeds=2, strategies=("nbt", "uniform"), actions=6,
                   pose_point_counts=(20, 40), pose_trials=1, pose_methods=("tiqf", "icp"), workers=1)
     values.update(overrides)
-    return EvaluationConfig(**values)
+    return evaluation_config(**values)
 
 
 @pytest.mark.slow
@@ -383,9 +386,9 @@ def test_bad_settings_raise_config_errors(overrides, message):
 
 def test_quick_mode_and_defaults():
     quick = EvaluationConfig.quick_mode()
-    assert quick.quick and quick.objects == ("can", "bottle_1") and quick.seeds == 1 and quick.actions == 10
+    assert quick.quick and quick.objects == ("can", "bottle_1") and quick.seeds == 1 and quick.explore.actions == 10
     full = EvaluationConfig()
-    assert len(full.objects) == 9 and full.seeds == 10 and full.actions == 20
+    assert len(full.objects) == 9 and full.seeds == 10 and full.explore.actions == 20
     assert len(full.episode_configs()) == 270 and all(not e.html for e in full.episode_configs())
     # Seed by seed, object by object, NBT first: a sweep stopped early compares whole sets.
     first = [(e.seed, e.object, e.planner.strategy) for e in full.episode_configs()[:4]]
@@ -647,8 +650,8 @@ def test_finished_episodes_are_kept_and_a_rerun_reuses_them(tmp_path):
     # from the files) count it at its default: the episodes are reused, not run again.
     for path in (tmp_path / "episodes").glob("*.json"):
         data = json.loads(path.read_text())
-        for section in (data["key"]["episode"]["reconstruction"], data["key"]["analysis"]):
-            del section["canonical_aspect"], section["yaw_hypotheses"]
+        del data["key"]["episode"]["reconstruction"]["canonical_aspect"]
+        del data["key"]["episode"]["reconstruction"]["yaw_hypotheses"]
         path.write_text(json.dumps(data))
     _CALLS.clear()
     run_evaluation(config, progress=None, episode_task=counting_task, out_dir=tmp_path)
@@ -694,3 +697,111 @@ def test_a_crashed_task_is_reported_with_its_error_and_the_rest_go_on(tmp_path):
     run_evaluation(EvaluationConfig(**{**config.__dict__, "workers": 1}), progress=None,
                    episode_task=counting_task, out_dir=tmp_path)
     assert sorted(_CALLS) == [("uniform", "can", 0), ("uniform", "cup_1", 0)]
+
+
+# --- the explore template and evaluation scenarios ----------------------------------------------
+
+GOLDEN_KEY = Path(__file__).parent / "golden" / "evaluation_key_0.4.1.json"
+
+
+def _stored_episode(tmp_path, key: dict):
+    """An episode file holding ``key`` (its version made this one's) and a fake outcome."""
+    from actor_drake import __version__
+    from actor_drake.pipeline.evaluation_runs import EpisodeStore
+
+    key = {**key, "version": __version__}
+    path = EpisodeStore(tmp_path, EvaluationConfig()).path(explore_config(object="can", strategy="nbt", seed=0))
+    outcome = fake_episode_task(explore_config(object="can", strategy="nbt", seed=0, actions=6), EvaluationConfig())
+    path.write_text(json.dumps({"key": key, "outcome": outcome.to_dict()}, default=float))
+    return path
+
+
+def _can_nbt(config):
+    return next(e for e in config.episode_configs() if (e.object, e.planner.strategy, e.seed) == ("can", "nbt", 0))
+
+
+def test_an_episode_stored_before_the_explore_template_is_the_same_episode_at_the_same_settings(tmp_path):
+    """The key of a stored episode of the full protocol at its defaults (written by 0.4.1,
+    whose evaluation named the explore settings itself) is recognised by the template's
+    defaults; another setting, of the template or of the analysis, is another episode."""
+    from actor_drake.pipeline.evaluation_runs import EpisodeStore
+
+    key = json.loads(GOLDEN_KEY.read_text())["key"]
+    _stored_episode(tmp_path, key)
+    default = EvaluationConfig()
+    assert EpisodeStore(tmp_path, default).load(_can_nbt(default)) is not None
+    for other in (evaluation_config(contact="dynamic"), evaluation_config(actions=19), evaluation_config(seed=1),
+                  evaluation_config(weights="other.pt"),
+                  EvaluationConfig(explore=replace(default.explore, planner=replace(default.explore.planner, n_nbt=50)))):
+        assert EpisodeStore(tmp_path, other).load(_can_nbt(other)) is None
+    # A stored episode away from the defaults (here 10 actions) is that setting's, in the template.
+    key["episode"]["actions"] = key["analysis"]["actions"] = 10
+    _stored_episode(tmp_path, key)
+    ten = evaluation_config(actions=10)
+    assert EpisodeStore(tmp_path, ten).load(_can_nbt(ten)) is not None
+    assert EpisodeStore(tmp_path, default).load(_can_nbt(default)) is None
+
+
+def test_each_episode_is_the_template_with_its_object_seed_and_strategy():
+    template = evaluation_config(contact="dynamic", weights="w.pt").explore
+    template = replace(template, planner=replace(template.planner, n_nbt=40))
+    config = replace(_small_config(), explore=template)
+    for episode in config.episode_configs():
+        assert episode == replace(template, object=episode.object, category=episode.category, seed=episode.seed,
+                                  planner=replace(template.planner, strategy=episode.planner.strategy))
+    assert {(e.object, e.seed, e.planner.strategy) for e in config.episode_configs()} == {
+        (o, s, p) for o in ("can", "cup_1") for s in (0, 1) for p in ("nbt", "uniform")}
+    # The analysis's network (experiment 1) is the episodes'.
+    assert config.template_settings()["weights"] == "w.pt" and config.summary_settings()["contact"] == "dynamic"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("evaluation:\n  explore:\n    planner: {n_nbtx: 3}\n", "evaluation.explore.planner.n_nbtx: unknown setting"),
+    ("evaluation:\n  explore:\n    planner: {n_nbt: 1}\n", "evaluation.explore.planner.n_nbt"),
+    ("evaluation:\n  explore: {planner: {strategy: uniform}}\n", "evaluation.explore.planner.strategy: set by evaluation.strategies"),
+    ("evaluation:\n  explore: {object: can}\n", "evaluation.explore.object: set by evaluation.objects"),
+    ("evaluation:\n  explore: {html: true}\n", "evaluation.explore.html"),
+    ("evaluation:\n  seeds: 0\n", "evaluation.seeds: must be a positive integer"),
+    ("evaluation:\n  explore: {actions: 3}\n", "evaluation.explore.actions must be an integer of at least 4"),
+    ("evaluation:\n  seedz: 2\n", "evaluation.seedz: unknown setting"),
+    ("explore: {actions: 3}\n", "unknown section 'explore'"),
+])
+def test_a_bad_evaluation_scenario_is_a_one_line_error_naming_its_path(tmp_path, capsys, text, message):
+    scenario = tmp_path / "bad.yaml"
+    scenario.write_text(text)
+    assert cli_main(["evaluate", "--scenario", str(scenario), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_evaluate_scenario_sets_any_explore_setting_and_the_flags_override_it(tmp_path, monkeypatch):
+    """``evaluate --scenario`` on top of --quick's protocol, the flags on top of it; the run
+    writes the resolved scenario, which gives the same evaluation back."""
+    import actor_drake.pipeline.evaluate as evaluate
+
+    from actor_drake.pipeline.evaluate import load_evaluation_scenario
+
+    ran = []
+
+    def no_run(config, **kwargs):
+        ran.append(config)
+        raise ConfigError("stop here")
+
+    monkeypatch.setattr(evaluate, "run_evaluation", no_run)
+    scenario = tmp_path / "ablation.yaml"
+    scenario.write_text("evaluation:\n  pose_trials: 3\n  explore:\n    actions: 12\n"
+                        "    planner: {n_nbt: 40}\n    episode: {motion: {touch_force_n: 0.5}}\n"
+                        "    reconstruction: {n_min: 30}\n    estimator: {method: icp}\n")
+    out = tmp_path / "out"
+    assert cli_main(["evaluate", "--quick", "--scenario", str(scenario), "--actions", "8", "--out", str(out)]) == 2
+    (config,) = ran
+    assert config.quick and config.objects == ("can", "bottle_1") and config.pose_trials == 3
+    episode = config.episode_configs()[0]
+    assert episode.actions == 8  # the flag over the scenario
+    assert episode.planner.n_nbt == 40 and episode.episode.motion.touch_force_n == 0.5
+    assert episode.reconstruction.n_min == 30 and episode.estimator.method == "icp"
+    assert episode.contact == "quasi_static" and not episode.html  # the template's defaults kept
+    written = out / "evaluation.yaml"
+    assert load_evaluation_scenario(written) == config
+    assert load_evaluation_scenario(written, EvaluationConfig.quick_mode()) == config

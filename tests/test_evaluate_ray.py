@@ -43,12 +43,12 @@ def test_ray_gives_the_pools_numbers_and_a_rerun_reuses_its_episodes(tmp_path):
 
 def test_a_crashed_task_on_ray_is_reported_and_the_rest_go_on(tmp_path):
     import test_evaluate
-    from actor_drake.pipeline.evaluate import EvaluationConfig, run_evaluation
+    from actor_drake.pipeline.evaluate import evaluation_config, run_evaluation
 
     # The fake tasks live in a test module the Ray workers cannot import: send them by value.
     ray.cloudpickle.register_pickle_by_value(sys.modules["test_evaluate"])
-    config = EvaluationConfig(objects=("can", "cup_1"), seeds=1, strategies=("nbt", "uniform"), actions=6,
-                              pose_point_counts=(20,), pose_trials=1, pose_methods=("tiqf",), workers=2)
+    config = evaluation_config(objects=("can", "cup_1"), seeds=1, strategies=("nbt", "uniform"), actions=6,
+                               pose_point_counts=(20,), pose_trials=1, pose_methods=("tiqf",), workers=2)
     evaluation = run_evaluation(config, progress=None, episode_task=test_evaluate.flaky_task, backend="ray",
                                 out_dir=tmp_path)
     failed = sorted((f["strategy"], f["object"], f["error"]) for f in evaluation.failures)

@@ -109,11 +109,11 @@ def test_an_episode_that_executes_no_action_fails_and_says_why(tmp_path, capsys,
 
 
 def test_evaluate_reports_an_episode_without_actions_as_failed_with_the_reason(monkeypatch):
-    from actor_drake.pipeline.evaluate import EvaluationConfig, format_outcome, run_evaluation
+    from actor_drake.pipeline.evaluate import evaluation_config, format_outcome, run_evaluation
 
     _reject_everything(monkeypatch)
-    config = EvaluationConfig(objects=("can",), seeds=1, strategies=("nbt",), actions=4, pose_point_counts=(20,),
-                              pose_trials=1, pose_methods=("tiqf",), workers=1)
+    config = evaluation_config(objects=("can",), seeds=1, strategies=("nbt",), actions=4, pose_point_counts=(20,),
+                               pose_trials=1, pose_methods=("tiqf",), workers=1)
     lines = []
     evaluation = run_evaluation(config, progress=lines.append)
     (failed,) = evaluation.failures

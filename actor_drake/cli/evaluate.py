@@ -21,6 +21,11 @@ def register(subparsers) -> None:
                     "as it completes: a re-run with the same --out reuses them. --ray runs the episodes on "
                     "Ray (this machine, or a cluster with --ray-address).")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--scenario", metavar="E.yaml", default=None,
+                        help="an evaluation scenario: an 'evaluation' section with the settings that differ "
+                             "from the defaults (of --quick when given), any explore setting under "
+                             "evaluation.explore (docs/scenario.md); the options below override it. Every run "
+                             "writes its resolved one to --out/evaluation.yaml")
     parser.add_argument("--quick", action="store_true",
                         help="CI protocol: objects can and bottle_1, 1 seed, 10 actions, 2 pose trials at 20 and 40 points "
                              "(the options below still override it)")
@@ -56,21 +61,27 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     import sys
+    from pathlib import Path
 
-    from actor_drake.files import check_output_dir
-    from actor_drake.pipeline.evaluate import EvaluationConfig, run_evaluation
+    from actor_drake.files import check_output_dir, make_dir
+    from actor_drake.pipeline.evaluate import (EVALUATION_SCENARIO_FILE, EvaluationConfig, evaluation_config,
+                                               load_evaluation_scenario, run_evaluation, write_evaluation_scenario)
     from actor_drake.pipeline.evaluation_report import short_table, write_report
 
-    overrides = {key: value for key, value in (
-        ("objects", args.objects), ("strategies", args.strategies), ("seeds", args.seeds), ("actions", args.actions),
-        ("pose_trials", args.pose_trials), ("workers", args.workers), ("weights", args.weights),
-        ("seed", args.seed), ("canonical_aspect", args.canonical_aspect),
-        ("yaw_hypotheses", args.yaw_hypotheses), ("contact", args.contact)) if value is not None}
-    config = EvaluationConfig.quick_mode(**overrides) if args.quick else EvaluationConfig(**overrides)
+    config = EvaluationConfig.quick_mode() if args.quick else EvaluationConfig()
+    if args.scenario is not None:
+        config = load_evaluation_scenario(args.scenario, config)
+    # The flags given override the scenario's settings (the template's by their flat names).
+    config = evaluation_config(
+        config, objects=args.objects, strategies=args.strategies, seeds=args.seeds, actions=args.actions,
+        pose_trials=args.pose_trials, workers=args.workers, weights=args.weights, seed=args.seed,
+        canonical_aspect=args.canonical_aspect, yaw_hypotheses=args.yaw_hypotheses, contact=args.contact)
     check_output_dir(args.out, "--out")  # now, not after hours of episodes
     from actor_drake.reconstruction.inference import load_model
 
-    load_model(config.weights)  # fail now on missing weights, not in every worker after its simulation
+    load_model(config.explore.reconstruction.weights)  # fail now on missing weights, not in every worker after its simulation
+    make_dir(args.out, "--out")
+    write_evaluation_scenario(Path(args.out) / EVALUATION_SCENARIO_FILE, config)  # what a re-run gives --scenario
     backend = "ray" if (args.ray or args.ray_address) else "pool"
     # Each finished episode is kept in --out/episodes/ (a re-run reuses it); a bar on stderr.
     evaluation = run_evaluation(config, progress=lambda line: print(line, flush=True), out_dir=args.out,

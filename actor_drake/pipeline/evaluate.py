@@ -4,8 +4,11 @@ Protocol of ``actor-drake evaluate`` (every choice the paper leaves open is stat
 
 Episodes
     For every object, seed ``0 .. seeds - 1`` and strategy (``nbt``, ``uniform``,
-    ``random``), one exploration episode of ``actions`` executed actions
-    (:func:`actor_drake.pipeline.explore.run_explore` without a replay). Episodes run in
+    ``random``), one exploration episode: the explore template ``EvaluationConfig.explore``
+    (any explore setting; ``explore.actions`` executed actions) with that object, seed and
+    strategy (:func:`actor_drake.pipeline.explore.run_explore` without a replay). An
+    evaluation scenario file (``evaluate --scenario``, :func:`load_evaluation_scenario`)
+    sets any of it. Episodes run in
     worker processes (``spawn``) or as tasks on Ray, and each finished one is kept under
     ``<out>/episodes/`` for a re-run to reuse (:mod:`actor_drake.pipeline.evaluation_runs`);
     each NBT episode is analysed for experiments 1 and 3 by the worker that simulated it,
@@ -60,7 +63,7 @@ from __future__ import annotations
 import os
 import time
 import zlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Callable
 
 import numpy as np
@@ -68,10 +71,10 @@ import numpy as np
 from actor_drake.actions.types import Outcome
 from actor_drake.errors import ActorError, ConfigError
 from actor_drake.metrics import instance_pose_errors, placement_error, pose_errors, rotation_angle_deg
-from actor_drake.names import CONTACT_MODES, POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
+from actor_drake.names import POSE_METHODS, RECONSTRUCTION_BASELINES, STRATEGIES
 from actor_drake.names import RECONSTRUCTION_METHODS as PIPELINE_RECONSTRUCTIONS
 from actor_drake.objects import TEST_OBJECTS
-from actor_drake.pipeline.config import ExploreConfig, explore_config
+from actor_drake.pipeline.config import FLAT_NAMES, ExploreConfig, explore_mapping, validate_explore, with_settings
 from actor_drake.pipeline.evaluation_rows import FSCORE_NAMES, METRIC_NAMES, EpisodeOutcome, Reanalysis, episode_row
 from actor_drake.pipeline.evaluation_runs import EpisodeStore, Progress, run_tasks
 from actor_drake.pipeline.results import ExploreResult
@@ -80,17 +83,46 @@ from actor_drake.pipeline.results import ExploreResult
 RECONSTRUCTION_METHODS = (*PIPELINE_RECONSTRUCTIONS, *RECONSTRUCTION_BASELINES)
 
 #: Quick mode (CI): two objects, one seed, ten actions, two pose trials at 20 and 40
-#: points; every experiment still runs and every file is written.
+#: points; every experiment still runs and every file is written. ``actions`` is the explore
+#: template's (:data:`~actor_drake.pipeline.config.FLAT_NAMES`).
 QUICK_OVERRIDES = {"objects": ("can", "bottle_1"), "seeds": 1, "actions": 10, "pose_trials": 2,
                    "pose_point_counts": (20, 40)}
+
+#: The template's settings that each episode sets from the evaluation's own fields (a
+#: scenario that names one is an error): the object and its category, the seed, the strategy;
+#: an episode records no replay.
+EPISODE_FILLED = {("object",): "evaluation.objects", ("category",): "evaluation.objects",
+                  ("seed",): "evaluation.seeds", ("planner", "strategy"): "evaluation.strategies",
+                  ("html",): "evaluate (its episodes record no replay)"}
+
+#: Settings of the explore template under the flat names that evaluate's flags (and the
+#: evaluation's fields before the template) give them; summaries record them so.
+TEMPLATE_FLAGS = ("actions", "reconstruct_from_action", "weights", "canonical_aspect", "yaw_hypotheses", "contact")
 
 #: ``(points (N, 3), normals (N, 3) or None, category) -> dense cloud (M, 3)``, metres.
 Reconstructor = Callable[[np.ndarray, "np.ndarray | None", str], np.ndarray]
 
 
+def evaluation_explore() -> ExploreConfig:
+    """The default explore template of the evaluation's episodes: explore's defaults, no
+    replay, and quasi-static contact. Quasi-static because, replayed action by action on the
+    nine test objects, it agrees with the dynamic mode within the contact-mode benchmark's
+    tolerances (outcomes, points, the final Chamfer) at a tenth of the cost; ``dynamic``
+    keeps what it neglects (the object's motion: displacement, tipping)."""
+    return replace(ExploreConfig(), html=False, contact="quasi_static")
+
+
+def _setting(config, path: tuple):
+    for name in path:
+        config = getattr(config, name)
+    return config
+
+
 @dataclass(frozen=True)
 class EvaluationConfig:
-    """What ``evaluate`` runs; the defaults are the paper's full protocol."""
+    """What ``evaluate`` runs (the ``evaluation`` section of an evaluation scenario); the
+    defaults are the paper's full protocol. Each episode is ``explore`` with its object,
+    category, seed and strategy set (:meth:`episode_configs`)."""
 
     #: Test object names (keys of :data:`actor_drake.objects.TEST_OBJECTS`).
     objects: tuple[str, ...] = tuple(TEST_OBJECTS)
@@ -98,8 +130,6 @@ class EvaluationConfig:
     #: paper's ten clouds per object.
     seeds: int = 10
     strategies: tuple[str, ...] = STRATEGIES
-    #: Executed actions per episode.
-    actions: int = 20
     #: Worker processes; None: the usable CPUs. Never more than the episodes.
     workers: int | None = None
     #: Size range of the reconstruction clouds (experiment 1).
@@ -113,24 +143,16 @@ class EvaluationConfig:
     #: Initial-pose error bounds (the range the TIQF defaults were tuned on).
     max_initial_rotation_rad: float = float(np.deg2rad(30.0))
     max_initial_translation_m: float = 0.02
-    #: The explore job reconstructs after every action from this one on (the paper: 4th).
-    reconstruct_from_action: int = 4
-    #: Network weights (None: the shipped ones).
-    weights: str | None = None
-    #: The network's test-time options (the explore tree's reconstruction section), in the episodes and experiment 1
-    #: (None: ``reconstruct``'s default).
-    canonical_aspect: bool | None = None
-    yaw_hypotheses: int = 1
-    #: How the episodes execute contact (:data:`~actor_drake.names.CONTACT_MODES`; see
-    #: ExploreConfig.contact). Quasi-static by default: replayed action by action on the
-    #: nine test objects, it agrees with the dynamic mode within the contact-mode
-    #: benchmark's tolerances (outcomes, points, the final Chamfer) at a tenth of the cost;
-    #: ``dynamic`` keeps what it neglects (the object's motion: displacement, tipping).
-    contact: str = "quasi_static"
     #: Seed of the analysis draws (cloud cuts, scene subsets, initial poses).
     seed: int = 0
     #: Recorded in the summary: whether this is the reduced CI protocol.
     quick: bool = False
+    #: The explore template of every episode (an explore section: planner, episode,
+    #: reconstruction, estimator; see pipeline.config), less what each episode sets
+    #: (:data:`EPISODE_FILLED`). Its reconstruction section's network options (weights,
+    #: canonical aspect, yaw hypotheses) also serve experiment 1. The default: explore's, no
+    #: replay, quasi-static contact (:func:`evaluation_explore`).
+    explore: ExploreConfig = field(default_factory=evaluation_explore)
 
     def __post_init__(self):
         unknown = [name for name in self.objects if name not in TEST_OBJECTS]
@@ -154,9 +176,6 @@ class EvaluationConfig:
         for name in ("seeds", "pose_trials"):
             if not (isinstance(getattr(self, name), (int, np.integer)) and getattr(self, name) >= 1):
                 raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
-        if not (isinstance(self.actions, (int, np.integer)) and self.actions >= self.reconstruct_from_action):
-            raise ConfigError(f"actions must be an integer of at least {self.reconstruct_from_action} (the "
-                              f"first action after which the explore job reconstructs), got {self.actions!r}")
         if self.workers is not None and not (isinstance(self.workers, (int, np.integer)) and self.workers >= 1):
             raise ConfigError(f"workers must be a positive integer, got {self.workers!r}")
         if not 3 <= self.cloud_min_points <= self.cloud_max_points:
@@ -166,33 +185,154 @@ class EvaluationConfig:
             raise ConfigError(f"pose point counts must be at least 3, got {self.pose_point_counts}")
         if self.max_initial_rotation_rad < 0 or self.max_initial_translation_m < 0:
             raise ConfigError("initial-pose error bounds must be non-negative")
-        if self.canonical_aspect is not None and not isinstance(self.canonical_aspect, (bool, np.bool_)):
-            raise ConfigError(f"canonical_aspect must be true or false, got {self.canonical_aspect!r}")
-        if not (isinstance(self.yaw_hypotheses, (int, np.integer)) and self.yaw_hypotheses >= 1):
-            raise ConfigError(f"yaw_hypotheses must be a positive integer, got {self.yaw_hypotheses!r}")
-        if self.contact not in CONTACT_MODES:
-            raise ConfigError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {self.contact!r}")
+        self._check_template()
+
+    def _check_template(self) -> None:
+        where = "evaluation.explore"
+        if not isinstance(self.explore, ExploreConfig):
+            raise ConfigError(f"{where}: expected an explore section, got {self.explore!r}")
+        validate_explore(self.explore, where)
+        default = evaluation_explore()
+        for path, source in EPISODE_FILLED.items():
+            if _setting(self.explore, path) != _setting(default, path):
+                raise ConfigError(f"{where}.{'.'.join(path)}: set by {source}; leave it out")
+        actions, first = self.explore.actions, self.explore.reconstruct_from_action
+        if actions < first:
+            raise ConfigError(f"{where}.actions must be an integer of at least {first} ({where}.reconstruct_from_action, "
+                              f"the first action after which the explore job reconstructs), got {actions!r}")
 
     @classmethod
     def quick_mode(cls, **overrides) -> "EvaluationConfig":
-        """The CI protocol (:data:`QUICK_OVERRIDES`), with ``overrides`` on top."""
-        return cls(**{**QUICK_OVERRIDES, "quick": True, **overrides})
+        """The CI protocol (:data:`QUICK_OVERRIDES`), with ``overrides`` (as
+        :func:`evaluation_config` takes them) on top."""
+        return evaluation_config(**{**QUICK_OVERRIDES, "quick": True, **overrides})
 
     def episode_configs(self) -> list[ExploreConfig]:
         """Every episode, seed by seed and object by object (a sweep stopped early holds
         whole comparisons of the strategies), NBT first in each (it carries the extra
-        analysis, so it starts early)."""
+        analysis, so it starts early): the template with its object, seed and strategy."""
         order = sorted(self.strategies, key=lambda s: s != "nbt")
-        return [explore_config(object=name, category=TEST_OBJECTS[name], strategy=strategy, actions=self.actions,
-                               seed=seed, reconstruct_from_action=self.reconstruct_from_action, html=False,
-                               weights=self.weights, canonical_aspect=self.canonical_aspect,
-                               yaw_hypotheses=self.yaw_hypotheses, contact=self.contact)
+        return [with_settings(self.explore, object=name, category=TEST_OBJECTS[name], strategy=strategy, seed=seed)
                 for seed in range(self.seeds) for name in self.objects for strategy in order]
 
     def num_workers(self) -> int:
         available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
         episodes = len(self.objects) * self.seeds * len(self.strategies)
         return max(1, min(self.workers or available, episodes))
+
+    def template_settings(self) -> dict:
+        """The template's settings under :data:`TEMPLATE_FLAGS`' flat names."""
+        return {name: _setting(self.explore, FLAT_NAMES[name]) for name in TEMPLATE_FLAGS}
+
+    def summary_settings(self) -> dict:
+        """Every setting as plain values: the evaluation's own fields, the template's under
+        its flat names (:meth:`template_settings`, as summaries before the template named
+        them) and the whole template under ``explore`` (its scenario form)."""
+        from actor_drake.pipeline.typed_yaml import to_mapping
+
+        values = to_mapping(self)
+        values["explore"] = evaluation_explore_mapping(self.explore)
+        return {**{k: v for k, v in values.items() if k != "explore"}, **self.template_settings(),
+                "explore": values["explore"]}
+
+
+def evaluation_config(base: EvaluationConfig | None = None, **values) -> EvaluationConfig:
+    """``base`` (default: the full protocol) with its fields, and the explore template's
+    settings by their flat names (:data:`~actor_drake.pipeline.config.FLAT_NAMES`:
+    ``actions``, ``contact``, ``weights``...), set to ``values``; a value of None leaves a
+    setting as it is (a flag not given)."""
+    base = EvaluationConfig() if base is None else base
+    own = {f.name for f in fields(EvaluationConfig)} - {"explore"}
+    template = with_settings(base.explore, **{k: v for k, v in values.items() if k not in own})
+    return replace(base, explore=template, **{k: v for k, v in values.items() if k in own and v is not None})
+
+
+def evaluation_explore_mapping(config: ExploreConfig) -> dict:
+    """The template as a scenario's ``evaluation.explore`` section: every setting less
+    what each episode sets (:data:`EPISODE_FILLED`)."""
+    values = explore_mapping(config)
+    for path in EPISODE_FILLED:
+        section = values
+        for name in path[:-1]:
+            section = section[name]
+        section.pop(path[-1], None)
+    return values
+
+
+def evaluation_mapping(config: EvaluationConfig) -> dict:
+    """Every setting of ``config`` as the ``evaluation`` section of a scenario file (what
+    :func:`evaluation_from_mapping` reads back to the same config)."""
+    from actor_drake.pipeline.typed_yaml import to_mapping
+
+    return {**to_mapping(config), "explore": evaluation_explore_mapping(config.explore)}
+
+
+def evaluation_from_mapping(data, base: EvaluationConfig | None = None,
+                            where: str = "evaluation") -> EvaluationConfig:
+    """The validated config of a scenario's ``evaluation`` section (a mapping naming only what
+    differs from ``base``, default :class:`EvaluationConfig`'s defaults); a bad key or value
+    is a :class:`ConfigError` naming its path (``evaluation.explore.planner.n_nbt: ...``)."""
+    from actor_drake.pipeline.config import JOB_FILLED
+    from actor_drake.pipeline.typed_yaml import from_mapping
+
+    template = data.get("explore") if isinstance(data, dict) else None
+    if isinstance(template, dict):
+        for path, source in {**EPISODE_FILLED, **{k: f"{where}.explore.{v}" for k, v in JOB_FILLED.items()}}.items():
+            section = template
+            for name in path[:-1]:
+                section = section.get(name) if isinstance(section, dict) else None
+            if isinstance(section, dict) and path[-1] in section:
+                raise ConfigError(f"{where}.explore.{'.'.join(path)}: set by {source}; leave it out")
+    return from_mapping(EvaluationConfig, data, where, base)
+
+
+#: The top-level section of an evaluation scenario file.
+EVALUATION_SECTION = "evaluation"
+#: The file evaluate writes its resolved scenario to, in its output folder.
+EVALUATION_SCENARIO_FILE = "evaluation.yaml"
+
+
+def load_evaluation_scenario(path, base: EvaluationConfig | None = None) -> EvaluationConfig:
+    """The evaluation of a scenario file (``evaluation:`` with the settings that differ from
+    ``base``: the evaluation's own fields, and any explore setting under ``explore``)."""
+    from pathlib import Path
+
+    from pydrake.common.yaml import yaml_load
+
+    from actor_drake.files import read_text
+
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"scenario file not found: {path}")
+    text = read_text(path, "scenario")
+    try:
+        data = yaml_load(data=text) if text.strip() else {}
+    except (RuntimeError, ValueError, TypeError) as error:
+        message = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise ConfigError(f"scenario {path}: {message}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"scenario {path}: expected a mapping with an {EVALUATION_SECTION} section")
+    unknown = sorted(set(data) - {EVALUATION_SECTION})
+    if unknown:
+        raise ConfigError(f"scenario {path}: unknown section {unknown[0]!r}; an evaluation scenario has "
+                          f"{EVALUATION_SECTION}")
+    try:
+        return evaluation_from_mapping(data.get(EVALUATION_SECTION), base)
+    except ConfigError as error:
+        raise ConfigError(f"scenario {path}: {error}") from None
+
+
+def write_evaluation_scenario(path, config: EvaluationConfig):
+    """Write every setting of ``config`` (defaults included) as a scenario file that
+    :func:`load_evaluation_scenario` reads back to the same config."""
+    import yaml
+
+    from actor_drake.files import write_text
+
+    header = ("# The resolved scenario of an actor-drake evaluate run: every setting, defaults included.\n"
+              "# Run it again with: actor-drake evaluate --scenario <this file> --out DIR\n")
+    body = yaml.safe_dump({EVALUATION_SECTION: evaluation_mapping(config)}, sort_keys=False, default_flow_style=False)
+    return write_text(path, header + body)
 
 
 def analysis_rng(config: EvaluationConfig, episode: ExploreConfig, purpose: str) -> np.random.Generator:
@@ -217,7 +357,7 @@ def reconstruction_cloud(points, normals, rng: np.random.Generator, *, min_point
 
 
 def default_reconstructors(weights: str | None = None, *, canonical_aspect: bool | None = None,
-                           yaw_hypotheses: int = 1) -> dict[str, Reconstructor]:
+                           yaw_hypotheses: int | None = 1) -> dict[str, Reconstructor]:
     """ACTOR (the network, with ``reconstruct``'s test-time options) and the baselines (GPIS,
     the input's convex hull, the input), by the names of :data:`RECONSTRUCTION_METHODS`."""
 
@@ -427,8 +567,8 @@ def reanalyse_episode(job: Reanalysis, config: EvaluationConfig) -> EpisodeOutco
 
 
 def _reconstructors(config: EvaluationConfig) -> dict[str, Reconstructor]:
-    return default_reconstructors(config.weights, canonical_aspect=config.canonical_aspect,
-                                  yaw_hypotheses=config.yaw_hypotheses)
+    r = config.explore.reconstruction  # the episodes' network options
+    return default_reconstructors(r.weights, canonical_aspect=r.canonical_aspect, yaw_hypotheses=r.yaw_hypotheses)
 
 
 @dataclass
@@ -507,7 +647,7 @@ def run_evaluation(config: EvaluationConfig, progress: Callable[[str], None] | N
         else f"{min(workers, max(1, len(jobs) + len(reanalyses)))} worker(s)"
     tracker = Progress(len(episodes), len(done), progress, bar)
     tracker.line(f"evaluate: {len(episodes)} episodes ({len(config.objects)} objects x {config.seeds} seeds x "
-                 f"{len(config.strategies)} strategies, {config.actions} actions) on {where}"
+                 f"{len(config.strategies)} strategies, {config.explore.actions} actions) on {where}"
                  + (f"; {len(done)} reused from {store.directory}" if done else "")
                  + (f"; {len(reanalyses)} analysed again from their simulations there" if reanalyses else ""))
 

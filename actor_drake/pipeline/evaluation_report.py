@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import csv
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -209,7 +208,7 @@ def _seconds_text(value) -> str:
 
 def _settings(evaluation: Evaluation) -> dict:
     config = evaluation.config
-    settings = asdict(config)
+    settings = config.summary_settings()
     settings.update(max_initial_rotation_deg=float(np.degrees(config.max_initial_rotation_rad)),
                     episodes=len(evaluation.outcomes), workers=evaluation.workers,
                     wall_time_s=evaluation.wall_time_s)
@@ -242,11 +241,11 @@ def _settings_lines(evaluation: Evaluation) -> list[str]:
     settings = _settings(evaluation)
     lines = [f"- mode: {'quick (CI)' if config.quick else 'full'}; objects: {', '.join(config.objects)}",
              f"- seeds: {config.seeds}; strategies: {', '.join(config.strategies)}; actions per episode: "
-             f"{config.actions}; episodes: {settings['episodes']} on {evaluation.workers} worker(s)",
+             f"{config.explore.actions}; episodes: {settings['episodes']} on {evaluation.workers} worker(s)",
              f"- wall time: {evaluation.wall_time_s / 60:.1f} min for this run; the episodes' own wall time "
              f"(simulation and analyses, episodes reused from an earlier run included) sums to "
              f"{_episode_hours(evaluation):.2f} worker-hours; analysis seed {config.seed}; weights: "
-             f"{config.weights or 'shipped'}{_test_time_options(config)}",
+             f"{config.explore.reconstruction.weights or 'shipped'}{_test_time_options(config)}",
              f"- pose: {config.pose_trials} trials per episode and point count, initial error up to "
              f"{settings['max_initial_rotation_deg']:.0f} deg and {100 * config.max_initial_translation_m:.0f} cm",
              ""]
@@ -302,7 +301,7 @@ def _exploration_curve_lines(table: list[dict], explo: dict, config) -> list[str
     first, final = explo["first_actions"], explo["final_actions"]
     if first is None:  # the message stands where the table would
         return lines + ["No action count at which every object had a reconstruction under every strategy "
-                        f"(more than n_min tactile points, from the {config.reconstruct_from_action}th action on); "
+                        f"(more than n_min tactile points, from the {config.explore.reconstruct_from_action}th action on); "
                         "per-object values are in `exploration.csv`, final ones in `episodes.csv`."]
     lines += ["| strategy | " + f"CD after {first} | CD after {final} |", "|---|---|---|"]
     averaged = {(r["strategy"], r["actions"]): r for r in table if r["object"] == "mean"}
@@ -526,8 +525,9 @@ def _test_time_options(config) -> str:
     """The network's test-time options where they are not the default (for the summary)."""
     from actor_drake.reconstruction.inference import CANONICAL_ASPECT, YAW_HYPOTHESES
 
-    canonical = config.canonical_aspect
+    r = config.explore.reconstruction
+    canonical, yaw = r.canonical_aspect, r.yaw_hypotheses
     options = [name for name, on in (
         ("canonical aspect" if canonical else "no canonical aspect", canonical not in (None, CANONICAL_ASPECT)),
-        (f"{config.yaw_hypotheses} yaw hypotheses", config.yaw_hypotheses != YAW_HYPOTHESES)) if on]
+        (f"{yaw} yaw hypotheses", yaw not in (None, YAW_HYPOTHESES))) if on]
     return f" ({', '.join(options)})" if options else ""

@@ -94,7 +94,7 @@ class EpisodeStore:
             return None
         defaults = _resolved({"episode": asdict(type(episode)()), "analysis": self._default_settings})
         if not isinstance(data.get("key"), dict) or (
-                _without_defaults(_resolved(data["key"]), defaults) != _without_defaults(self._key(episode), defaults)):
+                _without_defaults(_stored_key(data["key"]), defaults) != _without_defaults(self._key(episode), defaults)):
             return None
         outcome = EpisodeOutcome.from_dict(data["outcome"])
         return None if outcome.failed else outcome
@@ -140,6 +140,21 @@ def _resolved(key: dict) -> dict:
     return key
 
 
+#: Settings that keys written before the evaluation held an explore template list under
+#: ``analysis``; they are the template's now, which the key's ``episode`` holds.
+TEMPLATE_ANALYSIS_SETTINGS = ("actions", "reconstruct_from_action", "weights", "canonical_aspect", "yaw_hypotheses",
+                              "contact")
+
+
+def _stored_key(key: dict) -> dict:
+    """A stored key as this version compares it (:func:`_resolved`), its analysis less
+    :data:`TEMPLATE_ANALYSIS_SETTINGS` (the same values are in its episode)."""
+    key = _resolved(key)
+    if isinstance(key.get("analysis"), dict):
+        key["analysis"] = {k: v for k, v in key["analysis"].items() if k not in TEMPLATE_ANALYSIS_SETTINGS}
+    return key
+
+
 def _without_defaults(values: dict, defaults: dict) -> dict:
     """``values`` without the entries equal to ``defaults``' (nested dicts compared entry by entry)."""
     kept = {}
@@ -158,9 +173,9 @@ _MISSING = object()
 
 
 def episode_settings(config) -> dict:
-    """The evaluation settings that change an episode's numbers (not which episodes run,
-    nor where)."""
-    skip = {"objects", "seeds", "strategies", "workers", "quick"}
+    """The evaluation's own settings that change an episode's numbers (not which episodes
+    run, nor where; the explore template's are in each episode's config)."""
+    skip = {"objects", "seeds", "strategies", "workers", "quick", "explore"}
     return {k: v for k, v in _as_json(asdict(config)).items() if k not in skip}
 
 
