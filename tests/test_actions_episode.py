@@ -152,3 +152,5 @@ def test_the_action_stack_is_one_sub_diagram_with_exported_ports(episode, scenar
     assert [stack.get_output_port(i).get_name() for i in range(stack.num_output_ports())] == [
         "action_result", "status", "tactile_frame", "body_poses"]
     assert scenario.robot == "rig" and not scenario.ur5.initial_q_rad  # the caller's scenario is untouched
+    assert set(episode.stack.derived) == {"robot", "ur5.initial_q_rad"}  # what the stack set in its copy
+    assert episode.world.scenario.robot == "ur5"

@@ -145,6 +145,10 @@ class ActionStack:
     envelope: GripperEnvelope
     kinematics: ArmKinematics
     free_space: FreeSpaceShortcut | None = None
+    #: What the stack set in its copy of the scenario, by the setting's path
+    #: (``gripper.initial_opening_m``), where that differs from the scenario given
+    #: (:func:`stack_scenario`); explore writes it beside the run's scenario.
+    derived: dict = field(default_factory=dict)
 
     def initialize(self, root_context) -> None:
         """Start the arm's command chain at the home configuration (call before
@@ -195,10 +199,41 @@ class ActionStack:
                     return RunEnd.TERMINATED
 
 
+def stack_scenario(scenario, config: EpisodeConfig) -> tuple:
+    """The world the action stack builds, a copy of ``scenario``: the UR5 (the actions are
+    planned on its kinematics), starting at home (``UR5_HOME_Q``), the gripper open to
+    ``motion.touch_opening_m``; and what it derived, ``{path: value}`` for each of those
+    that differs from ``scenario``. A scenario that sets one of them to another value than
+    its default (a start away from home, another opening) is a :class:`ConfigError`
+    naming it: the stack would not honour it."""
+    from actor_drake.world.scenario import Scenario
+    from actor_drake.world.ur5 import UR5_HOME_Q
+
+    given = scenario if scenario is not None else Scenario()
+    home = [float(q) for q in UR5_HOME_Q]
+    opening = float(config.motion.touch_opening_m)
+    start = list(given.ur5.initial_q_rad)
+    if start and not np.allclose(start, home, rtol=0.0, atol=1e-12):
+        raise ConfigError(f"scenario: ur5.initial_q_rad: the action stack starts the UR5 at home {home}; "
+                          f"leave it out (got {start})")
+    default_opening = Scenario().gripper.initial_opening_m
+    if given.gripper.initial_opening_m not in (default_opening, opening):
+        raise ConfigError(f"scenario: gripper.initial_opening_m: the action stack opens the gripper to "
+                          f"episode.motion.touch_opening_m ({opening} m); set that instead "
+                          f"(got {given.gripper.initial_opening_m})")
+    derived = {path: value for path, value, before in (
+        ("robot", "ur5", given.robot), ("ur5.initial_q_rad", home, start),
+        ("gripper.initial_opening_m", opening, given.gripper.initial_opening_m)) if value != before}
+    world = copy.deepcopy(given)  # the caller's stays as it is
+    world.robot, world.ur5.initial_q_rad, world.gripper.initial_opening_m = "ur5", home, opening
+    return world, derived
+
+
 def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, meshcat=None) -> ActionStack:
-    """The action stack of ``scenario`` (a copy of it is changed: the UR5 at home, the
-    gripper open for a touch) as one Diagram: the world, the arm's command chain, the
-    ActionExecutor and its contact monitor, wired, with the ports of the module docstring."""
+    """The action stack of ``scenario`` (on a copy of it, :func:`stack_scenario`: the UR5 at
+    home, the gripper open for a touch; what it derived is the stack's ``derived``) as one
+    Diagram: the world, the arm's command chain, the ActionExecutor and its contact monitor,
+    wired, with the ports of the module docstring."""
     from pydrake.systems.framework import DiagramBuilder
 
     from actor_drake.actions.arm_command import ArmCommand
@@ -206,19 +241,16 @@ def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, mes
     from actor_drake.actions.contact_guard import GripperContactMonitor, hydroelastic_ids, unsensed_geometry_ids
     from actor_drake.actions.executor import ActionExecutor
     from actor_drake.world.builder import build_world
-    from actor_drake.world.scenario import Scenario
-    from actor_drake.world.ur5 import UR5_HOME_Q
 
     config = config or EpisodeConfig()
+    scenario, derived = stack_scenario(scenario, config)
     if config.contact == "quasi_static":
         from actor_drake.actions.quasi_static_stack import make_quasi_static_stack
 
-        return make_quasi_static_stack(scenario, config=config, meshcat=meshcat)
+        stack = make_quasi_static_stack(scenario, config=config, meshcat=meshcat)
+        stack.derived = derived
+        return stack
     builder = DiagramBuilder()
-    scenario = copy.deepcopy(scenario) if scenario is not None else Scenario()  # the caller's stays as it is
-    scenario.robot = "ur5"
-    scenario.ur5.initial_q_rad = [float(q) for q in UR5_HOME_Q]
-    scenario.gripper.initial_opening_m = config.motion.touch_opening_m
     world = build_world(scenario, builder, meshcat)
     if world.sensor is None:
         raise ConfigError("tactile actions need the tactile sensor (scenario sensor.enabled)")
@@ -254,7 +286,8 @@ def make_action_stack(scenario=None, *, config: EpisodeConfig | None = None, mes
         builder.ExportOutput(port, name)
     diagram = builder.Build()
     diagram.set_name("action_stack")
-    stack = ActionStack(diagram, config, world, executor, arm_command, monitor, obstacle, envelope, kinematics)
+    stack = ActionStack(diagram, config, world, executor, arm_command, monitor, obstacle, envelope, kinematics,
+                        derived=derived)
     if config.free_space.enabled:
         stack.free_space = FreeSpaceShortcut(stack, config.free_space)
     return stack

@@ -206,7 +206,8 @@ def _start_episode(config: ExploreConfig, out_dir: str | Path | None, *, scenari
     if out_dir is not None:  # the run's settings, before any of its results
         from actor_drake.pipeline.scenario import SCENARIO_FILE, ActorScenario, write_actor_scenario
 
-        write_actor_scenario(out_dir / SCENARIO_FILE, ActorScenario(scenario, resolved_defaults(config)))
+        write_actor_scenario(out_dir / SCENARIO_FILE, ActorScenario(scenario, resolved_defaults(config)),
+                             derived=actor.stack.derived)
     bounds = actor.stack.obstacle
     if meshcat is not None:
         from actor_drake.world.visualization import frame_camera

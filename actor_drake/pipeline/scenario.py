@@ -76,9 +76,10 @@ def load_actor_scenario(path) -> ActorScenario:
     return ActorScenario(world, _explore_for_world(explore, world))
 
 
-def write_actor_scenario(path, scenario: ActorScenario) -> Path:
+def write_actor_scenario(path, scenario: ActorScenario, derived: dict | None = None) -> Path:
     """Write ``scenario`` with every setting (defaults included) as YAML that
-    :func:`load_actor_scenario` reads back to the same tree."""
+    :func:`load_actor_scenario` reads back to the same tree; ``derived`` (what the action
+    stack set in its copy of the world, ``ActionStack.derived``) is listed in comments."""
     import yaml
     from pydrake.common.yaml import yaml_dump_typed
 
@@ -86,6 +87,9 @@ def write_actor_scenario(path, scenario: ActorScenario) -> Path:
 
     header = ("# The resolved scenario of an actor-drake explore run: every setting, defaults included.\n"
               "# Run it again with: actor-drake explore --scenario <this file> --out DIR\n")
+    if derived:  # not settings: the world above is the one given, these follow from it and the episode's
+        header += ("# The action stack ran this world with (actions.episode.stack_scenario):\n"
+                   + "".join(f"#   world.{name}: {value}\n" for name, value in derived.items()))
     explore = yaml.safe_dump({"explore": explore_mapping(scenario.explore)}, sort_keys=False, default_flow_style=False)
     return write_text(path, header + yaml_dump_typed(scenario.world, child_name="world") + explore)
 
