@@ -711,13 +711,17 @@ def _stored_episode(tmp_path, key: dict):
 
     key = {**key, "version": __version__}
     path = EpisodeStore(tmp_path, EvaluationConfig()).path(explore_config(object="can", strategy="nbt", seed=0))
-    outcome = fake_episode_task(explore_config(object="can", strategy="nbt", seed=0, actions=6), EvaluationConfig())
+    # Any outcome: the key alone decides (a small analysis keeps this quick).
+    outcome = fake_episode_task(explore_config(object="can", strategy="nbt", seed=0, actions=6),
+                                _small_config(pose_point_counts=(20,)))
     path.write_text(json.dumps({"key": key, "outcome": outcome.to_dict()}, default=float))
     return path
 
 
 def _can_nbt(config):
-    return next(e for e in config.episode_configs() if (e.object, e.planner.strategy, e.seed) == ("can", "nbt", 0))
+    """The episode can / nbt / seed 0 of ``config`` (its analysis key holds no object, seed or strategy)."""
+    (episode,) = replace(config, objects=("can",), seeds=1, strategies=("nbt",)).episode_configs()
+    return episode
 
 
 def test_an_episode_stored_before_the_explore_template_is_the_same_episode_at_the_same_settings(tmp_path):

@@ -109,9 +109,10 @@ def test_a_quasi_static_run_names_its_contact_mode_and_repeats_from_its_scenario
     assert main(["explore", "--object", "can", "--strategy", "random", "--actions", "3", "--seed", "2",
                  "--contact", "quasi-static", "--no-html", "--out", str(first)]) == 0
     assert "contact: quasi_static" in (first / "scenario.yaml").read_text()
-    # What the action stack set in its copy of the default world is listed, not hidden.
-    assert "#   world.robot: ur5\n" in (first / "scenario.yaml").read_text()
-    assert "#   world.ur5.initial_q_rad: [" in (first / "scenario.yaml").read_text()
+    # What the action stack set in its copy of the world is listed, not hidden (explore's
+    # world names the UR5 already, not its start).
+    written = (first / "scenario.yaml").read_text()
+    assert "#   world.ur5.initial_q_rad: [" in written and "#   world.robot:" not in written
     assert load_actor_scenario(first / "scenario.yaml").explore.contact == "quasi_static"
     assert main(["explore", "--scenario", str(first / "scenario.yaml"), "--out", str(again)]) == 0
     runs = [json.loads((out / "actions.json").read_text())["actions"] for out in (first, again)]
