@@ -143,3 +143,65 @@ def test_a_gain_factor_that_zeroes_the_best_candidate_moves_the_choice():
     moved = choose_next_best_touch(np.random.default_rng(1), grid, 30, gain_factors=without_best)
     assert moved.best != best.best and moved.factor == 1.0
     assert np.array_equal(moved.gains_bits, best.gains_bits)  # the gains stay the model's
+
+
+def test_the_body_pass_is_the_chance_that_nothing_unsensed_stopped_the_finger_before():
+    from actor_drake.planning.occupancy import probability
+    from actor_drake.planning.sensor_model import TaxelRays, body_pass_log
+
+    grid = make_grid(BOX)
+    centers = grid.cell_centers_W().reshape(-1, 3)
+    wall = (np.abs(centers - [0.005, 0.005, 0.095]) < 0.004).all(axis=1)
+    assert wall.sum() == 1
+    log_odds = grid.log_odds.reshape(-1)
+    log_odds[wall] = 3.0
+    p = np.where(wall, probability(log_odds), 0.0)
+    body = TaxelRays(np.array([[0.05, 0.005, 0.095]]), np.array([[-0.05, 0.005, 0.095]]), np.array([0]), np.array([0]))
+    # The ray enters the wall's cell 4 cm along: before that nothing stops it, after it
+    # passes with 1 - p; another motion (action 1) is not stopped by action 0's body.
+    logs = body_pass_log(p, body, grid.geometry, np.array([1, 1, 1, 4]), np.array([0.03, 0.0395, 0.06, 0.06]))
+    assert logs[:2].tolist() == [0.0, 0.0] and logs[3] == 0.0
+    assert logs[2] == pytest.approx(np.log1p(-probability(3.0)))
+
+
+def test_with_body_blocking_a_touch_whose_finger_meets_a_known_shoulder_gains_less():
+    """A neck above a shoulder the grid has seen: the touch at the neck's height (its finger
+    strip below the pad level with the shoulder) is predicted to stop at the shoulder, one
+    well above it is not."""
+    grid = make_grid(BOX)
+    grid.mark_free_outside_footprint()
+    centers = grid.cell_centers_W().reshape(-1, 3)
+    radius = np.linalg.norm(centers[:, :2], axis=1)
+    log_odds = grid.log_odds.reshape(-1)
+    log_odds[(centers[:, 2] < 0.1) & (radius < 0.035)] = 3.0        # the shoulder and body
+    log_odds[(centers[:, 2] >= 0.1) & (radius >= 0.015)] = -2.0     # free around the neck
+    at_neck = TouchAction(np.array([0.12, 0.0, 0.113]), np.array([-1.0, 0.0, 0.0]), 0.2)
+    above = TouchAction(np.array([0.12, 0.0, 0.14]), np.array([-1.0, 0.0, 0.0]), 0.2)
+    plain = expected_information_gain(grid, [at_neck, above], free_at_clamp=True)
+    body = expected_information_gain(grid, [at_neck, above], free_at_clamp=True, body_blocking=True)
+    # Both fingers come into the unknown neck behind their pads (it can stop them there too),
+    # but only the lower one meets the shoulder first.
+    assert body[0] / plain[0] < 0.5 * body[1] / plain[1]
+    # The batch over a CandidateSet gives the numbers of the list.
+    candidates = CandidateSet(np.array([a.start_W for a in (at_neck, above)]),
+                              np.array([a.direction_W for a in (at_neck, above)]), np.array([0.2, 0.2]),
+                              np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+    assert expected_information_gain(grid, candidates, free_at_clamp=True, body_blocking=True) == pytest.approx(body)
+
+
+def test_a_top_pinch_share_leaves_that_share_of_the_pinches_where_drawn():
+    from actor_drake.planning.action_space import ActionSpaceConfig, enclosing_pinch_xy_m
+    from actor_drake.planning.nbt import sample_candidates
+    from actor_drake.planning.occupancy import BoundingBox2D
+
+    box = BoundingBox2D.coerce(BOX)
+    enclosed = sample_candidates(np.random.default_rng(2), box, 40, 0.3, ActionSpaceConfig(box_height_m=0.2))
+    mixed = sample_candidates(np.random.default_rng(2), box, 40, 0.3, ActionSpaceConfig(box_height_m=0.2, top_pinch_share=0.25))
+    # The same draws; the first 5 of 20 pinches stay over the box, the rest are enclosed as before.
+    assert np.array_equal(enclosed.touch_start_W, mixed.touch_start_W)
+    assert np.array_equal(enclosed.pinch_start_W[5:], mixed.pinch_start_W[5:])
+    assert not np.allclose(enclosed.pinch_start_W[:5], mixed.pinch_start_W[:5])
+    again = enclosing_pinch_xy_m(mixed.pinch_start_W[:5, :2], mixed.pinch_yaw_rad[:5], box, ActionSpaceConfig())
+    assert np.allclose(again, enclosed.pinch_start_W[:5, :2])
+    with pytest.raises(ConfigError, match="top_pinch_share"):
+        ActionSpaceConfig(top_pinch_share=1.5)

@@ -106,6 +106,11 @@ class PlannerConfig(SharedOnCopy):
     #: "guarded" (nbt.expected_information_gain): False, the paper's expectation, in which a
     #: touch's rays crossing the free margin lose about what they gain in the box.
     free_at_clamp: bool = False
+    #: A candidate's rays reach a cell only if the finger's unsensed parts (the strip below a
+    #: touch's outer pad, a pinch's closing pad rims) got there first without meeting what
+    #: the grid believes occupied (nbt.expected_information_gain's ``body_blocking``): the
+    #: gripper body's feasibility against the belief. False: the paper's sensor model.
+    body_blocking: bool = False
     #: How NBT corrects its predicted gains by the realised ones (planning.gain_calibration).
     gain_calibration: GainCalibrationConfig = field(default_factory=GainCalibrationConfig)
 
@@ -123,7 +128,7 @@ class PlannerConfig(SharedOnCopy):
             raise ConfigError(f"unknown measurement_model {self.measurement_model!r}; choose one of {', '.join(MEASUREMENT_MODELS)}")
         if not 0.0 < self.occupied_threshold < 1.0:
             raise ConfigError(f"occupied_threshold must lie in (0, 1), got {self.occupied_threshold!r}")
-        for name in ("free_at_clamp", "learn_from_blocked", "blocking_edges", "free_outside_footprint"):
+        for name in ("free_at_clamp", "body_blocking", "learn_from_blocked", "blocking_edges", "free_outside_footprint"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if not (np.isfinite(self.avoid_blocked_radius_m) and self.avoid_blocked_radius_m >= 0):
@@ -222,7 +227,8 @@ class GridTrackingStrategy:
         bits, cells = expected_information_gain(self.grid, [action], self.config.measurement_model,
                                                 self.config.occupied_threshold,
                                                 blocking_edges=self.config.blocking_edges, with_new_surface=True,
-                                                free_at_clamp=self.config.free_at_clamp)
+                                                free_at_clamp=self.config.free_at_clamp,
+                                                body_blocking=self.config.body_blocking)
         return float(bits[0]), float(cells[0])
 
     def update(self, result: ActionResult) -> None:
@@ -298,7 +304,8 @@ class NbtStrategy(GridTrackingStrategy):
                                                     blocked=self.blocked_actions,
                                                     blocked_radius_m=self.config.avoid_blocked_radius_m,
                                                     blocking_edges=self.config.blocking_edges,
-                                                    gain_factors=correction, free_at_clamp=self.config.free_at_clamp)
+                                                    gain_factors=correction, free_at_clamp=self.config.free_at_clamp,
+                                                    body_blocking=self.config.body_blocking)
         self.last_gain_factor = self.last_decision.factor
         return self.last_decision.action
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from actor_drake.actions.types import PinchAction, TouchAction
 from actor_drake.planning.raycast import GridGeometry, Traversal, traverse
-from actor_drake.tactile.layout import DEFAULT_GRIPPER, GripperGeometry
+from actor_drake.tactile.layout import DEFAULT_GRIPPER, OUTER_PAD, GripperGeometry
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,6 +140,68 @@ def touch_edge_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry
     origins = _place(rotation_fingers_down_WG(np.arctan2(direction[:, 1], direction[:, 0])), edge_G, start)
     ends = origins + np.repeat(direction * travel[:, None], len(edge_G), axis=0)
     return TaxelRays(origins, ends, np.repeat(np.arange(len(start)), len(edge_G)), np.zeros(len(origins), dtype=np.int64))
+
+
+#: Where the finger's unsensed body below a touch's outer pad lies, from the pad's centre:
+#: set back from the pad's face (the web and the fingertip sit behind the soft pad), down to
+#: the fingertip, across the finger's width. On a bottle whose shoulder widens below its neck
+#: by more than the set-back, this strip meets the shoulder before the pad meets the neck
+#: (the executor then stops the touch, blocked, with nothing sensed).
+TOUCH_BODY_SETBACK_M = 0.006
+
+
+@functools.lru_cache(maxsize=8)
+def _touch_body_from_pad_center_G(gripper: GripperGeometry) -> np.ndarray:
+    """Points of the left finger's unsensed strip below its outer pad, relative to the pad's
+    centre, in G: two heights (just below the pad, the tip) by three across the width."""
+    half_pad = OUTER_PAD.size_m[1] / 2.0
+    half_width = 0.45 * gripper.finger_width_m
+    heights = (half_pad + 0.5 * (gripper.pad_center_from_tip_m - half_pad), gripper.pad_center_from_tip_m)
+    offsets = np.array([[-TOUCH_BODY_SETBACK_M, y, z] for z in heights for y in (-half_width, 0.0, half_width)])
+    offsets.setflags(write=False)
+    return offsets
+
+
+def touch_body_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
+    """The paths of a batch of touches' unsensed finger strips below the outer pad (finger 0),
+    as :func:`touch_rays` casts the taxels'."""
+    start = np.asarray(start_W, dtype=np.float64).reshape(-1, 3)
+    direction = np.asarray(direction_W, dtype=np.float64).reshape(-1, 3)
+    travel = np.broadcast_to(np.asarray(max_travel_m, dtype=np.float64), (len(start),))
+    body_G = _touch_body_from_pad_center_G(gripper)
+    origins = _place(rotation_fingers_down_WG(np.arctan2(direction[:, 1], direction[:, 0])), body_G, start)
+    ends = origins + np.repeat(direction * travel[:, None], len(body_G), axis=0)
+    return TaxelRays(origins, ends, np.repeat(np.arange(len(start)), len(body_G)), np.zeros(len(origins), dtype=np.int64))
+
+
+def body_pass_log(occupancy_probability, body: TaxelRays, geometry: GridGeometry, query_motion: np.ndarray,
+                  query_t_m: np.ndarray) -> np.ndarray:
+    """``log prod(1 - p)`` over the distinct cells that the unsensed ``body`` rays of each
+    motion (``action * 3 + finger + 1``, as :func:`guarded_reach_probability` numbers them)
+    enter before the distance ``query_t_m`` along it, each cell once at its first entry: the
+    log-probability that nothing the taxels cannot feel stopped the motion before there."""
+    p = np.asarray(occupancy_probability, dtype=np.float64).reshape(-1)
+    out = np.zeros(len(query_motion))
+    if len(body) == 0 or len(query_motion) == 0:
+        return out
+    traversal = traverse(body.origins_W, body.ends_W, geometry)
+    if len(traversal) == 0:
+        return out
+    ray = traversal.ray_index
+    motion = body.action_index[ray] * 3 + body.finger[ray].astype(np.int64) + 1
+    num_cells = int(traversal.cell_index.max()) + 1
+    pair = motion * num_cells + traversal.cell_index
+    by_pair = np.lexsort((traversal.t_enter_m, pair))
+    first = np.r_[True, pair[by_pair][1:] != pair[by_pair][:-1]]
+    entry = by_pair[first]
+    log_pass = np.log1p(-np.minimum(p[traversal.cell_index[entry]], 1.0 - 1e-12))
+    key = motion[entry] * 1e3 + traversal.t_enter_m[entry]
+    order = np.argsort(key, kind="stable")
+    sorted_key, through = key[order], np.r_[0.0, np.cumsum(log_pass[order])]
+    query_motion = np.asarray(query_motion, dtype=np.int64)
+    high = np.searchsorted(sorted_key, query_motion * 1e3 + np.asarray(query_t_m), side="left")
+    low = np.searchsorted(sorted_key, query_motion * 1e3, side="left")
+    return through[high] - through[low]
 
 
 def pinch_rays(start_W, yaw_rad, depth_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
