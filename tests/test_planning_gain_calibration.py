@@ -34,7 +34,7 @@ def _candidates():
 
 
 def test_a_blocked_action_discounts_the_candidates_like_it_and_no_others():
-    config = GainCalibrationConfig(by_region=True)
+    config = GainCalibrationConfig(by_region=True, by_kind=False)
     blocked_pinch = _record(PinchAction(np.array([0.0, 0.0, 0.3]), yaw_rad=0.2, depth_m=0.2), predicted=20.0,
                             realised=15.0, blocked=True)
     factors = region_factors(_candidates(), [blocked_pinch], CENTER, config)
@@ -47,7 +47,7 @@ def test_a_blocked_action_discounts_the_candidates_like_it_and_no_others():
     # Rejected actions and actions that realised all they promised teach nothing.
     assert region_factors(_candidates(), [_record(poor_touch_action(), rejected=True),
                                           _record(poor_touch_action(), realised=12.0)], CENTER, config).tolist() == [1] * 8
-    floor = GainCalibrationConfig(by_region=True, min_factor=0.3)
+    floor = GainCalibrationConfig(by_region=True, by_kind=False, min_factor=0.3)
     assert region_factors(_candidates(), [blocked_pinch], CENTER, floor).min() == pytest.approx(0.3)
 
 
@@ -78,7 +78,7 @@ def test_kind_factors_shrink_towards_one_and_robot_seconds_start_from_the_prior(
     assert kind_factors([], config) == {"touch": 1.0, "pinch": 1.0}
     assert robot_seconds([], config) == {"touch": 3.0, "pinch": 4.0}
     assert robot_seconds(history, config) == {"touch": 2.0, "pinch": 5.0}
-    per_second = GainCalibrationConfig(per_robot_second=True)
+    per_second = GainCalibrationConfig(by_region=False, by_kind=False, per_robot_second=True)
     assert candidate_factors(_candidates(), history, CENTER, per_second).tolist() == pytest.approx([0.5] * 4 + [0.2] * 4)
 
 
@@ -103,8 +103,10 @@ def test_the_planner_logs_each_results_predicted_and_realised_gain():
 
 def test_nbt_with_the_region_correction_does_not_repeat_a_blocked_pinch_that_found_points():
     config = PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0,
-                           gain_calibration=GainCalibrationConfig(by_region=True))
-    plain = make_planner(PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0), BOX)
+                           gain_calibration=GainCalibrationConfig(by_region=True, by_kind=False))
+    paper = GainCalibrationConfig(by_region=False, by_kind=False)
+    plain = make_planner(PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0,
+                                       gain_calibration=paper), BOX)
     corrected = make_planner(config, BOX)
     first = plain.next_action(np.random.default_rng(4))
     assert first.kind == "pinch"

@@ -46,12 +46,19 @@ SHARES = ("surface", "bits")
 
 @dataclass(frozen=True)
 class GainCalibrationConfig(SharedOnCopy):
-    """How realised gains correct the predicted ones (all off: the paper's planner)."""
+    """How realised gains correct the predicted ones (all off: the paper's planner).
+
+    The defaults (by region and by kind) were chosen on the held-out families
+    (``python -m benchmarks.ablate_nbt --held-out 3``, quasi-static), where every
+    combination, with ``per_robot_second`` and the planner's ``free_at_clamp``,
+    ``body_blocking`` and ``top_pinch_share`` too, ended within noise of the others; this one
+    had the lowest final Chamfer of them and fewer blocked actions than the paper's planner.
+    """
 
     #: Correct each candidate by the realised share of the past actions like it.
-    by_region: bool = False
+    by_region: bool = True
     #: Correct touches against pinches by each kind's realised share over the episode.
-    by_kind: bool = False
+    by_kind: bool = True
     #: Divide each candidate's gain by the mean robot time its kind took so far
     #: (``prior_*_s`` before the first one): gain per robot second.
     per_robot_second: bool = False
