@@ -2,7 +2,7 @@
 # Sets up actor-drake on a fresh Debian/Ubuntu machine: system libraries, a virtual
 # environment in .venv and the package with its pinned dependencies. Safe to re-run.
 #   scripts/setup.sh          what running the package needs
-#   scripts/setup.sh --test   and what the test suite needs: the [test] extra (pytest,
+#   scripts/setup.sh --test   and what the test suite needs: the [test] extra (pytest, filelock,
 #                             Playwright) and Debian's chromium for the replay's browser test,
 #                             [ray], and [gym] and [learn] (the touch environment, its
 #                             learned baseline)

@@ -1,5 +1,7 @@
-"""``actor-drake evaluate --quick`` for real: simulated episodes in worker processes, all
-three experiments, every file (the CI protocol). The same on Ray: test_evaluate_ray."""
+"""``actor-drake evaluate --quick`` for real: simulated episodes, all three experiments, every
+file (the CI protocol), run once for the suite on one worker (conftest's quick_evaluation;
+several worker processes are test_evaluate's spawned-workers test). The same on Ray:
+test_evaluate_ray."""
 
 import json
 
@@ -10,11 +12,10 @@ from cli_run import csv_rows, run_cli
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("quick") / "evaluation"
-    code, printed = run_cli(["evaluate", "--quick", "--out", str(out)])
-    return code, printed, out
+@pytest.fixture
+def quick(quick_evaluation):
+    """The suite's one ``evaluate --quick`` run (conftest's quick_evaluation, on one worker)."""
+    return quick_evaluation
 
 
 def test_quick_evaluation_runs_every_experiment_and_writes_every_file(quick):

@@ -35,12 +35,12 @@ def test_fixed_actions_on_three_objects_match_the_golden_results(regenerate):
 
 
 @pytest.mark.parametrize("explore", golden.EXPLORES, ids=lambda e: e["object"])
-def test_seeded_explore_episode_matches_the_golden_episode(regenerate, explore):
+def test_seeded_explore_episode_matches_the_golden_episode(regenerate, explore, golden_explore):
     path = golden.explore_file(explore)
     if regenerate:
         golden.write(path, golden.run_explore_episode(explore, full_physics=True))
         pytest.skip(f"regenerated {path} on the full physics")
-    new = golden.run_explore_episode(explore)
+    new = golden_explore(explore)  # the suite's one run of this episode (conftest)
     stored = golden.read(path)
     assert new["config"] == stored["config"]
     problems = golden.compare_results(stored["results"], new["results"], "explore")
