@@ -15,9 +15,10 @@ ray = pytest.importorskip("ray")
 #: Columns of episodes.csv that are results (not timings).
 RESULT_COLUMNS = ("object", "strategy", "seed", "actions", "num_points", "final_chamfer_m", "final_hausdorff_m",
                   "final_emd_m", "sim_time_s", "error")
-#: One NBT episode of four actions on the can, one pose trial (several tasks: the crash test).
+#: One NBT episode of four actions on the can, one pose trial (several tasks: the crash test);
+#: one worker (one episode: the pool runs it in this process, Ray on a one-CPU local Ray).
 SHORT = ["evaluate", "--quick", "--objects", "can", "--strategies", "nbt", "--actions", "4", "--pose-trials", "1",
-         "--workers", "2"]
+         "--workers", "1"]
 
 
 def test_ray_gives_the_pools_numbers_and_a_rerun_reuses_its_episodes(tmp_path):
