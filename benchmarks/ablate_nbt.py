@@ -76,7 +76,7 @@ def variant_config(settings: dict, **flat):
 def run_one(task: dict) -> dict:
     """One episode (the task of a worker process)."""
     from actor_drake.actions.types import Outcome
-    from actor_drake.pipeline.evaluate import exploration_rows
+    from actor_drake.pipeline.evaluate import exploration_rows, top_gap_m
     from actor_drake.pipeline.explore import run_explore
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[name] = "1"
@@ -100,6 +100,7 @@ def run_one(task: dict) -> dict:
                    "reason": r.result.reason[:80]}
                   for r in records],
         num_points=int(len(result.tactile_points_W)),
+        top_gap_m=top_gap_m(result.truth_points_W, result.tactile_points_W),
         executed=sum(r.result.outcome != Outcome.REJECTED for r in records))
     return row
 
@@ -194,6 +195,42 @@ def curves(rows: list[dict], variant: str, strategies) -> dict:
         if row["object"] == "mean":
             out[row["strategy"]][row["actions"]] = (row["chamfer_mean_m"], row["n"])
     return {"curves": out, "objects": objects, "seeds": seeds, "episodes": len(keep), "table": table}
+
+
+def ablation_table(rows: list[dict]) -> list[dict]:
+    """One row per variant (its NBT episodes against the first variant's random ones, on the
+    objects and seeds both ran): NBT's and random's mean final Chamfer (objects averaged,
+    each over its seeds with a reconstruction), NBT's reconstructed episodes, points per
+    action and blocked share, and the first action count at which NBT reaches random's
+    final value."""
+    from actor_drake.pipeline.evaluation_tables import TOP_REACHED_M, nbt_against_baselines
+
+    rows = [r for r in rows if not r.get("error")]
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    table = []
+    for variant in variants:
+        nbt = [r for r in rows if r["variant"] == variant and r["strategy"] == "nbt"]
+        random = [dict(r, variant=variant) for r in rows if r["variant"] == variants[0] and r["strategy"] == "random"]
+        if not nbt:
+            continue
+        c = curves(nbt + random, variant, ("nbt", "random") if random else ("nbt",))
+        versus = nbt_against_baselines(c["table"], ("nbt", "random")).get("random", {}) if random else {}
+        keep = {(r["object"], r["seed"]) for r in nbt} & ({(r["object"], r["seed"]) for r in random} if random else
+                                                          {(r["object"], r["seed"]) for r in nbt})
+        mine = [r for r in nbt if (r["object"], r["seed"]) in keep]
+        executed = [o for r in mine for o in r["outcomes"] if o["outcome"] != "rejected"]
+        finals = [r["exploration"][-1]["chamfer_m"] for r in mine if r["exploration"]]
+        table.append({"variant": variant, "settings": nbt[0].get("settings", {}), "episodes": len(mine),
+                      "reconstructed": sum(f is not None for f in finals),
+                      "nbt_final_m": versus.get("nbt_m"), "random_final_m": versus.get("other_m"),
+                      "objects_compared": len(versus.get("objects", ())),
+                      "actions_to_reach": versus.get("actions_to_reach"),
+                      "points_per_action": float(np.mean([o["points"] for o in executed])) if executed else None,
+                      "blocked_share": float(np.mean([was_blocked(o) for o in executed])) if executed else None,
+                      # Rows written before it was measured lack the top's distance.
+                      "top_reached_share": (float(np.mean([r["top_gap_m"] <= TOP_REACHED_M for r in mine]))
+                                            if mine and all(r.get("top_gap_m") is not None for r in mine) else None)})
+    return table
 
 
 def summarize(args) -> None:

@@ -124,6 +124,17 @@ def load_pipeline(file: str) -> Source:
     return Source("pipeline", file, data, _written(path))
 
 
+def load_ablation(folder: str) -> Source:
+    """``python -m benchmarks.ablate_nbt --out FOLDER``'s episode lines."""
+    path = Path(folder) / "episodes.jsonl"
+    if not path.is_file():
+        raise ReportError(f"--ablation {folder}: no episodes.jsonl (run python -m benchmarks.ablate_nbt --out {folder} first)")
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    if not rows:
+        raise ReportError(f"--ablation {folder}: no episodes in it")
+    return Source("ablation", folder, {"rows": rows}, _written(path))
+
+
 def load_soak(file: str) -> Source:
     """The soak's JSON lines (``python -m benchmarks soak --out FILE``), the records of the
     settings most of them share."""
@@ -539,6 +550,34 @@ def pipeline_section(source: Source) -> list[str]:
     return lines
 
 
+def ablation_section(source: Source) -> list[str]:
+    """The planner's parts against the planner without them, on the held-out families."""
+    from benchmarks.ablate_nbt import ablation_table
+
+    rows = source.data["rows"]
+    objects = sorted({r["object"] for r in rows})
+    seeds = sorted({r["seed"] for r in rows})
+    contact = sorted({r.get("contact", "dynamic") for r in rows})
+    lines = ["## Planner ablation on the held-out families", "",
+             f"`python -m benchmarks.ablate_nbt --out {source.path} --held-out 3 --strategies nbt,random "
+             f"--variant NAME@nbt:SETTINGS ...` ({len(objects)} objects: "
+             f"{', '.join(sorted({o.rsplit(':', 1)[0] for o in objects}))}, seeds {', '.join(map(str, seeds))}, "
+             f"20 actions, contact {', '.join(contact)}; the settings are chosen here, never on the test objects). "
+             "Each variant's NBT against the first variant's random episodes, same objects and seeds; "
+             "final Chamfer is the mean over objects of each object's mean over the seeds that reconstruct.", ""]
+    body = []
+    for r in ablation_table(rows):
+        settings = ", ".join(f"{k}={v}" for k, v in r["settings"].items()) or "(the defaults when it ran)"
+        body.append([r["variant"], settings, f"{r['reconstructed']} / {r['episodes']}", mm(r["nbt_final_m"]),
+                     mm(r["random_final_m"]), str(r["objects_compared"]),
+                     "-" if r["actions_to_reach"] is None else str(r["actions_to_reach"]),
+                     number(r["points_per_action"], 1), pct(r["blocked_share"], 0), pct(r["top_reached_share"], 0)])
+    lines += table(["variant", "NBT settings", "NBT reconstructed", "NBT final CD", "random final CD",
+                    "objects", "NBT reaches random after", "points per action", "blocked", "top within 5 mm"],
+                   body, numeric_from=2)
+    return lines + [""]
+
+
 def soak_section(source: Source) -> list[str]:
     from benchmarks.bench_soak import SoakSettings, summarise
 
@@ -607,7 +646,7 @@ def readme_block(evaluations: list[Source], today: str, results_link: str) -> li
 
 def report_lines(command: str, today: str, host: dict, evaluations: list[Source], contact: Source | None,
                  reconstruction: Source | None, figures: Path, doc_dir: Path, soak: Source | None = None,
-                 pipeline: Source | None = None) -> list[str]:
+                 pipeline: Source | None = None, ablation: Source | None = None) -> list[str]:
     lines = header(command, today, host)
     if evaluations:
         lines += ["## Summary: the paper's claims", "",
@@ -615,6 +654,8 @@ def report_lines(command: str, today: str, host: dict, evaluations: list[Source]
         lines += summary_table(evaluations) + [""]
     for source in evaluations:
         lines += evaluation_section(source, figures, doc_dir)
+    if ablation is not None:
+        lines += ablation_section(ablation)
     if contact is not None:
         lines += contact_modes_section(contact)
     if reconstruction is not None:
@@ -654,6 +695,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="python -m benchmarks.bench_reconstruction --json FILE")
     parser.add_argument("--pipeline", default=None, metavar="FILE",
                         help="python -m benchmarks pipeline --json FILE (an episode's stages per path)")
+    parser.add_argument("--ablation", default=None, metavar="DIR",
+                        help="python -m benchmarks.ablate_nbt --out DIR (the planner's parts on the held-out families)")
     parser.add_argument("--soak", default=None, metavar="FILE",
                         help="python -m benchmarks soak --out FILE (its JSON lines)")
     parser.add_argument("--quick", action="store_true",
@@ -672,9 +715,10 @@ def _command_line(argv: list[str]) -> str:
 
 def run(argv: list[str]) -> list[Path]:
     args = build_parser().parse_args(argv)
-    if not (args.evaluation or args.contact_modes or args.reconstruction or args.soak or args.pipeline or args.quick):
+    if not (args.evaluation or args.contact_modes or args.reconstruction or args.soak or args.pipeline or args.quick
+            or args.ablation):
         raise ReportError("nothing to report: give --evaluation DIR, --contact-modes DIR, --reconstruction FILE, "
-                          "--soak FILE or --quick")
+                          "--soak FILE, --ablation DIR or --quick")
     readme = Path(args.readme)
     if not args.no_readme and not readme.is_file():
         raise ReportError(f"--readme {args.readme}: no such file")
@@ -690,10 +734,12 @@ def run(argv: list[str]) -> list[Path]:
         reconstruction = load_reconstruction(args.reconstruction) if args.reconstruction else None
         soak = load_soak(args.soak) if args.soak else None
         pipeline = load_pipeline(args.pipeline) if args.pipeline else None
+        ablation = load_ablation(args.ablation) if args.ablation else None
         out = Path(args.out)
         today = datetime.date.today().isoformat()
         lines = report_lines(_command_line(argv), today, machine(), evaluations, contact, reconstruction,
-                             figures=out.parent / "results", doc_dir=out.parent, soak=soak, pipeline=pipeline)
+                             figures=out.parent / "results", doc_dir=out.parent, soak=soak, pipeline=pipeline,
+                             ablation=ablation)
     readme_text = None
     if evaluations and not args.no_readme:  # the markers are checked before anything is written
         link = os.path.relpath(out, readme.parent)

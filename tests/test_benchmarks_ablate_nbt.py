@@ -31,3 +31,29 @@ def test_summary_prints_blocked_share_and_first_reconstructing_action(tmp_path, 
     assert lines["nbt"][-2:] == ["25.0", "4.0"]
     assert lines["random"][-2:] == ["50.0", "8.0"]
     assert " ".join(lines["can"]) == "can 10.00 (1/1, 40.0, 25) 10.00 (1/1, 40.0, 50)"
+
+
+def test_the_ablation_table_sets_each_variants_nbt_against_the_first_variants_random(tmp_path):
+    from benchmarks.ablate_nbt import ablation_table, held_out_objects, parse_variant
+    from benchmarks.bench_report import main as report
+
+    touch = {"kind": "touch", "outcome": "contact", "points": 3, "blocked": False, "reason": ""}
+    stuck = {"kind": "touch", "outcome": "miss", "points": 0, "blocked": True, "reason": ""}
+    rows = [_row("nbt", 0, 4, [touch] * 3 + [stuck]), _row("random", 0, 8, [touch, stuck])]
+    better = dict(_row("nbt", 0, 4, [touch] * 4), variant="better", settings={"n_nbt": 400})
+    better["exploration"] = [dict(e, chamfer_m=e["chamfer_m"] - 0.002) for e in better["exploration"]]
+    table = {r["variant"]: r for r in ablation_table(rows + [better])}
+    assert table["default"]["nbt_final_m"] == table["default"]["random_final_m"] == 0.01
+    assert table["default"]["blocked_share"] == 0.25 and table["default"]["points_per_action"] == 2.25
+    assert table["better"]["nbt_final_m"] < table["better"]["random_final_m"] == 0.01
+    assert table["better"]["blocked_share"] == 0.0 and table["better"]["actions_to_reach"] == 16
+    # The report renders it; settings with commas inside brackets parse as one value.
+    (tmp_path / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows + [better]))
+    assert report(["--ablation", str(tmp_path), "--out", str(tmp_path / "results.md"), "--no-readme"]) == 0
+    text = (tmp_path / "results.md").read_text()
+    assert "## Planner ablation on the held-out families" in text and "| better | n_nbt=400 |" in text
+    assert parse_variant("x@nbt:gain_calibration={'by_region':True,'by_kind':False},n_nbt=7")[1] == {
+        "gain_calibration": {"by_region": True, "by_kind": False}, "n_nbt": 7}
+    assert sorted(held_out_objects(None, 1)) == ["bottle:square:0", "can:oval:0", "cup:square-handle:0",
+                                                 "detergent:offset-neck:0", "spray:flat:0", "wineglass:coupe:0"]
+    assert held_out_objects(("can",), 0) == ("can",)

@@ -308,10 +308,10 @@ def test_run_evaluation_and_report_write_every_file(tmp_path):
     expected = {"reconstruction.csv", "exploration.csv", "pose.csv", "final.csv", "final_by_object.csv", "episodes.csv",
                 "reconstruction_raw.csv",
                 "exploration_raw.csv", "pose_raw.csv", "reconstruction.png", "exploration.png", "pose.png",
-                "summary.md", "summary.json"}
+                "gain_calibration.csv", "gains_raw.csv", "gain_calibration.png", "summary.md", "summary.json"}
     assert {p.name for p in paths.values()} == expected
     assert all((tmp_path / name).stat().st_size > 0 for name in expected)
-    for name in ("reconstruction.png", "exploration.png", "pose.png"):
+    for name in ("reconstruction.png", "exploration.png", "pose.png", "gain_calibration.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with open(tmp_path / "pose_raw.csv") as handle:
         pose = list(csv.DictReader(handle))

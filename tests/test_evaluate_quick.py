@@ -38,9 +38,17 @@ def test_quick_evaluation_runs_every_experiment_and_writes_every_file(quick):
     pose = csv_rows(out / "pose_raw.csv")
     assert {r["method"] for r in pose} == {"tiqf", "icp", "sparse-icp"}
 
+    # Every executed action's predicted and realised gain, and the per-object reach columns.
+    gains = csv_rows(out / "gains_raw.csv")
+    assert len(gains) == sum(int(r["actions"]) for r in episodes)
+    assert all(r["predicted_gain_bits"] != "" and float(r["realised_new_surface_cells"]) >= 0 for r in gains)
+    assert {r["kind"] for r in gains} <= {"touch", "pinch"}
+    assert all(0.0 <= float(r["blocked_share"]) <= 1.0 and float(r["top_gap_m"]) >= 0.0 for r in episodes)
+
     summary = json.loads((out / "summary.json").read_text())
     assert summary and (out / "summary.md").read_text().startswith("# ACTOR evaluation")
-    for plot in ("reconstruction.png", "exploration.png", "pose.png"):
+    assert "Gain calibration" in (out / "summary.md").read_text()
+    for plot in ("reconstruction.png", "exploration.png", "pose.png", "gain_calibration.png"):
         assert (out / plot).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
