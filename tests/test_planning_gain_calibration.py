@@ -207,3 +207,14 @@ def test_a_top_pinch_share_leaves_that_share_of_the_pinches_where_drawn():
     assert np.allclose(again, enclosed.pinch_start_W[:5, :2])
     with pytest.raises(ConfigError, match="top_pinch_share"):
         ActionSpaceConfig(top_pinch_share=1.5)
+
+
+def test_the_example_evaluation_scenario_runs_the_papers_planner():
+    from pathlib import Path
+
+    from actor_drake.pipeline.evaluate import load_evaluation_scenario
+
+    path = Path(__file__).parents[1] / "examples" / "scenarios" / "evaluate_paper_planner.yaml"
+    calibration = load_evaluation_scenario(path).explore.planner.gain_calibration
+    assert not calibration.active
+    assert PlannerConfig().gain_calibration.active  # the default corrects
