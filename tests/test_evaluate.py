@@ -730,20 +730,26 @@ def test_an_episode_stored_before_the_explore_template_is_the_same_episode_at_th
     defaults; another setting, of the template or of the analysis, is another episode."""
     from actor_drake.pipeline.evaluation_runs import EpisodeStore
 
+    from actor_drake.planning.gain_calibration import GainCalibrationConfig
+
     key = json.loads(GOLDEN_KEY.read_text())["key"]
     _stored_episode(tmp_path, key)
     default = EvaluationConfig()
-    assert EpisodeStore(tmp_path, default).load(_can_nbt(default)) is not None
-    for other in (evaluation_config(contact="dynamic"), evaluation_config(actions=19), evaluation_config(seed=1),
-                  evaluation_config(weights="other.pt"),
-                  EvaluationConfig(explore=replace(default.explore, planner=replace(default.explore.planner, n_nbt=50)))):
+    # 0.4.1's NBT had no gain correction: its episodes are the paper's planner's, not the default's.
+    paper = EvaluationConfig(explore=replace(default.explore, planner=replace(
+        default.explore.planner, gain_calibration=GainCalibrationConfig(by_region=False, by_kind=False))))
+    assert EpisodeStore(tmp_path, default).load(_can_nbt(default)) is None
+    assert EpisodeStore(tmp_path, paper).load(_can_nbt(paper)) is not None
+    for other in (evaluation_config(paper, contact="dynamic"), evaluation_config(paper, actions=19),
+                  evaluation_config(paper, seed=1), evaluation_config(paper, weights="other.pt"),
+                  EvaluationConfig(explore=replace(paper.explore, planner=replace(paper.explore.planner, n_nbt=50)))):
         assert EpisodeStore(tmp_path, other).load(_can_nbt(other)) is None
     # A stored episode away from the defaults (here 10 actions) is that setting's, in the template.
     key["episode"]["actions"] = key["analysis"]["actions"] = 10
     _stored_episode(tmp_path, key)
-    ten = evaluation_config(actions=10)
+    ten = evaluation_config(paper, actions=10)
     assert EpisodeStore(tmp_path, ten).load(_can_nbt(ten)) is not None
-    assert EpisodeStore(tmp_path, default).load(_can_nbt(default)) is None
+    assert EpisodeStore(tmp_path, paper).load(_can_nbt(paper)) is None
 
 
 def test_each_episode_is_the_template_with_its_object_seed_and_strategy():

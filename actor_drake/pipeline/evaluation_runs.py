@@ -146,12 +146,23 @@ TEMPLATE_ANALYSIS_SETTINGS = ("actions", "reconstruct_from_action", "weights", "
                               "contact")
 
 
+#: Planner settings whose default changed since keys were first written, with the value a key
+#: written before the setting existed ran with (a missing setting otherwise counts as at its
+#: current default): NBT's gain correction did not exist, so those episodes ran the paper's rule.
+PLANNER_SETTINGS_BEFORE = {"gain_calibration": {"by_region": False, "by_kind": False}}
+
+
 def _stored_key(key: dict) -> dict:
     """A stored key as this version compares it (:func:`_resolved`), its analysis less
-    :data:`TEMPLATE_ANALYSIS_SETTINGS` (the same values are in its episode)."""
+    :data:`TEMPLATE_ANALYSIS_SETTINGS` (the same values are in its episode), its planner
+    given :data:`PLANNER_SETTINGS_BEFORE` where it predates them."""
     key = _resolved(key)
     if isinstance(key.get("analysis"), dict):
         key["analysis"] = {k: v for k, v in key["analysis"].items() if k not in TEMPLATE_ANALYSIS_SETTINGS}
+    planner = key.get("episode", {}).get("planner") if isinstance(key.get("episode"), dict) else None
+    if isinstance(planner, dict):
+        for name, value in PLANNER_SETTINGS_BEFORE.items():
+            planner.setdefault(name, value)
     return key
 
 
