@@ -453,11 +453,14 @@ def evaluation_section(source: Source, figures: Path, doc_dir: Path) -> list[str
                        [[o] + [mm(cells.get((o, x), {}).get("final_chamfer_mean_m")) for x in strategies]
                         for o in objects]) + [""]
         if any(r.get("blocked_share_mean") is not None for r in by_object):
-            lines += ["Per object: the share of actions stopped by something no taxel senses (blocked), and of "
-                      "episodes with a tactile point within 5 mm of the object's true top:", ""]
-            lines += table(["object"] + [f"{STRATEGY_LABELS.get(x, x)} blocked / top reached" for x in strategies],
+            lines += ["Per object: the share of actions stopped by something no taxel senses (blocked), of "
+                      "episodes with a tactile point within 5 mm of the object's true top, and the median ADD "
+                      "of the explore job's own instance-level pose (the known model, global search, no initial "
+                      "guess; mm):", ""]
+            lines += table(["object"] + [f"{STRATEGY_LABELS.get(x, x)} blocked / top reached / ADD" for x in strategies],
                            [[o] + [f"{pct(cells.get((o, x), {}).get('blocked_share_mean'), 0)} / "
-                                   f"{pct(cells.get((o, x), {}).get('top_reached_share'), 0)}" for x in strategies]
+                                   f"{pct(cells.get((o, x), {}).get('top_reached_share'), 0)} / "
+                                   f"{mm(cells.get((o, x), {}).get('add_instance_median_m'))}" for x in strategies]
                             for o in objects]) + [""]
     calibration = tables.get("gain_calibration", ())
     if calibration:

@@ -187,3 +187,17 @@ def test_placement_error_is_adi_for_the_true_model_and_pose_metrics_prefer_the_c
     assert pose_metrics({"instance": {"adi": 0.002}, "category": {"error": "none"}}) == {
         "adi_instance": 0.002, "adi": 0.002}
     assert pose_metrics({"method": "tiqf", "error": "only 2 tactile points"}) == {}
+
+
+def test_add_counts_a_turn_about_a_symmetry_axis_that_adi_forgives():
+    from scipy.spatial.transform import Rotation
+
+    from actor_drake.metrics import add, adi
+
+    angles = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
+    ring = np.column_stack([0.05 * np.cos(angles), 0.05 * np.sin(angles), np.zeros(72)])  # symmetric about z
+    turn = Rotation.from_rotvec([0.0, 0.0, 2.0 * np.pi / 72 * 9]).as_matrix()  # 45 degrees: onto itself
+    eye, zero = np.eye(3), np.zeros(3)
+    assert adi(ring, eye, zero, turn, zero) == pytest.approx(0.0, abs=1e-12)
+    assert add(ring, eye, zero, turn, zero) == pytest.approx(2 * 0.05 * np.sin(np.pi / 8))  # each point's chord
+    assert add(ring, eye, zero, eye, np.array([0.0, 0.0, 0.01])) == pytest.approx(0.01)

@@ -3,6 +3,7 @@
 from actor_drake.metrics.distances import (
     EMD_EXACT_MAX_POINTS,
     FSCORE_THRESHOLDS_M,
+    add,
     adi,
     chamfer,
     emd,
@@ -30,6 +31,7 @@ __all__ = [
     "EMD_EXACT_MAX_POINTS",
     "FSCORE_THRESHOLDS_M",
     "POSE_LEVELS",
+    "add",
     "adi",
     "chamfer",
     "emd",

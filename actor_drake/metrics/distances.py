@@ -225,6 +225,17 @@ def emd_approx(a, b, block_size: int = 256, seed: int = 0) -> float:
     return float(total / n)
 
 
+def add(model_points, rotation_true, translation_true, rotation_est, translation_est) -> float:
+    """ADD (Hinterstoisser et al. 2012): the mean distance between each model point under the
+    true pose and the same point under the estimated one. Unlike ADI it counts a turn about
+    a symmetry axis as an error, so on an object with a handle or a flattened body it says
+    whether the yaw was found."""
+    o = as_points(model_points, "model point cloud")
+    true_points = o @ np.asarray(rotation_true, dtype=float).T + np.asarray(translation_true, dtype=float)
+    est_points = o @ np.asarray(rotation_est, dtype=float).T + np.asarray(translation_est, dtype=float)
+    return float(np.linalg.norm(true_points - est_points, axis=1).mean())
+
+
 def adi(model_points, rotation_true, translation_true, rotation_est, translation_est,
         scale_true=None, scale_est=None) -> float:
     """ADI (Hinterstoisser et al. 2012) as the paper writes it: the mean over model

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from actor_drake.metrics.distances import adi, nearest_distances
+from actor_drake.metrics.distances import add, adi, nearest_distances
 
 #: The pose levels of the explore job: the known object (unit scale) and its category
 #: (the reconstruction as the model, with scale).
@@ -36,8 +36,9 @@ def pose_errors(R_WO, p_WO, estimate) -> dict[str, float]:
 
 def instance_pose_errors(model_points_O, R_WO, p_WO, estimate) -> dict[str, float]:
     """The errors of an instance-level estimate (the known model in O, unit scale): the
-    paper's ``adi`` (metres) and :func:`pose_errors`."""
+    paper's ``adi``, ``add`` (metres) and :func:`pose_errors`."""
     return {"adi": adi(model_points_O, R_WO, p_WO, estimate.rotation, estimate.translation),
+            "add": add(model_points_O, R_WO, p_WO, estimate.rotation, estimate.translation),
             **pose_errors(R_WO, p_WO, estimate)}
 
 
@@ -50,8 +51,11 @@ def placement_error(truth_points_W, placed_model_W) -> float:
 
 def pose_metrics(pose: dict) -> dict[str, float]:
     """``adi_instance`` and ``adi_category`` of a pose document (levels that have an
-    estimate), and ``adi``: the category level's when there is one, else the instance's."""
+    estimate), ``add_instance`` (the known model's points correspond, the reconstruction's
+    do not), and ``adi``: the category level's when there is one, else the instance's."""
     metrics = {f"adi_{level}": pose[level]["adi"] for level in POSE_LEVELS if "adi" in pose.get(level, {})}
+    if "add" in pose.get("instance", {}):
+        metrics["add_instance"] = pose["instance"]["add"]
     for level in ("category", "instance"):
         if f"adi_{level}" in metrics:
             metrics["adi"] = metrics[f"adi_{level}"]

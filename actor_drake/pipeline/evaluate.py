@@ -579,6 +579,8 @@ def analyse_episode(result: ExploreResult, config: EvaluationConfig,
                       final_emd_m=final.get("emd_m"), **{f"final_{name}": final.get(name) for name in FSCORE_NAMES},
                       max_object_displacement_m=max((r.object_displacement_m for r in result.records), default=0.0),
                       blocked_share=blocked_share(result), top_gap_m=top_gap_m(result.truth_points_W, result.tactile_points_W),
+                      # The explore job's own instance pose (global search, no initial guess).
+                      add_instance_m=(result.pose or {}).get("instance", {}).get("add"),
                       sim_time_s=result.sim_time_s,
                       episode_wall_s=result.wall_time_s, analysis_wall_s=time.perf_counter() - start)
     return EpisodeOutcome(row, exploration, reconstruction, pose, gain_rows(result))

@@ -381,13 +381,15 @@ def _reach_lines(by_object: dict, objects, strategies) -> list[str]:
     """Per object and strategy: the share of actions blocked by something no taxel senses,
     and of episodes with a tactile point within 5 mm of the object's true top."""
     lines = ["", "Per object: actions stopped by something no taxel senses (blocked) / episodes with a tactile "
-                 "point within 5 mm of the true top:", "",
+                 "point within 5 mm of the true top / median ADD (mm) of the explore job's own instance-level pose "
+                 "(the known model, global search, no initial guess):", "",
              "| object | " + " | ".join(METHOD_LABELS[s] for s in strategies) + " |",
              "|---|" + "---|" * len(strategies)]
     for name in objects:
         lines.append(f"| {name} | " + " | ".join(
             f"{_share_text(by_object[(name, s)].get('blocked_share_mean'))} / "
-            f"{_share_text(by_object[(name, s)].get('top_reached_share'))}" for s in strategies) + " |")
+            f"{_share_text(by_object[(name, s)].get('top_reached_share'))} / "
+            f"{_mm_text(by_object[(name, s)].get('add_instance_median_m'))}" for s in strategies) + " |")
     return lines
 
 

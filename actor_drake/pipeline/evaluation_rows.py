@@ -70,7 +70,7 @@ def episode_row(episode: ExploreConfig, **values) -> dict:
            "seed": episode.seed, "actions": None, "num_points": None, "final_chamfer_m": None,
            "final_hausdorff_m": None, "final_emd_m": None,
            **{f"final_{name}": None for name in FSCORE_NAMES}, "max_object_displacement_m": None,
-           "blocked_share": None, "top_gap_m": None, "sim_time_s": None, "episode_wall_s": None, "analysis_wall_s": None, "error": ""}
+           "blocked_share": None, "top_gap_m": None, "add_instance_m": None, "sim_time_s": None, "episode_wall_s": None, "analysis_wall_s": None, "error": ""}
     row.update(values)
     return row
 

@@ -217,6 +217,7 @@ def _final_row(rows: list[dict]) -> dict:
             "top_reached_share": _mean_or_none(None if _float_or_none(r.get("top_gap_m")) is None
                                                else float(_float_or_none(r.get("top_gap_m")) <= TOP_REACHED_M)
                                                for r in rows),
+            "add_instance_median_m": _stats(_float_or_none(r.get("add_instance_m")) for r in rows)["median"],
             "max_object_displacement_m": max(displacement, default=None),
             "episode_wall_median_s": _stats(_float_or_none(r.get("episode_wall_s")) for r in rows)["median"],
             "sim_time_median_s": _stats(_float_or_none(r.get("sim_time_s")) for r in rows)["median"],
