@@ -20,7 +20,8 @@ def _result(config):
     points = np.random.default_rng(0).normal(size=(30, 3))
     return ExploreResult(config=config, category="can", X_WO=RigidTransform([0.5, 0.0, 0.0]),
                          truth_points_W=points, model_points_O=points, tactile_points_W=points[:10],
-                         tactile_normals_W=points[:10], reconstruction_W=points, pose={"method": "tiqf"},
+                         tactile_normals_W=points[:10], reconstruction_W=points,
+                         pose={"method": "tiqf", "instance": {"add": 0.004}, "category": {"adi": 0.01}},
                          metrics={"chamfer": 0.01}, sim_time_s=12.0)
 
 
@@ -37,7 +38,9 @@ def test_the_key_ignores_the_analysis_settings_and_keeps_the_simulations():
 def test_a_trace_is_read_back_only_under_the_settings_it_was_simulated_with(tmp_path):
     config = explore_config(object="can")
     trace = trace_of(_result(config))
-    assert trace.reconstruction_W is None and trace.pose is None and trace.metrics == {}
+    assert trace.reconstruction_W is None and trace.metrics == {}
+    # The instance pose (no reconstruction in it) stays; the category pose goes.
+    assert trace.pose == {"method": "tiqf", "instance": {"add": 0.004}}
     path = tmp_path / "episode.trace.pickle"
     write_trace(path, config, trace)
     back = read_trace(path, replace(config, reconstruction=replace(config.reconstruction, weights="other.pt")))
@@ -80,3 +83,16 @@ def test_the_simulation_digest_follows_the_simulation_code_not_the_networks(tmp_
             assert digest() == start
     finally:
         episode_trace.simulation_digest.cache_clear()
+
+
+def test_a_replayed_trace_keeps_its_instance_pose_only_under_the_same_estimator_settings(monkeypatch):
+    import actor_drake.pipeline.episode_trace as episode_trace
+    import actor_drake.reconstruction.system as system
+
+    config = explore_config(object="can")
+    trace = trace_of(_result(config))
+    monkeypatch.setattr(system, "reconstruct_cloud", lambda points, settings: np.zeros((0, 3)))
+    other_weights = replace(config, reconstruction=replace(config.reconstruction, weights="other.pt"))
+    assert episode_trace.replayed_result(trace, other_weights).pose == trace.pose
+    other_estimator = replace(config, estimator=replace(config.estimator, method="icp"))
+    assert episode_trace.replayed_result(trace, other_estimator).pose is None

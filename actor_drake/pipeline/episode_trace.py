@@ -69,10 +69,13 @@ def simulation_key(episode: ExploreConfig) -> dict:
 
 def trace_of(result: ExploreResult) -> ExploreResult:
     """``result`` without what the analysis computes (the records' reconstruction metrics,
-    the final reconstruction, its surface, the pose estimates and the metrics): the
-    simulation's part, to keep beside the episode's rows."""
+    the final reconstruction, its surface, the category-level pose and the metrics): the
+    simulation's part, to keep beside the episode's rows. The instance-level pose (the known
+    model on the tactile cloud: no reconstruction in it) stays, for a re-analysis under the
+    same estimator settings."""
     records = [replace(record, metrics=None) for record in result.records]
-    return replace(result, records=records, reconstruction_W=None, surface=None, pose=None, metrics={})
+    pose = None if result.pose is None else {k: v for k, v in result.pose.items() if k != "category"}
+    return replace(result, records=records, reconstruction_W=None, surface=None, pose=pose, metrics={})
 
 
 def replayed_result(trace: ExploreResult, episode: ExploreConfig) -> ExploreResult:
@@ -97,7 +100,9 @@ def replayed_result(trace: ExploreResult, episode: ExploreConfig) -> ExploreResu
                                    truth_W=trace.truth_points_W)
         records.append(replace(record, metrics=metrics))
     final = reconstruct_cloud(points_W, system)
-    return replace(trace, config=episode, records=records, reconstruction_W=final if len(final) else None)
+    # The traced instance pose holds for the same estimator settings only.
+    pose = trace.pose if trace.pose is not None and trace.config.estimator == episode.estimator else None
+    return replace(trace, config=episode, records=records, reconstruction_W=final if len(final) else None, pose=pose)
 
 
 def write_trace(path: Path, episode: ExploreConfig, trace: ExploreResult) -> None:
