@@ -1,4 +1,5 @@
 import importlib
+import inspect
 import pkgutil
 import sys
 from pathlib import Path
@@ -22,4 +23,7 @@ if not names:
 for name in names:
     print(f"\n=== benchmark: {name} ===", flush=True)
     module = importlib.import_module(f"benchmarks.bench_{name}")
+    if options and not inspect.signature(module.main).parameters:
+        print(f"error: the {name} benchmark takes no options (got {' '.join(options)})", file=sys.stderr)
+        sys.exit(2)
     module.main(options) if options else module.main()

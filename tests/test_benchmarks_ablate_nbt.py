@@ -57,3 +57,14 @@ def test_the_ablation_table_sets_each_variants_nbt_against_the_first_variants_ra
     assert sorted(held_out_objects(None, 1)) == ["bottle:square:0", "can:oval:0", "cup:square-handle:0",
                                                  "detergent:offset-neck:0", "spray:flat:0", "wineglass:coupe:0"]
     assert held_out_objects(("can",), 0) == ("can",)
+
+
+def test_options_to_a_benchmark_that_takes_none_are_a_one_line_error():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    done = subprocess.run([sys.executable, "-m", "benchmarks", "metrics", "--help"], capture_output=True, text=True,
+                          cwd=Path(__file__).parents[1])
+    assert done.returncode == 2
+    assert done.stderr.strip() == "error: the metrics benchmark takes no options (got --help)"

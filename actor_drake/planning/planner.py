@@ -151,20 +151,15 @@ class PlannerConfig(SharedOnCopy):
         unknown = sorted(set(data) - known)
         if unknown:
             raise ConfigError(f"unknown planner setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-        if "action_space" in data and not isinstance(data["action_space"], ActionSpaceConfig):
-            space = dict(data["action_space"] or {})
-            space_known = {f.name for f in dataclasses.fields(ActionSpaceConfig)}
-            bad = sorted(set(space) - space_known)
-            if bad:
-                raise ConfigError(f"unknown action space setting(s) {', '.join(bad)}; known: {', '.join(sorted(space_known))}")
-            data["action_space"] = ActionSpaceConfig(**space)
-        if "gain_calibration" in data and not isinstance(data["gain_calibration"], GainCalibrationConfig):
-            section = dict(data["gain_calibration"] or {})
-            section_known = {f.name for f in dataclasses.fields(GainCalibrationConfig)}
-            bad = sorted(set(section) - section_known)
-            if bad:
-                raise ConfigError(f"unknown gain calibration setting(s) {', '.join(bad)}; known: {', '.join(sorted(section_known))}")
-            data["gain_calibration"] = GainCalibrationConfig(**section)
+        for name, section_class, label in (("action_space", ActionSpaceConfig, "action space"),
+                                           ("gain_calibration", GainCalibrationConfig, "gain calibration")):
+            if name in data and not isinstance(data[name], section_class):
+                section = dict(data[name] or {})
+                section_known = {f.name for f in dataclasses.fields(section_class)}
+                bad = sorted(set(section) - section_known)
+                if bad:
+                    raise ConfigError(f"unknown {label} setting(s) {', '.join(bad)}; known: {', '.join(sorted(section_known))}")
+                data[name] = section_class(**section)
         return cls(**data)
 
 

@@ -133,13 +133,18 @@ def touch_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry = DE
 def touch_edge_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
     """The paths of a batch of touches' leading-pad lower edges (finger 0), as
     :func:`touch_rays` casts the taxels'."""
+    return _touch_paths(start_W, direction_W, max_travel_m, _touch_edge_from_pad_center_G(gripper))
+
+
+def _touch_paths(start_W, direction_W, max_travel_m, offsets_G: np.ndarray) -> TaxelRays:
+    """The paths of points ``offsets_G`` (from the leading pad's centre, in G) of a batch of
+    touches (finger 0), each moved along its direction for its travel."""
     start = np.asarray(start_W, dtype=np.float64).reshape(-1, 3)
     direction = np.asarray(direction_W, dtype=np.float64).reshape(-1, 3)
     travel = np.broadcast_to(np.asarray(max_travel_m, dtype=np.float64), (len(start),))
-    edge_G = _touch_edge_from_pad_center_G(gripper)
-    origins = _place(rotation_fingers_down_WG(np.arctan2(direction[:, 1], direction[:, 0])), edge_G, start)
-    ends = origins + np.repeat(direction * travel[:, None], len(edge_G), axis=0)
-    return TaxelRays(origins, ends, np.repeat(np.arange(len(start)), len(edge_G)), np.zeros(len(origins), dtype=np.int64))
+    origins = _place(rotation_fingers_down_WG(np.arctan2(direction[:, 1], direction[:, 0])), offsets_G, start)
+    ends = origins + np.repeat(direction * travel[:, None], len(offsets_G), axis=0)
+    return TaxelRays(origins, ends, np.repeat(np.arange(len(start)), len(offsets_G)), np.zeros(len(origins), dtype=np.int64))
 
 
 #: Where the finger's unsensed body below a touch's outer pad lies, from the pad's centre:
@@ -165,13 +170,7 @@ def _touch_body_from_pad_center_G(gripper: GripperGeometry) -> np.ndarray:
 def touch_body_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
     """The paths of a batch of touches' unsensed finger strips below the outer pad (finger 0),
     as :func:`touch_rays` casts the taxels'."""
-    start = np.asarray(start_W, dtype=np.float64).reshape(-1, 3)
-    direction = np.asarray(direction_W, dtype=np.float64).reshape(-1, 3)
-    travel = np.broadcast_to(np.asarray(max_travel_m, dtype=np.float64), (len(start),))
-    body_G = _touch_body_from_pad_center_G(gripper)
-    origins = _place(rotation_fingers_down_WG(np.arctan2(direction[:, 1], direction[:, 0])), body_G, start)
-    ends = origins + np.repeat(direction * travel[:, None], len(body_G), axis=0)
-    return TaxelRays(origins, ends, np.repeat(np.arange(len(start)), len(body_G)), np.zeros(len(origins), dtype=np.int64))
+    return _touch_paths(start_W, direction_W, max_travel_m, _touch_body_from_pad_center_G(gripper))
 
 
 def body_pass_log(occupancy_probability, body: TaxelRays, geometry: GridGeometry, query_motion: np.ndarray,
