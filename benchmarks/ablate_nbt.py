@@ -283,19 +283,32 @@ def summarize(args) -> None:
                       f"{v['actions_to_reach'] if v['actions_to_reach'] is not None else 'no count up to the last'}")
 
 
+def _count(least: int):
+    """An argparse type: an integer of at least ``least`` (else a one-line error, exit 2)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"must be at least {least}, got {value}")
+        return value
+    return parse
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True)
     parser.add_argument("--objects", type=lambda s: tuple(s.split(",")), default=None,
                         help="test objects (default: the nine, unless --held-out is given) or CATEGORY:FAMILY:SEED (choose settings on the held-out "
                              "families, --held-out, never on the test objects)")
-    parser.add_argument("--held-out", type=int, metavar="N", default=0,
+    parser.add_argument("--held-out", type=_count(0), metavar="N", default=0,
                         help="N instances of every category's held-out family (objects.families), after --objects")
-    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--seeds", type=_count(1), default=2)
     parser.add_argument("--strategies", type=lambda s: tuple(s.split(",")), default=("nbt", "random", "uniform"))
-    parser.add_argument("--actions", type=int, default=20)
+    parser.add_argument("--actions", type=_count(1), default=20)
     parser.add_argument("--variant", action="append", help="name:key=value,... (PlannerConfig settings)")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=_count(1), default=2)
     parser.add_argument("--contact", choices=("dynamic", "quasi_static"), default="quasi_static",
                         help="contact mode of every episode (default quasi_static)")
     parser.add_argument("--summary", action="store_true", help="print the summary of OUT and exit")

@@ -68,3 +68,13 @@ def test_options_to_a_benchmark_that_takes_none_are_a_one_line_error():
                           cwd=Path(__file__).parents[1])
     assert done.returncode == 2
     assert done.stderr.strip() == "error: the metrics benchmark takes no options (got --help)"
+
+
+def test_a_count_below_its_least_is_an_argparse_error(capsys):
+    import pytest
+
+    for flag, value in (("--held-out", "-1"), ("--seeds", "0"), ("--actions", "x"), ("--workers", "0")):
+        with pytest.raises(SystemExit) as stopped:
+            main(["--out", "unused", flag, value, "--summary"])
+        assert stopped.value.code == 2
+        assert flag in capsys.readouterr().err
