@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from actor_drake.actions.quasi_static import FingerSchedule, QuasiStaticConfig, first_event
+from actor_drake.actions.quasi_static import FingerSchedule, QuasiStaticConfig, first_event, first_sample
 from actor_drake.errors import ConfigError
 
 BOX_HALF_M = (0.03, 0.04, 0.05)  # half extents: 60 x 80 x 100 mm, standing on the table
@@ -27,6 +27,32 @@ def test_first_event_brackets_the_first_crossing_to_the_tolerance():
     assert first_event(lambda t: t >= 0.999, 0.0, 1.0, 0.3, 1e-4) == pytest.approx(0.999, abs=1e-4)
 
 
+@pytest.mark.parametrize("first", [None, 0, 1, 2, 7, 8, 9, 23, 24])
+def test_first_sample_finds_what_a_look_at_every_sample_finds_and_reads_fewer(first):
+    looked = []
+
+    def event(i):
+        looked.append(i)
+        return first is not None and i >= first
+
+    assert first_sample(event, 25, 8) == first
+    every = []
+    assert first_sample(lambda i: every.append(i) or (first is not None and i >= first), 25, 1) == first
+    assert every == list(range(25 if first is None else first + 1))  # stride 1: each sample in turn
+    assert len(set(looked)) <= 9  # strides 1, 2, 4, 8, 8, the last sample, then a bisection
+    if first is None:
+        assert 24 in looked  # the last sample is always looked at
+    assert first_sample(event, 0, 8) is None
+
+
+def test_first_sample_keeps_the_first_sample_of_a_stride_that_shows_the_event():
+    # An event that comes and goes: a stride that lands where it holds is bisected back to
+    # the first sample of the stride at which it holds, not past it.
+    holds = {5, 6, 7}
+    assert first_sample(lambda i: i in holds, 25, 8) == 5
+    assert first_sample(lambda i: i in {2}, 25, 8) is None  # skipped by a stride: not seen
+
+
 def test_finger_schedule_follows_its_steps_at_their_speeds():
     schedule = FingerSchedule(0.07, ((0.05, 0.1), (0.0, 0.02)))
     assert schedule.duration_s == pytest.approx(0.2 + 2.5)
@@ -37,6 +63,9 @@ def test_finger_schedule_follows_its_steps_at_their_speeds():
 
 
 def test_config_names_a_bad_setting():
+    for bad in (0, 1.5, True):
+        with pytest.raises(ConfigError, match="quasi_static.sample_stride_max"):
+            QuasiStaticConfig(sample_stride_max=bad)
     with pytest.raises(ConfigError, match="quasi_static.scan_step_m"):
         QuasiStaticConfig(scan_step_m=0.0)
     with pytest.raises(ConfigError, match="tolerance_m must be smaller"):
@@ -133,6 +162,22 @@ def test_a_miss_is_a_miss_and_an_unreachable_pose_is_rejected(quasi_static):
     rejected = quasi_static["unreachable"]
     assert rejected.outcome == Outcome.REJECTED and rejected.reason.startswith("unreachable")
     assert rejected.sim_duration_s == 0.0
+
+
+@pytest.mark.slow
+def test_the_strided_look_for_a_force_finds_what_every_sample_finds(box_scenario, quasi_static):
+    from actor_drake.actions.episode import Episode, EpisodeConfig
+
+    episode = Episode(box_scenario, EpisodeConfig(contact="quasi_static",
+                                                  quasi_static=QuasiStaticConfig(sample_stride_max=1)))
+    for name, action in _actions().items():
+        every = episode.run(action)
+        # The replay's keyframes run forward in time and end at the action's end.
+        times = episode.executor.get_state(episode.simulator.get_context()).times_s
+        assert np.all(np.diff(times) >= 0), name
+        assert every.outcome == quasi_static[name].outcome, name
+        np.testing.assert_array_equal(every.contact_points_W, quasi_static[name].contact_points_W)
+        assert every.sim_duration_s == quasi_static[name].sim_duration_s
 
 
 @pytest.mark.slow

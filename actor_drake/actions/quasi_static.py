@@ -70,6 +70,12 @@ class QuasiStaticConfig:
     poll_s: float = 0.1
     #: Spacing of the replay's frames on free motion.
     frame_period_s: float = 1.0 / 30.0
+    #: Largest stride, in sensor samples, of the look for a force threshold (a press, a
+    #: squeeze): strides double from one sample up to this, and a sample that shows the
+    #: event is bisected back, sample by sample, to the first that does. 1 reads every
+    #: sample. Where the event, once it holds, holds on (a force that grows with the
+    #: press) both find the same sample.
+    sample_stride_max: int = 8
 
     def __post_init__(self):
         for name in ("scan_step_m", "tolerance_m", "point_stiffness_n_per_m", "ik_time_step_s", "period_s",
@@ -77,6 +83,10 @@ class QuasiStaticConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"quasi_static.{name} must be a positive number, got {value!r}")
+        if not (isinstance(self.sample_stride_max, int) and not isinstance(self.sample_stride_max, bool)
+                and self.sample_stride_max >= 1):
+            raise ConfigError(f"quasi_static.sample_stride_max must be a whole number of samples, at least 1, "
+                              f"got {self.sample_stride_max!r}")
         if self.tolerance_m >= self.scan_step_m:
             raise ConfigError("quasi_static.tolerance_m must be smaller than quasi_static.scan_step_m")
 
@@ -229,6 +239,31 @@ def first_event(event: Callable[[float], bool], t0_s: float, t1_s: float, step_s
     return None
 
 
+def first_sample(event: Callable[[int], bool], count: int, stride_max: int) -> int | None:
+    """The first of samples ``0 .. count - 1`` at which ``event`` holds: strides that double
+    from 1 up to ``stride_max`` (the last sample is always looked at), then a bisection
+    between the last sample without the event and the first with it. Exact where the event,
+    once it holds, holds on; ``stride_max`` 1 looks at every sample in turn. None: it holds
+    on no sample looked at."""
+    without, index, stride = -1, 0, 1
+    while index < count:
+        if event(index):
+            with_event = index
+            while with_event - without > 1:
+                middle = (without + with_event) // 2
+                if event(middle):
+                    with_event = middle
+                else:
+                    without = middle
+            return with_event
+        without = index
+        if index == count - 1:
+            break
+        index = min(index + stride, count - 1)
+        stride = min(2 * stride, stride_max)
+    return None
+
+
 def _path_speed(path: CartesianPath, tau: float) -> float:
     """The tool's commanded speed at ``tau`` into ``path`` (its last segment's at the end)."""
     speed, _ = path.speed_at(path.t0_s + min(tau, path.duration_s * (1 - 1e-9)))
@@ -304,7 +339,23 @@ class QuasiStaticSequencer:
         sample. A force threshold (``on_samples``) is looked for on the sensor's samples
         themselves, as the dynamic executor sees it: a hydroelastic force need not grow
         monotonically with depth (it dips where the contact surface crosses the pad's
-        tetrahedra), so a bisection could step over the sample at which it first holds."""
+        tetrahedra), so a bisection of the motion could step over the sample at which it first
+        holds; the samples are looked at in strides (:func:`first_sample`), and a stride's last
+        sample that shows the event is bisected back over the samples it skipped.
+
+        The search's readings are the timeline's keyframes of the motion, in time order, up to
+        the stop (a reading past it is a probe, where the robot never went)."""
+        first_frame = len(timeline.frames)
+        stop = self._search(timeline, phase, motion_start_s, duration_s, configuration, holds, speed_at=speed_at,
+                            after_s=after_s, on_samples=on_samples)
+        end_s = motion_start_s + (duration_s if stop is None else stop.sample_s) + 1e-12
+        timeline.frames[first_frame:] = sorted((k for k in timeline.frames[first_frame:] if k.t_s <= end_s),
+                                               key=lambda k: k.t_s)
+        return stop
+
+    def _search(self, timeline: _Timeline, phase: Phase, motion_start_s: float, duration_s: float,
+                configuration: Callable[[float], tuple], holds: Callable[[ProbeReading], bool], *,
+                speed_at: Callable[[float], float], after_s: float, on_samples: bool) -> Stop | None:
         readings: dict[float, ProbeReading] = {}
 
         def read(tau: float) -> ProbeReading:
@@ -319,14 +370,18 @@ class QuasiStaticSequencer:
             return math.ceil((origin + tau) / period - 1e-9) * period - origin
 
         if on_samples:
-            tau = next_sample(after_s)
-            if tau <= after_s + 1e-12:
-                tau += period
-            while tau <= duration_s + 1e-12:
-                if holds(read(tau)):
-                    return Stop(tau, readings[tau], min(tau + self._reaction_period_s, duration_s))
-                tau += period
-            return None
+            first = next_sample(after_s)
+            if first <= after_s + 1e-12:
+                first += period
+            times = []  # the samples' times, summed as a scan of every sample sums them
+            while first <= duration_s + 1e-12:
+                times.append(first)
+                first += period
+            index = first_sample(lambda i: holds(read(times[i])), len(times), self._config.sample_stride_max)
+            if index is None:
+                return None
+            tau = times[index]
+            return Stop(tau, readings[tau], min(tau + self._reaction_period_s, duration_s))
         # The bisection ends when the slowest moving pad is bracketed to ``tolerance_m``.
         slowest = min((v for v in (speed_at(x) for x in np.linspace(after_s, duration_s, 17)) if v > 0),
                       default=self._motion.press_speed_m_per_s)
