@@ -111,6 +111,26 @@ def compare_episodes(a, b) -> dict:
             "differences": differences, "worst_m": worst}
 
 
+STAGES = ("total", "cpu", "startup", "simulation", "planning", "inference", "metrics", "final")
+
+
+def median_row(episodes: list[dict]) -> dict:
+    """One path's row from its repeated episodes: each stage's median, the episodes' own
+    simulation and total times (``*_runs``, in the order run) and the first episode's result
+    (the same seed: the same decisions)."""
+    row = dict(episodes[0])
+    for key in STAGES:
+        row[key] = float(np.median([e[key] for e in episodes]))
+    row["simulation_runs"] = [e["simulation"] for e in episodes]
+    row["total_runs"] = [e["total"] for e in episodes]
+    return row
+
+
+def speedups(slow: dict, fast: dict, key: str) -> list[float]:
+    """The paired runs' ratios of ``key`` (slow over fast), in the order run."""
+    return [a / max(b, 1e-9) for a, b in zip(slow[f"{key}_runs"], fast[f"{key}_runs"])]
+
+
 def main(argv: list[str] | None = None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", nargs="+", default=["bottle_1"])
@@ -121,28 +141,41 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--no-quasi-static", action="store_true", help="skip the quasi-static episode")
     parser.add_argument("--profile", action="store_true",
                         help="print the functions that take most of the quasi-static episode (cProfile)")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="episodes per path (paired, in turn); the table gives each stage's median")
     parser.add_argument("--json", default=None, metavar="PATH", help="also write the table as JSON")
     args = parser.parse_args([] if argv is None and __name__ != "__main__" else argv)
 
+    if args.repeats < 1:
+        parser.error(f"--repeats must be at least 1, got {args.repeats}")
+    if args.profile and args.repeats > 1:
+        parser.error("--profile times one episode per path: leave out --repeats")
     rows = []
     for name in args.objects:
-        rows.append(run_episode(name, args.actions, args.seed, args.weights))
-        if not args.no_baseline:
-            rows.append(run_episode(name, args.actions, args.seed, args.weights, full_physics=True))
-        if not args.no_quasi_static:
-            if args.profile:
-                import cProfile
-                import io
-                import pstats
+        runs: dict[str, list[dict]] = {}
+        # Paired: each repeat runs every path in turn, so a slow spell of the machine
+        # falls on all of them.
+        for _ in range(args.repeats):
+            runs.setdefault("default", []).append(run_episode(name, args.actions, args.seed, args.weights))
+            if not args.no_baseline:
+                runs.setdefault("full physics", []).append(
+                    run_episode(name, args.actions, args.seed, args.weights, full_physics=True))
+            if not args.no_quasi_static:
+                if args.profile:
+                    import cProfile
+                    import io
+                    import pstats
 
-                profiler = cProfile.Profile()
-                rows.append(profiler.runcall(run_episode, name, args.actions, args.seed, args.weights,
-                                             contact="quasi_static"))
-                text = io.StringIO()
-                pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(15)
-                profile = text.getvalue()
-            else:
-                rows.append(run_episode(name, args.actions, args.seed, args.weights, contact="quasi_static"))
+                    profiler = cProfile.Profile()
+                    runs.setdefault("quasi-static", []).append(profiler.runcall(
+                        run_episode, name, args.actions, args.seed, args.weights, contact="quasi_static"))
+                    text = io.StringIO()
+                    pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(15)
+                    profile = text.getvalue()
+                else:
+                    runs.setdefault("quasi-static", []).append(
+                        run_episode(name, args.actions, args.seed, args.weights, contact="quasi_static"))
+        rows += [median_row(episodes) for episodes in runs.values()]
 
     print(f"NBT episodes of {args.actions} actions (wall seconds on this machine; CPU: the process's own)")
     header = ("object", "path", "total", "CPU", "startup", "simulation", "planning", "inference", "metrics",
@@ -159,14 +192,19 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for qs in (r for r in rows if r["path"] == "quasi-static"):
         default = next((r for r in rows if r["path"] == "default" and r["object"] == qs["object"]), None)
         if default is not None:
+            spread = ""
+            if len(qs["simulation_runs"]) > 1:
+                simulation, total = speedups(default, qs, "simulation"), speedups(default, qs, "total")
+                spread = (f"; paired runs {min(simulation):.1f} to {max(simulation):.1f} x and "
+                          f"{min(total):.1f} to {max(total):.1f} x")
             print(f"{qs['object']}: quasi-static {default['simulation'] / max(qs['simulation'], 1e-9):.1f} x faster "
                   f"in the simulation stage, {default['total'] / qs['total']:.1f} x in the whole episode "
-                  f"(its own decisions; targets 20 x and 10 x)")
+                  f"(medians of {len(qs['simulation_runs'])} runs{spread}; its own decisions; targets 20 x and 10 x)")
     if args.json:
         import json
 
-        keys = ("object", "path", "total", "cpu", "startup", "simulation", "planning", "inference", "metrics", "final")
-        document = {"command": "python -m benchmarks pipeline " + " ".join(argv or []),
+        keys = ("object", "path", *STAGES, "simulation_runs", "total_runs")
+        document = {"command": "python -m benchmarks pipeline " + " ".join(argv or []), "repeats": args.repeats,
                     "rows": [{**{k: row[k] for k in keys}, "robot_time_s": row["result"].sim_time_s} for row in rows]}
         if args.profile and not args.no_quasi_static:
             document["quasi_static_profile"] = profile.strip().splitlines()

@@ -535,18 +535,29 @@ def pipeline_section(source: Source) -> list[str]:
     d = source.data
     rows = [[row["object"], row["path"], *(number(row[k]) for k in PIPELINE_STAGES), number(row["robot_time_s"])]
             for row in d["rows"]]
+    repeats = int(d.get("repeats", 1))
+    episodes = ("one NBT episode per path" if repeats == 1 else
+                f"{repeats} NBT episodes per path, run in turn (the medians)")
     lines = ["## An episode's cost, stage by stage", "",
-             f"`{d.get('command', 'python -m benchmarks pipeline')}` (written {source.written}): one NBT episode per "
-             "path, wall seconds on this machine; simulation is the Simulator's advance less planning"
+             f"`{d.get('command', 'python -m benchmarks pipeline')}` (written {source.written}): {episodes}, "
+             "wall seconds on this machine; simulation is the Simulator's advance less planning"
              + ("; the quasi-static row ran under cProfile, which slows it." if d.get("quasi_static_profile")
                 else "."), ""]
     lines += table(["object", "path", *PIPELINE_STAGES, "robot time"], rows, numeric_from=2) + [""]
     for qs in (r for r in d["rows"] if r["path"] == "quasi-static"):
         default = next((r for r in d["rows"] if r["path"] == "default" and r["object"] == qs["object"]), None)
         if default is not None:
+            spread = ""
+            if len(qs.get("simulation_runs", ())) > 1:
+                from benchmarks.bench_pipeline import speedups
+
+                simulation, total = speedups(default, qs, "simulation"), speedups(default, qs, "total")
+                spread = (f" (the paired runs: {number(min(simulation))} to {number(max(simulation))} x and "
+                          f"{number(min(total))} to {number(max(total))} x)")
             lines += [f"{qs['object']}: the quasi-static simulation stage is "
                       f"{number(default['simulation'] / max(qs['simulation'], 1e-9))} x faster than the default "
-                      f"(dynamic) path's, the whole episode {number(default['total'] / max(qs['total'], 1e-9))} x.", ""]
+                      f"(dynamic) path's, the whole episode {number(default['total'] / max(qs['total'], 1e-9))} x"
+                      f"{spread}.", ""]
     if d.get("quasi_static_profile"):
         lines += ["The quasi-static episode's functions by own time (cProfile):", "", "```text",
                   *d["quasi_static_profile"], "```", ""]

@@ -225,6 +225,27 @@ def test_the_pipeline_section_gives_the_stages_the_speed_up_and_the_profile(tmp_
     text = out.read_text()
     assert "python -m benchmarks pipeline --no-baseline --json x.json" in text
     assert "15.0 x faster" in text and "10.0 x." in text and "linear_sum_assignment" in text
+    # Repeated runs: the medians, and the paired runs' spread of the speed-up.
+    data.update(repeats=3, rows=[{**row, "path": "default", "simulation_runs": [45.0, 40.0, 50.0],
+                                  "total_runs": [50.0, 45.0, 55.0]},
+                                 {**row, "path": "quasi-static", "total": 5.0, "simulation": 3.0,
+                                  "simulation_runs": [3.0, 2.0, 2.5], "total_runs": [5.0, 5.0, 5.5]}])
+    data.pop("quasi_static_profile")
+    source.write_text(json.dumps(data))
+    bench_report.main(["--pipeline", str(source), "--out", str(out), "--no-readme"])
+    text = out.read_text()
+    assert "3 NBT episodes per path" in text and "the paired runs: 15.0 to 20.0 x and 9.0 to 10.0 x" in text
+
+
+def test_the_pipeline_benchmark_takes_the_medians_of_paired_runs():
+    from benchmarks.bench_pipeline import median_row, speedups
+
+    runs = [{"object": "can", "path": "default", "total": t, "cpu": t, "startup": 1.0, "simulation": t - 2,
+             "planning": 0.1, "inference": 0.1, "metrics": 0.0, "final": 0.5} for t in (30.0, 50.0, 40.0)]
+    row = median_row(runs)
+    assert row["total"] == 40.0 and row["simulation"] == 38.0 and row["simulation_runs"] == [28.0, 48.0, 38.0]
+    fast = median_row([{**r, "simulation": 2.0, "total": 4.0} for r in runs])
+    assert speedups(row, fast, "simulation") == [14.0, 24.0, 19.0]
 
 
 def test_the_final_chamfers_fall_back_to_each_strategys_reconstructed_episodes():
