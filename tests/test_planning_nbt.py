@@ -420,6 +420,8 @@ def test_nbt_does_not_choose_again_what_a_blocked_empty_pinch_tried():
     assert len(planner.blocked_actions) == 1
     with pytest.raises(ConfigError, match="avoid_blocked_radius_m"):
         PlannerConfig(avoid_blocked_radius_m=-1.0)
+    with pytest.raises(ConfigError, match="blocked_hit_setback_m"):
+        PlannerConfig(blocked_hit_setback_m=-0.001)
 
 
 def test_the_planners_pinch_depths_are_the_executors_to_the_last_bit():

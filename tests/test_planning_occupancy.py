@@ -155,3 +155,8 @@ def test_a_blocked_motion_teaches_the_grid_where_it_was_blocked_only_when_asked(
     plain.integrate_result(result, blocked_rays=False)
     assert p_at(learned, 0.0565) > 0.5 and p_at(learned, 0.085) < 0.5  # blocked there, free before it
     assert p_at(plain, 0.0565) == pytest.approx(0.5) and p_at(plain, 0.085) == pytest.approx(0.5)
+    # Set back onto the finger's web: the hit moves 9 mm back along the ray, and the cell
+    # where the rim's hit was stays unknown (the ray no longer reaches it).
+    webbed = make_grid([[-0.05, -0.05], [0.05, 0.05]])
+    webbed.integrate_result(result, blocked_setback_m=0.009)
+    assert p_at(webbed, 0.065) > 0.5 and p_at(webbed, 0.0565) == pytest.approx(0.5)

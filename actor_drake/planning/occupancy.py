@@ -257,14 +257,22 @@ class OccupancyGrid:
         self.integrate_scan(hit_cells, miss_cells)
         return hit_cells, miss_cells
 
-    def integrate_result(self, result, *, blocked_rays: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    def integrate_result(self, result, *, blocked_rays: bool = True,
+                         blocked_setback_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Integrate an :class:`~actor_drake.actions.types.ActionResult` (its rays and contacts,
-        and, with ``blocked_rays``, the rays of a blocked motion, each ending in a hit)."""
+        and, with ``blocked_rays``, the rays of a blocked motion, each ending in a hit, moved
+        ``blocked_setback_m`` back towards its origin, not past it)."""
         origins, ends, hits = result.ray_origins_W, result.ray_ends_W, result.ray_hit
         blocked_origins = getattr(result, "blocked_ray_origins_W", None)
         if blocked_rays and blocked_origins is not None and len(blocked_origins):
+            blocked_ends = np.asarray(result.blocked_ray_ends_W, dtype=float)
+            if blocked_setback_m > 0:
+                travel = blocked_ends - blocked_origins
+                length = np.linalg.norm(travel, axis=1, keepdims=True)
+                kept = np.clip(length - blocked_setback_m, 0.0, None) / np.maximum(length, 1e-12)
+                blocked_ends = blocked_origins + kept * travel
             origins = np.concatenate([np.reshape(origins, (-1, 3)), blocked_origins])
-            ends = np.concatenate([np.reshape(ends, (-1, 3)), result.blocked_ray_ends_W])
+            ends = np.concatenate([np.reshape(ends, (-1, 3)), blocked_ends])
             hits = np.concatenate([np.reshape(hits, -1), np.ones(len(blocked_origins), dtype=bool)])
         return self.integrate_rays(origins, ends, hits, result.contact_points_W)
 

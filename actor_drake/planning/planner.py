@@ -94,6 +94,11 @@ class PlannerConfig(SharedOnCopy):
     #: pads' lower edges, ending in a hit; ActionResult.blocked_ray_*). False: a blocked
     #: motion's taxel rays only (free up to where it stopped), as the paper's sensor model.
     learn_from_blocked: bool = True
+    #: A blocked motion's hits are placed this far back along each ray from where the
+    #: executor ends it (3 mm past the pad's rim at the stop). The finger's web, what meets
+    #: a shoulder first (nbt's diagnosis on the detergent: 11 of 15 blocked stops), lies
+    #: 6 mm behind the pad's face, so 0.009 puts the hit on the web's face. 0: at the rim.
+    blocked_hit_setback_m: float = 0.0
     #: The virtual sensor stops a finger's taxel rays where its pad's unsensed lower edge
     #: would enter a cell believed occupied (``occupied_threshold``), as the executor stops
     #: a blocked motion there (nbt.expected_information_gain). Off by default (the paper's
@@ -131,6 +136,10 @@ class PlannerConfig(SharedOnCopy):
         for name in ("free_at_clamp", "body_blocking", "learn_from_blocked", "blocking_edges", "free_outside_footprint"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if not (isinstance(self.blocked_hit_setback_m, (int, float)) and np.isfinite(self.blocked_hit_setback_m)
+                and self.blocked_hit_setback_m >= 0):
+            raise ConfigError(f"blocked_hit_setback_m must be a non-negative number of metres, "
+                              f"got {self.blocked_hit_setback_m!r}")
         if not (np.isfinite(self.avoid_blocked_radius_m) and self.avoid_blocked_radius_m >= 0):
             raise ConfigError(f"avoid_blocked_radius_m must be non-negative, got {self.avoid_blocked_radius_m!r}")
         if not (np.isfinite(self.patch_size_m) and self.patch_size_m > 0):
@@ -232,7 +241,8 @@ class GridTrackingStrategy:
         predicted_bits, predicted_cells = self.predicted_gain(result.action)
         entropy_before = self.grid.entropy_bits()
         occupied_before = self.grid.probabilities() > self.config.occupied_threshold
-        self.grid.integrate_result(result, blocked_rays=self.config.learn_from_blocked)
+        self.grid.integrate_result(result, blocked_rays=self.config.learn_from_blocked,
+                                   blocked_setback_m=self.config.blocked_hit_setback_m)
         new_cells = int(np.count_nonzero((self.grid.probabilities() > self.config.occupied_threshold) & ~occupied_before))
         kind, point_W, angle = action_signature(result.action)
         self.gain_log.append(GainRecord(kind=kind, point_W=tuple(float(v) for v in point_W), angle_rad=angle,
