@@ -71,6 +71,23 @@ def test_a_written_scenario_reads_back_to_the_same_tree(tmp_path):
     assert default.explore == explore_config(object="can") != ExploreConfig()
 
 
+def test_the_object_is_named_once_by_the_world_or_by_the_explore_settings(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("explore:\n  object: bottle_2\n  actions: 3\n")
+    loaded = load_actor_scenario(path)
+    assert loaded.explore.object == "bottle_2" and loaded.world.object.name == "bottle_2"
+    path.write_text("explore:\n  object: bottle:square:3\n")
+    assert load_actor_scenario(path).world.object.name == "bottle:square:3"
+    path.write_text("world:\n  object: {name: cup_2}\nexplore:\n  object: bottle_2\n")
+    with pytest.raises(ConfigError, match="explore.object 'bottle_2' and world.object \\('cup_2'\\)"):
+        load_actor_scenario(path)
+    path.write_text("world:\n  object: {name: cup_2}\nexplore:\n  object: cup_2\n")
+    assert load_actor_scenario(path).explore.object == "cup_2"
+    path.write_text("explore:\n  object: no_such_thing\n")
+    with pytest.raises(ConfigError):
+        load_actor_scenario(path)
+
+
 @pytest.mark.slow
 def test_a_run_repeats_exactly_from_the_scenario_it_wrote(capsys, tmp_path):
     first, again = tmp_path / "first", tmp_path / "again"

@@ -468,3 +468,24 @@ def test_a_finger_whose_lower_edge_would_meet_an_occupied_cell_first_sweeps_no_f
     blocked = expected_information_gain(grid, [touch], blocking_edges=True)[0]
     shorter = expected_information_gain(grid, [TouchAction(start[0], direction[0], 0.08)])[0]
     assert blocked == pytest.approx(shorter, rel=1e-12) and 0.0 < blocked < whole
+
+
+def test_the_top_probe_brings_the_left_fingertip_down_on_the_footprints_centre():
+    from actor_drake.actions.motion import R_WG
+    from actor_drake.planning.action_space import ActionSpaceConfig, top_probe_pinch
+    from actor_drake.planning.occupancy import BoundingBox2D
+    from actor_drake.planning.planner import PlannerConfig, make_planner
+    from actor_drake.tactile.layout import DEFAULT_GRIPPER
+
+    bbox = BoundingBox2D.coerce([[0.0, -0.02], [0.12, 0.04]])  # 12 x 6 cm: the shorter side along y
+    probe = top_probe_pinch(bbox, 0.2, ActionSpaceConfig(box_height_m=0.15))
+    tip_G, _ = DEFAULT_GRIPPER.taxels_G(DEFAULT_GRIPPER.stroke_m)[("left", "tip")]
+    tip_xy = probe.start_W[:2] + R_WG(probe.yaw_rad)[:2, :2] @ tip_G.mean(axis=0)[:2]
+    np.testing.assert_allclose(tip_xy, bbox.center_xy_m, atol=1e-9)
+    assert probe.yaw_rad == pytest.approx(np.pi / 2) and probe.start_W[2] == 0.2
+    assert 0.05 <= probe.depth_m <= 0.2 - ActionSpaceConfig().min_tip_height_m
+    rng = np.random.default_rng(0)
+    probing = make_planner(PlannerConfig(top_probe=True, grid_height_m=0.2), bbox)
+    first = probing.next_action(rng)
+    assert first.kind == "pinch" and np.allclose(first.start_W, top_probe_pinch(bbox, 0.2, ActionSpaceConfig()).start_W)
+    assert make_planner(PlannerConfig(grid_height_m=0.2), bbox).next_action(rng).kind == "touch"  # the paper's start

@@ -46,6 +46,15 @@ def scenario_for(config: ExploreConfig):
 
     scenario = Scenario()
     scenario.robot = "ur5"
+    place_object(scenario, config)
+    return scenario
+
+
+def place_object(scenario, config: ExploreConfig) -> None:
+    """Put ``config.object`` (a test object, ``category:seed``, ``CATEGORY:FAMILY:SEED`` or a
+    mesh file) into the world ``scenario``, validating its name and ``config.category``."""
+    from actor_drake import objects
+
     name = config.object
     if Path(name).suffix and Path(name).exists():
         scenario.object.mesh = str(Path(name).resolve())
@@ -59,7 +68,6 @@ def scenario_for(config: ExploreConfig):
         from actor_drake.errors import UnknownCategoryError
 
         raise UnknownCategoryError(f"unknown category {config.category!r}; known: {', '.join(objects.CATEGORIES)}")
-    return scenario
 
 
 @dataclass(frozen=True)

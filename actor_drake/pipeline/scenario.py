@@ -25,7 +25,7 @@ Every explore run writes its resolved scenario (every setting, defaults included
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from actor_drake.errors import ConfigError
+from actor_drake.errors import ConfigError, UnknownCategoryError
 from actor_drake.pipeline.config import ExploreConfig, explore_from_mapping, explore_mapping
 from actor_drake.world.scenario import EXPLORATION_SECTIONS, Scenario
 
@@ -70,9 +70,26 @@ def load_actor_scenario(path) -> ActorScenario:
     try:
         validate(world)
         # Drake's YAML rules for the plain values (its nan), the frozen systems' configs built whole.
-        explore = explore_from_mapping(yaml_load(data=text).get("explore"))
-    except ConfigError as error:
-        raise ConfigError(f"scenario {path}: {str(error).removeprefix('scenario: ')}") from None
+        explore_data = yaml_load(data=text).get("explore")
+        explore = explore_from_mapping(explore_data)
+        world_names_object = isinstance(data.get("world"), dict) and "object" in data["world"]
+        if isinstance(explore_data, dict) and "object" in explore_data:
+            # The object named once: explore.object places it in a world that does not.
+            if world_names_object:
+                named = _explore_for_world(explore, world).object
+                if named != explore.object:
+                    raise ConfigError(f"explore.object {explore.object!r} and world.object ({named!r}) name "
+                                      "different objects; name the object in one of them")
+            else:
+                from actor_drake.pipeline.explore import place_object
+
+                relative = path.parent / explore.object
+                if Path(explore.object).suffix and not Path(explore.object).is_absolute() and relative.exists():
+                    explore = replace(explore, object=str(relative))  # a mesh, relative to the file
+                place_object(world, explore)
+    except (ConfigError, UnknownCategoryError) as error:
+        message = error.args[0] if error.args else str(error)
+        raise ConfigError(f"scenario {path}: {str(message).removeprefix('scenario: ')}") from None
     return ActorScenario(world, _explore_for_world(explore, world))
 
 
@@ -90,7 +107,9 @@ def write_actor_scenario(path, scenario: ActorScenario, derived: dict | None = N
     if derived:  # not settings: the world above is the one given, these follow from it and the episode's
         header += ("# The action stack ran this world with (actions.episode.stack_scenario):\n"
                    + "".join(f"#   world.{name}: {value}\n" for name, value in derived.items()))
-    explore = yaml.safe_dump({"explore": explore_mapping(scenario.explore)}, sort_keys=False, default_flow_style=False)
+    # The world's object is the one run: the explore settings name it.
+    explore = yaml.safe_dump({"explore": explore_mapping(_explore_for_world(scenario.explore, scenario.world))},
+                             sort_keys=False, default_flow_style=False)
     return write_text(path, header + yaml_dump_typed(scenario.world, child_name="world") + explore)
 
 

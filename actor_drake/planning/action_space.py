@@ -173,3 +173,26 @@ def executable_pinch_depth_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_
 
     box, envelope, config = _planner_world(bbox, height_m, gripper)
     return pinch_depths_m(starts_W, yaws_rad, depths_m, box, envelope, config)
+
+
+def top_probe_pinch(bbox: BoundingBox2D, height_m: float, space: ActionSpaceConfig,
+                    gripper: GripperGeometry = DEFAULT_GRIPPER):
+    """A pinch, open, whose left fingertip comes straight down on the footprint's centre from
+    the grid height (``height_m``), as deep as the executor allows: its tip taxels meet
+    whatever is highest under that point (a cap, a lid, a vessel's floor), which horizontal
+    touches and enclosing pinches do not reach. The closing axis runs along the footprint's
+    shorter side, so the other finger comes down beside the footprint where it can."""
+    from actor_drake.actions.motion import R_WG
+    from actor_drake.actions.types import PinchAction
+
+    size = np.asarray(bbox.size_xy_m, dtype=float)
+    yaw = 0.0 if size[0] <= size[1] else 0.5 * np.pi
+    tip_G, _ = gripper.taxels_G(gripper.stroke_m)[("left", "tip")]
+    offset_W = R_WG(yaw)[:2, :2] @ tip_G.mean(axis=0)[:2]
+    start = np.array([*(np.asarray(bbox.center_xy_m, dtype=float) - offset_W), height_m])
+    _, deepest = pinch_depth_range_m(height_m, space)
+    depth = deepest
+    if space.cut_to_executable:
+        depth = float(executable_pinch_depth_m(start[None], np.array([yaw]), np.array([deepest]), bbox,
+                                               space.box_height_m or height_m, gripper)[0])
+    return PinchAction(start, yaw_rad=yaw, depth_m=depth)

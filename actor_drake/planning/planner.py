@@ -20,7 +20,7 @@ import numpy as np
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
 from actor_drake.names import BUILTIN_STRATEGIES, LEARNED_STRATEGY
-from actor_drake.planning.action_space import ActionSpaceConfig
+from actor_drake.planning.action_space import ActionSpaceConfig, top_probe_pinch
 from actor_drake.planning.baselines import bounding_box_patches, patch_action
 from actor_drake.planning.gain_calibration import (GainCalibrationConfig, GainRecord, action_signature,
                                                    candidate_factors, region_factors)
@@ -116,6 +116,11 @@ class PlannerConfig(SharedOnCopy):
     #: the grid believes occupied (nbt.expected_information_gain's ``body_blocking``): the
     #: gripper body's feasibility against the belief. False: the paper's sensor model.
     body_blocking: bool = False
+    #: NBT's first action is a pinch whose left fingertip comes straight down on the
+    #: footprint's centre (action_space.top_probe_pinch): it finds what is highest there (a
+    #: cap, a lid, a vessel's floor), which horizontal touches and enclosing pinches do not
+    #: reach. False: the paper's random start.
+    top_probe: bool = False
     #: How NBT corrects its predicted gains by the realised ones (planning.gain_calibration).
     gain_calibration: GainCalibrationConfig = field(default_factory=GainCalibrationConfig)
 
@@ -133,7 +138,8 @@ class PlannerConfig(SharedOnCopy):
             raise ConfigError(f"unknown measurement_model {self.measurement_model!r}; choose one of {', '.join(MEASUREMENT_MODELS)}")
         if not 0.0 < self.occupied_threshold < 1.0:
             raise ConfigError(f"occupied_threshold must lie in (0, 1), got {self.occupied_threshold!r}")
-        for name in ("free_at_clamp", "body_blocking", "learn_from_blocked", "blocking_edges", "free_outside_footprint"):
+        for name in ("free_at_clamp", "body_blocking", "learn_from_blocked", "blocking_edges", "free_outside_footprint",
+                     "top_probe"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if not (isinstance(self.blocked_hit_setback_m, (int, float)) and np.isfinite(self.blocked_hit_setback_m)
@@ -293,6 +299,9 @@ class NbtStrategy(GridTrackingStrategy):
 
     def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction:
         calibration = self.config.gain_calibration
+        if self.config.top_probe and self.num_results == 0:
+            self.last_decision = None
+            return top_probe_pinch(self.bbox, self.config.grid_height_m, self.config.action_space)
         if self.initialising:
             self.last_decision = None
             if self.config.init_actions == "patches":
