@@ -513,7 +513,9 @@ def contact_modes_section(source: Source) -> list[str]:
              f"`{recorded_command(s, 'python -m benchmarks contact_modes')}` (summary.json written {source.written}, "
              f"{s.get('workers', '-')} workers). Each dynamic episode's actions replayed in the quasi-static mode: "
              "outcomes and points compared action by action; the final reconstruction from each mode's cloud; "
-             "speed-ups are medians over the NBT episodes.", ""]
+             "speed-ups are medians over the NBT episodes"
+             + (" (`--replay`: the dynamic episodes, and their wall times, are the ones stored by the run that "
+                "simulated them, with as many workers)." if "--replay" in recorded_command(s, "") else "."), ""]
     lines += table(CONTACT_HEADER, rows) + [""]
     if o.get("simulation_wall_s") and o.get("explore_wall_s"):
         lines += [f"NBT episode medians: simulation stage {number(o['simulation_wall_s'][0])} s dynamic, "

@@ -100,6 +100,7 @@ def test_results_header_names_version_machine_and_commands(stored):
     assert f"actor-drake evaluate --seeds 2 --contact dynamic --workers 2 --out {stored['dynamic']}" in text
     assert f"actor-drake evaluate --seeds 2 --workers 2 --out {stored['qs']}" in text
     assert "`python -m benchmarks contact_modes --objects can --seeds 1`" in text
+    assert "`--replay`" not in text  # only a replay's dynamic times are the stored ones
 
 
 def test_results_tables_and_plots(stored):
@@ -272,3 +273,9 @@ def test_the_evaluate_command_is_rebuilt_from_a_summarys_settings_template_inclu
     flat = {k: v for k, v in evaluation_config(EvaluationConfig.quick_mode(), actions=12).summary_settings().items()
             if k != "explore"}
     assert bench_report.evaluate_command(flat, "runs/x") == "actor-drake evaluate --quick --actions 12 --out runs/x"
+
+
+def test_a_replayed_contact_modes_run_says_its_dynamic_times_are_the_stored_ones():
+    summary = {**_contact_summary(), "command": "python -m benchmarks contact_modes --out x --replay"}
+    text = "\n".join(bench_report.contact_modes_section(bench_report.Source("contact modes", "x", summary, "today")))
+    assert "`--replay`: the dynamic episodes, and their wall times, are the ones stored" in text
