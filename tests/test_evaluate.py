@@ -735,9 +735,13 @@ def test_an_episode_stored_before_the_explore_template_is_the_same_episode_at_th
     key = json.loads(GOLDEN_KEY.read_text())["key"]
     _stored_episode(tmp_path, key)
     default = EvaluationConfig()
-    # 0.4.1's NBT had no gain correction: its episodes are the paper's planner's, not the default's.
+    # 0.4.1's NBT had no gain correction and no top probe: its episodes are the paper's
+    # planner's, not the default's.
     paper = EvaluationConfig(explore=replace(default.explore, planner=replace(
-        default.explore.planner, gain_calibration=GainCalibrationConfig(by_region=False, by_kind=False))))
+        default.explore.planner, top_probe=False, gain_calibration=GainCalibrationConfig(by_region=False,
+                                                                                         by_kind=False))))
+    probing = EvaluationConfig(explore=replace(paper.explore, planner=replace(paper.explore.planner, top_probe=True)))
+    assert EpisodeStore(tmp_path, probing).load(_can_nbt(probing)) is None
     assert EpisodeStore(tmp_path, default).load(_can_nbt(default)) is None
     assert EpisodeStore(tmp_path, paper).load(_can_nbt(paper)) is not None
     for other in (evaluation_config(paper, contact="dynamic"), evaluation_config(paper, actions=19),

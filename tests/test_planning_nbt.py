@@ -219,6 +219,9 @@ def test_nbt_initialises_with_random_touches_until_twenty_points():
     truth = VoxelWorld.cylinder(world.geometry, radius_m=0.035, height_m=0.12)
     planner = make_planner(PlannerConfig(strategy="nbt", n_nbt=20), BOX)
     rng = np.random.default_rng(1)
+    probe = planner.next_action(rng)  # the top probe first, then the paper's random touches
+    assert probe.kind == "pinch" and planner.last_decision is None
+    planner.update(truth.execute(probe))
     while planner.num_tactile_points < 20:
         action = planner.next_action(rng)
         assert isinstance(action, TouchAction) and planner.last_decision is None
@@ -321,13 +324,13 @@ def test_random_baseline_uses_every_patch_once_before_repeating_unless_asked_not
 def test_nbt_starts_with_the_random_baselines_patches_or_with_its_own_touches():
     box = BoundingBox2D(*BOX)
     random_baseline = make_planner(PlannerConfig(strategy="random"), box)
-    nbt = make_planner(PlannerConfig(strategy="nbt", init_actions="patches"), box)
+    nbt = make_planner(PlannerConfig(strategy="nbt", init_actions="patches", top_probe=False), box)
     assert nbt.initialising
     rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
     baseline_picks = [str(random_baseline.next_action(rng_a).to_dict()) for _ in range(12)]
     start_picks = [str(nbt.next_action(rng_b).to_dict()) for _ in range(12)]
     assert start_picks == baseline_picks and nbt.last_decision is None
-    touches = make_planner(PlannerConfig(strategy="nbt"), box)  # the default
+    touches = make_planner(PlannerConfig(strategy="nbt", top_probe=False), box)  # the paper's start
     rng_c, rng_d = np.random.default_rng(5), np.random.default_rng(5)
     assert touches.next_action(rng_c).to_dict() == sample_touches(rng_d, box, 1, 0.4)[0].to_dict()
     with pytest.raises(ConfigError, match="unknown init_actions 'pinches'"):
@@ -488,4 +491,4 @@ def test_the_top_probe_brings_the_left_fingertip_down_on_the_footprints_centre()
     probing = make_planner(PlannerConfig(top_probe=True, grid_height_m=0.2), bbox)
     first = probing.next_action(rng)
     assert first.kind == "pinch" and np.allclose(first.start_W, top_probe_pinch(bbox, 0.2, ActionSpaceConfig()).start_W)
-    assert make_planner(PlannerConfig(grid_height_m=0.2), bbox).next_action(rng).kind == "touch"  # the paper's start
+    assert make_planner(PlannerConfig(grid_height_m=0.2, top_probe=False), bbox).next_action(rng).kind == "touch"

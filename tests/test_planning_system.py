@@ -41,7 +41,7 @@ def test_first_action_comes_from_initialization_and_matches_the_pure_planner():
     simulator.Initialize()
     action = system.GetOutputPort("next_action").Eval(context)
     expected = make_planner(config, BOX).next_action(np.random.default_rng(4))
-    assert isinstance(action, TouchAction) and action.to_dict() == stamped(expected, 1).to_dict()
+    assert action.kind == "pinch" and action.to_dict() == stamped(expected, 1).to_dict()  # the top probe
     assert action.action_id == 1
     assert system.GetOutputPort("num_decisions").Eval(context)[0] == 1
     simulator.AdvanceTo(0.1)  # no result yet: nothing changes

@@ -119,8 +119,10 @@ class PlannerConfig(SharedOnCopy):
     #: NBT's first action is a pinch whose left fingertip comes straight down on the
     #: footprint's centre (action_space.top_probe_pinch): it finds what is highest there (a
     #: cap, a lid, a vessel's floor), which horizontal touches and enclosing pinches do not
-    #: reach. False: the paper's random start.
-    top_probe: bool = False
+    #: reach. Chosen on the held-out families (benchmarks/ablate_nbt.py): a tactile point
+    #: within 5 mm of the true top in every episode against half of them, the final Chamfer
+    #: level. False: the paper's random start.
+    top_probe: bool = True
     #: How NBT corrects its predicted gains by the realised ones (planning.gain_calibration).
     gain_calibration: GainCalibrationConfig = field(default_factory=GainCalibrationConfig)
 

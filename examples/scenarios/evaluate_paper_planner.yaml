@@ -1,8 +1,10 @@
 # evaluate with NBT as the paper gives it: the expected information gain alone, not corrected
-# by what similar actions realised (actor-drake evaluate --scenario THIS --out DIR).
+# by what similar actions realised, after the paper's random start (no top probe)
+# (actor-drake evaluate --scenario THIS --out DIR).
 evaluation:
   explore:
     planner:
+      top_probe: false
       gain_calibration:
         by_region: false
         by_kind: false
