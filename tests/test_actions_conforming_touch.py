@@ -51,12 +51,14 @@ def test_a_touch_records_several_taxels_and_leaves_the_object_still(tmp_path, na
     assert episode.last_action_peak_displacement_m < 1e-3
 
 
-def test_the_first_three_actions_of_an_nbt_episode_on_the_can_give_twenty_points(golden_explore):
-    """The first three actions of the suite's golden NBT episode on the can (seed 0, simulated
-    once: conftest's golden_explore). NBT's choices do not depend on the budget, so they are
-    the actions, and the points, of a three-action episode at that seed."""
+def test_the_first_three_touches_of_an_nbt_episode_on_the_can_give_twenty_points(golden_explore):
+    """The first three touches of the suite's golden NBT episode on the can (seed 0, simulated
+    once: conftest's golden_explore), after its top probe (a pinch). NBT's choices do not
+    depend on the budget, so they are the touches, and the points, of a short episode at
+    that seed."""
     episode = golden_explore({"object": "can", "strategy": "nbt", "actions": 6, "seed": 0})
-    executed = [r for r in episode["results"] if r["outcome"] != Outcome.REJECTED.value][:3]
-    assert len(executed) == 3 and all(r["action"]["kind"] == "touch" for r in executed)
-    assert sum(r["num_points"] for r in executed) >= 20
+    executed = [r for r in episode["results"] if r["outcome"] != Outcome.REJECTED.value]
+    assert executed[0]["action"]["kind"] == "pinch"  # the top probe
+    touches = [r for r in executed if r["action"]["kind"] == "touch"][:3]
+    assert len(touches) == 3 and sum(r["num_points"] for r in touches) >= 20
     assert episode["num_tactile_points"] == sum(r["num_points"] for r in episode["results"])  # the cloud: all points

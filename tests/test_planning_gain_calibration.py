@@ -102,10 +102,10 @@ def test_the_planner_logs_each_results_predicted_and_realised_gain():
 
 
 def test_nbt_with_the_region_correction_does_not_repeat_a_blocked_pinch_that_found_points():
-    config = PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0,
+    config = PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0, top_probe=False,
                            gain_calibration=GainCalibrationConfig(by_region=True, by_kind=False))
     paper = GainCalibrationConfig(by_region=False, by_kind=False)
-    plain = make_planner(PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0,
+    plain = make_planner(PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0, top_probe=False,
                                        gain_calibration=paper), BOX)
     corrected = make_planner(config, BOX)
     first = plain.next_action(np.random.default_rng(4))
