@@ -540,7 +540,8 @@ def pipeline_section(source: Source) -> list[str]:
     repeats = int(d.get("repeats", 1))
     episodes = ("one NBT episode per path" if repeats == 1 else
                 f"{repeats} NBT episodes per path, run in turn (the medians)")
-    lines = ["## An episode's cost, stage by stage", "",
+    profiled = bool(d.get("quasi_static_profile"))
+    lines = ["## An episode's cost, stage by stage" + (", profiled" if profiled else ""), "",
              f"`{d.get('command', 'python -m benchmarks pipeline')}` (written {source.written}): {episodes}, "
              "wall seconds on this machine; simulation is the Simulator's advance less planning"
              + ("; the quasi-static row ran under cProfile, which slows it." if d.get("quasi_static_profile")
@@ -662,7 +663,7 @@ def readme_block(evaluations: list[Source], today: str, results_link: str) -> li
 
 def report_lines(command: str, today: str, host: dict, evaluations: list[Source], contact: Source | None,
                  reconstruction: Source | None, figures: Path, doc_dir: Path, soak: Source | None = None,
-                 pipeline: Source | None = None, ablation: Source | None = None) -> list[str]:
+                 pipelines: tuple[Source, ...] = (), ablation: Source | None = None) -> list[str]:
     lines = header(command, today, host)
     if evaluations:
         lines += ["## Summary: the paper's claims", "",
@@ -676,7 +677,7 @@ def report_lines(command: str, today: str, host: dict, evaluations: list[Source]
         lines += contact_modes_section(contact)
     if reconstruction is not None:
         lines += reconstruction_section(reconstruction)
-    if pipeline is not None:
+    for pipeline in pipelines:
         lines += pipeline_section(pipeline)
     if soak is not None:
         lines += soak_section(soak)
@@ -709,8 +710,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="python -m benchmarks contact_modes --out folder")
     parser.add_argument("--reconstruction", default=None, metavar="FILE",
                         help="python -m benchmarks.bench_reconstruction --json FILE")
-    parser.add_argument("--pipeline", default=None, metavar="FILE",
-                        help="python -m benchmarks pipeline --json FILE (an episode's stages per path)")
+    parser.add_argument("--pipeline", action="append", default=[], metavar="FILE",
+                        help="python -m benchmarks pipeline --json FILE (an episode's stages per path; "
+                             "repeat it for a --repeats run and a --profile run)")
     parser.add_argument("--ablation", default=None, metavar="DIR",
                         help="python -m benchmarks.ablate_nbt --out DIR (the planner's parts on the held-out families)")
     parser.add_argument("--soak", default=None, metavar="FILE",
@@ -749,12 +751,12 @@ def run(argv: list[str]) -> list[Path]:
         contact = load_contact_modes(args.contact_modes) if args.contact_modes else None
         reconstruction = load_reconstruction(args.reconstruction) if args.reconstruction else None
         soak = load_soak(args.soak) if args.soak else None
-        pipeline = load_pipeline(args.pipeline) if args.pipeline else None
+        pipelines = tuple(load_pipeline(file) for file in args.pipeline)
         ablation = load_ablation(args.ablation) if args.ablation else None
         out = Path(args.out)
         today = datetime.date.today().isoformat()
         lines = report_lines(_command_line(argv), today, machine(), evaluations, contact, reconstruction,
-                             figures=out.parent / "results", doc_dir=out.parent, soak=soak, pipeline=pipeline,
+                             figures=out.parent / "results", doc_dir=out.parent, soak=soak, pipelines=pipelines,
                              ablation=ablation)
     readme_text = None
     if evaluations and not args.no_readme:  # the markers are checked before anything is written

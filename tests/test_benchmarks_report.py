@@ -236,6 +236,12 @@ def test_the_pipeline_section_gives_the_stages_the_speed_up_and_the_profile(tmp_
     bench_report.main(["--pipeline", str(source), "--out", str(out), "--no-readme"])
     text = out.read_text()
     assert "3 NBT episodes per path" in text and "the paired runs: 15.0 to 20.0 x and 9.0 to 10.0 x" in text
+    # A repeated run and a profiled one, each its own section.
+    profiled = tmp_path / "profiled.json"
+    profiled.write_text(json.dumps({**data, "repeats": 1, "quasi_static_profile": ["   ncalls  tottime"]}))
+    bench_report.main(["--pipeline", str(source), "--pipeline", str(profiled), "--out", str(out), "--no-readme"])
+    text = out.read_text()
+    assert "## An episode's cost, stage by stage\n" in text and "## An episode's cost, stage by stage, profiled" in text
 
 
 def test_the_pipeline_benchmark_takes_the_medians_of_paired_runs():
