@@ -492,3 +492,29 @@ def test_the_top_probe_brings_the_left_fingertip_down_on_the_footprints_centre()
     first = probing.next_action(rng)
     assert first.kind == "pinch" and np.allclose(first.start_W, top_probe_pinch(bbox, 0.2, ActionSpaceConfig()).start_W)
     assert make_planner(PlannerConfig(grid_height_m=0.2, top_probe=False), bbox).next_action(rng).kind == "touch"
+
+
+def test_the_top_probe_finds_the_height_when_none_is_given():
+    from actor_drake.actions.types import ActionResult, Outcome
+    from actor_drake.planning.occupancy import BoundingBox2D
+    from actor_drake.planning.planner import GRID_MARGIN_ABOVE_M, PlannerConfig, fitted_to_box, make_planner
+
+    bbox = BoundingBox2D.coerce([[-0.04, -0.04], [0.04, 0.04]])
+    planner = make_planner(PlannerConfig(height_from_probe=True), bbox)  # the preset 0.4 m grid
+    probe = planner.next_action(np.random.default_rng(0))
+    assert probe.kind == "pinch" and probe.depth_m == pytest.approx(0.4 - 0.01)  # down to the table's margin
+    planner.update(ActionResult(probe, Outcome.CONTACT, contact_points_W=np.array([[0.0, 0.0, 0.118], [0.0, 0.01, 0.12]])))
+    assert planner.config.action_space.box_height_m == pytest.approx(0.12)
+    assert planner.config.grid_height_m == pytest.approx(0.12 + GRID_MARGIN_ABOVE_M)
+    assert planner.grid.config.height_m == pytest.approx(0.15) and planner.num_tactile_points == 2
+    assert all(a.start_W[2] <= 0.15 + 1e-9 for a in [planner.next_action(np.random.default_rng(i)) for i in range(5)])
+    # A probe that finds nothing leaves the preset height; with a known height it changes nothing.
+    missed = make_planner(PlannerConfig(height_from_probe=True), bbox)
+    missed.update(ActionResult(missed.next_action(np.random.default_rng(0)), Outcome.MISS))
+    assert missed.config.grid_height_m == 0.4
+    known = make_planner(fitted_to_box(PlannerConfig(height_from_probe=True), box_height_m=0.2), bbox)
+    known.update(ActionResult(known.next_action(np.random.default_rng(0)), Outcome.CONTACT,
+                              contact_points_W=np.array([[0.0, 0.0, 0.1]])))
+    assert known.config.action_space.box_height_m == 0.2
+    with pytest.raises(ConfigError, match="height_from_probe"):
+        PlannerConfig(height_from_probe=True, top_probe=False)

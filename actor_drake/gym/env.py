@@ -71,7 +71,7 @@ class TouchReconstructionEnv(ActivePerceptionEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         from actor_drake.actions.episode import Episode, EpisodeConfig
-        from actor_drake.pipeline.diagram import fitted_to_box
+        from actor_drake.planning.planner import fitted_to_box
         from actor_drake.pointcloud import sample_surface
 
         super().reset(seed=seed)

@@ -36,13 +36,9 @@ from actor_drake.actions.episode import EpisodeConfig
 from actor_drake.errors import ConfigError
 from actor_drake.estimation.system import EstimatorConfig
 from actor_drake.names import CONTACT_MODES, RECONSTRUCTION_METHODS
-from actor_drake.planning.planner import PlannerConfig
+from actor_drake.planning.planner import GRID_MARGIN_ABOVE_M, PlannerConfig
 from actor_drake.reconstruction.system import ReconstructionSystemConfig
 
-#: The planner's grid ends this far above the object's bounding box by default. The paper
-#: presets a grid height and knows the 2D box; knowing the box's height too keeps a
-#: 20-action budget from being spent on the empty space above short objects.
-GRID_MARGIN_ABOVE_M = 0.03
 #: The table top (world z up): the object stands on it, which the pose search uses.
 TABLE_TOP_Z_M = 0.0
 

@@ -36,8 +36,8 @@ from actor_drake.actions.episode import ActionStack, EpisodeConfig, make_action_
 from actor_drake.estimation.initialization import GlobalInitConfig
 from actor_drake.estimation.system import EstimatorConfig, TiqfEstimator
 from actor_drake.pipeline.cloud import TactileCloudAccumulator
-from actor_drake.pipeline.config import GRID_MARGIN_ABOVE_M, ExploreConfig
-from actor_drake.planning.planner import PlannerConfig
+from actor_drake.pipeline.config import ExploreConfig
+from actor_drake.planning.planner import GRID_MARGIN_ABOVE_M, PlannerConfig, fitted_to_box
 from actor_drake.planning.system import NbtPlanner
 from actor_drake.planning.visualization import OccupancyGridVisualizer
 from actor_drake.pointcloud import N_IN, sample_surface
@@ -80,15 +80,6 @@ class ReconstructionFrame(LeafSystem):
 OUTPUT_PORTS = ("tactile_points", "tactile_normals", "action_results", "num_actions", "num_decisions",
                 "occupancy", "reconstruction", "reconstruction_R", "reconstruction_frame", "pose_estimate",
                 "model_points_O", "instance_pose_estimate", "body_poses", "gain_log")
-
-
-def fitted_to_box(planner_config: PlannerConfig, *, box_height_m: float,
-                  grid_margin_above_m: float = GRID_MARGIN_ABOVE_M) -> PlannerConfig:
-    """``planner_config`` with its grid ending ``grid_margin_above_m`` above an object box
-    ``box_height_m`` tall, and its action space told the box's height (the explore job's
-    planner; the touch environment's too)."""
-    return replace(planner_config, grid_height_m=round(float(box_height_m) + grid_margin_above_m, 3),
-                   action_space=replace(planner_config.action_space, box_height_m=float(box_height_m)))
 
 
 @dataclass

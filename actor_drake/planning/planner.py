@@ -12,7 +12,7 @@ estimators use.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -31,6 +31,13 @@ from actor_drake.values import SharedOnCopy
 
 #: What NBT's random start draws (PlannerConfig.init_actions).
 INIT_ACTIONS = ("touches", "patches")
+
+
+#: The planner's grid ends this far above the object's bounding box when its height is
+#: known (or found by the top probe). The paper presets a grid height and knows the 2D box;
+#: knowing the box's height too keeps a 20-action budget from being spent on the empty
+#: space above short objects.
+GRID_MARGIN_ABOVE_M = 0.03
 
 
 @dataclass(frozen=True)
@@ -123,6 +130,12 @@ class PlannerConfig(SharedOnCopy):
     #: within 5 mm of the true top in every episode against half of them, the final Chamfer
     #: level. False: the paper's random start.
     top_probe: bool = True
+    #: With the object's height not given (``action_space.box_height_m`` unset, the grid at
+    #: its preset height), the top probe descends as far as the table allows and its highest
+    #: tactile point is taken for the object's height: the grid is refitted to end
+    #: ``GRID_MARGIN_ABOVE_M`` above it and the action space told it (:func:`fitted_to_box`),
+    #: as the explore job does with the true height. Needs ``top_probe``.
+    height_from_probe: bool = False
     #: How NBT corrects its predicted gains by the realised ones (planning.gain_calibration).
     gain_calibration: GainCalibrationConfig = field(default_factory=GainCalibrationConfig)
 
@@ -141,9 +154,11 @@ class PlannerConfig(SharedOnCopy):
         if not 0.0 < self.occupied_threshold < 1.0:
             raise ConfigError(f"occupied_threshold must lie in (0, 1), got {self.occupied_threshold!r}")
         for name in ("free_at_clamp", "body_blocking", "learn_from_blocked", "blocking_edges", "free_outside_footprint",
-                     "top_probe"):
+                     "top_probe", "height_from_probe"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.height_from_probe and not self.top_probe:
+            raise ConfigError("height_from_probe takes the height from the top probe: set top_probe too")
         if not (isinstance(self.blocked_hit_setback_m, (int, float)) and np.isfinite(self.blocked_hit_setback_m)
                 and self.blocked_hit_setback_m >= 0):
             raise ConfigError(f"blocked_hit_setback_m must be a non-negative number of metres, "
@@ -178,6 +193,15 @@ class PlannerConfig(SharedOnCopy):
                     raise ConfigError(f"unknown {label} setting(s) {', '.join(bad)}; known: {', '.join(sorted(section_known))}")
                 data[name] = section_class(**section)
         return cls(**data)
+
+
+def fitted_to_box(planner_config: PlannerConfig, *, box_height_m: float,
+                  grid_margin_above_m: float = GRID_MARGIN_ABOVE_M) -> PlannerConfig:
+    """``planner_config`` with its grid ending ``grid_margin_above_m`` above an object box
+    ``box_height_m`` tall, and its action space told the box's height (the explore job's
+    planner, the touch environment's, and NBT's after a top probe that found the height)."""
+    return replace(planner_config, grid_height_m=round(float(box_height_m) + grid_margin_above_m, 3),
+                   action_space=replace(planner_config.action_space, box_height_m=float(box_height_m)))
 
 
 class Strategy(Protocol):
@@ -299,11 +323,28 @@ class NbtStrategy(GridTrackingStrategy):
     def initialising(self) -> bool:
         return self.num_tactile_points < self.config.n_init_points
 
+    @property
+    def _finds_height(self) -> bool:
+        return self.config.height_from_probe and self.config.action_space.box_height_m is None
+
+    def update(self, result: ActionResult) -> None:
+        if self._finds_height and self.num_results == 0 and len(result.contact_points_W):
+            # The top probe's highest point: the grid starts again, fitted to that height.
+            top_m = float(np.max(np.asarray(result.contact_points_W)[:, 2]))
+            self.config = fitted_to_box(self.config, box_height_m=top_m)
+            self.grid = make_grid(self.bbox, self.config.grid_config())
+            if self.config.free_outside_footprint:
+                self.grid.mark_free_outside_footprint()
+        super().update(result)
+
     def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction:
         calibration = self.config.gain_calibration
         if self.config.top_probe and self.num_results == 0:
             self.last_decision = None
-            return top_probe_pinch(self.bbox, self.config.grid_height_m, self.config.action_space)
+            space = self.config.action_space
+            if self._finds_height:  # no box to keep the body above: the executor's own rules cut it
+                space = replace(space, cut_to_executable=False)
+            return top_probe_pinch(self.bbox, self.config.grid_height_m, space)
         if self.initialising:
             self.last_decision = None
             if self.config.init_actions == "patches":
