@@ -475,13 +475,14 @@ def test_a_finger_whose_lower_edge_would_meet_an_occupied_cell_first_sweeps_no_f
 
 def test_the_top_probe_brings_the_left_fingertip_down_on_the_footprints_centre():
     from actor_drake.actions.motion import R_WG
-    from actor_drake.planning.action_space import ActionSpaceConfig, top_probe_pinch
+    from actor_drake.actions.types import ActionResult, Outcome
+    from actor_drake.planning.action_space import ActionSpaceConfig, top_probe_pinches
     from actor_drake.planning.occupancy import BoundingBox2D
     from actor_drake.planning.planner import PlannerConfig, make_planner
     from actor_drake.tactile.layout import DEFAULT_GRIPPER
 
     bbox = BoundingBox2D.coerce([[0.0, -0.02], [0.12, 0.04]])  # 12 x 6 cm: the shorter side along y
-    probe = top_probe_pinch(bbox, 0.2, ActionSpaceConfig(box_height_m=0.15))
+    probe, = top_probe_pinches(bbox, 0.2, ActionSpaceConfig(box_height_m=0.15))
     tip_G, _ = DEFAULT_GRIPPER.taxels_G(DEFAULT_GRIPPER.stroke_m)[("left", "tip")]
     tip_xy = probe.start_W[:2] + R_WG(probe.yaw_rad)[:2, :2] @ tip_G.mean(axis=0)[:2]
     np.testing.assert_allclose(tip_xy, bbox.center_xy_m, atol=1e-9)
@@ -490,8 +491,24 @@ def test_the_top_probe_brings_the_left_fingertip_down_on_the_footprints_centre()
     rng = np.random.default_rng(0)
     probing = make_planner(PlannerConfig(top_probe=True, grid_height_m=0.2), bbox)
     first = probing.next_action(rng)
-    assert first.kind == "pinch" and np.allclose(first.start_W, top_probe_pinch(bbox, 0.2, ActionSpaceConfig()).start_W)
+    assert first.kind == "pinch" and np.allclose(first.start_W, top_probe_pinches(bbox, 0.2, ActionSpaceConfig())[0].start_W)
     assert make_planner(PlannerConfig(grid_height_m=0.2, top_probe=False), bbox).next_action(rng).kind == "touch"
+    # The edge probe: the tip pad across the longer edge's middle, its outer taxel at the edge.
+    centre, edge = top_probe_pinches(bbox, 0.2, ActionSpaceConfig(box_height_m=0.15), edge=True)
+    assert np.allclose(centre.start_W, probe.start_W)
+    taxels_W = edge.start_W[:2] + tip_G[:, :2] @ R_WG(edge.yaw_rad)[:2, :2].T
+    np.testing.assert_allclose(taxels_W[:, 0], bbox.center_xy_m[0], atol=1e-9)  # across the edge (along x)
+    pitch = np.ptp(tip_G[:, 1]) / (len(tip_G) - 1)
+    assert taxels_W[:, 1].max() + pitch / 2 == pytest.approx(bbox.max_xy_m[1])  # the outer end on the edge
+    two = make_planner(PlannerConfig(grid_height_m=0.2, edge_probe=True), bbox)
+    firsts = []
+    for _ in range(3):
+        firsts.append(two.next_action(rng))
+        two.update(ActionResult(firsts[-1], Outcome.MISS))
+    assert [a.kind for a in firsts[:2]] == ["pinch", "pinch"] and np.allclose(firsts[1].start_W, edge.start_W)
+    assert firsts[2].kind == "touch"
+    with pytest.raises(ConfigError, match="edge_probe needs the top probe"):
+        PlannerConfig(edge_probe=True, top_probe=False)
 
 
 def test_the_top_probe_finds_the_height_when_none_is_given():
@@ -518,3 +535,21 @@ def test_the_top_probe_finds_the_height_when_none_is_given():
     assert known.config.action_space.box_height_m == 0.2
     with pytest.raises(ConfigError, match="height_from_probe"):
         PlannerConfig(height_from_probe=True, top_probe=False)
+
+
+def test_two_top_probes_find_a_vessels_rim_above_its_floor():
+    from actor_drake.actions.types import ActionResult, Outcome
+    from actor_drake.planning.occupancy import BoundingBox2D
+    from actor_drake.planning.planner import PlannerConfig, make_planner
+
+    bbox = BoundingBox2D.coerce([[-0.04, -0.04], [0.04, 0.04]])
+    planner = make_planner(PlannerConfig(height_from_probe=True, edge_probe=True), bbox)
+    centre = planner.next_action(np.random.default_rng(0))
+    planner.update(ActionResult(centre, Outcome.CONTACT, contact_points_W=np.array([[0.0, 0.0, 0.01]])))  # the floor
+    assert planner.config.grid_height_m == 0.4  # not fitted before the last probe
+    edge = planner.next_action(np.random.default_rng(0))
+    planner.update(ActionResult(edge, Outcome.CONTACT, contact_points_W=np.array([[0.0, 0.038, 0.1]])))  # the rim
+    assert planner.config.action_space.box_height_m == pytest.approx(0.1)
+    assert planner.num_tactile_points == 2 and planner.grid.config.height_m == pytest.approx(0.13)
+    floor_cell, inside = planner.grid.geometry.cell_of(np.array([[0.0, 0.0, 0.01]]))
+    assert inside[0] and planner.grid.probabilities().reshape(-1)[floor_cell[0]] > 0.5  # the first probe kept

@@ -175,24 +175,39 @@ def executable_pinch_depth_m(starts_W: np.ndarray, yaws_rad: np.ndarray, depths_
     return pinch_depths_m(starts_W, yaws_rad, depths_m, box, envelope, config)
 
 
-def top_probe_pinch(bbox: BoundingBox2D, height_m: float, space: ActionSpaceConfig,
-                    gripper: GripperGeometry = DEFAULT_GRIPPER):
-    """A pinch, open, whose left fingertip comes straight down on the footprint's centre from
-    the grid height (``height_m``), as deep as the executor allows: its tip taxels meet
-    whatever is highest under that point (a cap, a lid, a vessel's floor), which horizontal
-    touches and enclosing pinches do not reach. The closing axis runs along the footprint's
-    shorter side, so the other finger comes down beside the footprint where it can."""
+def top_probe_pinches(bbox: BoundingBox2D, height_m: float, space: ActionSpaceConfig,
+                      gripper: GripperGeometry = DEFAULT_GRIPPER, *, edge: bool = False) -> list:
+    """Pinches, open, whose left fingertip comes straight down from the grid height
+    (``height_m``), as deep as the executor allows, so that its tip taxels meet whatever is
+    highest under it, which horizontal touches and enclosing pinches do not reach:
+
+    - on the footprint's centre (a cap, a lid, a vessel's floor), the closing axis along the
+      footprint's shorter side, so the other finger comes down beside the footprint;
+    - with ``edge``, then at the middle of one of the footprint's longer edges, the tip pad's
+      long side across the edge and its outer end on it: on a vessel its rim, which the centre
+      probe passes inside.
+    """
     from actor_drake.actions.motion import R_WG
     from actor_drake.actions.types import PinchAction
 
     size = np.asarray(bbox.size_xy_m, dtype=float)
-    yaw = 0.0 if size[0] <= size[1] else 0.5 * np.pi
+    center = np.asarray(bbox.center_xy_m, dtype=float)
     tip_G, _ = gripper.taxels_G(gripper.stroke_m)[("left", "tip")]
-    offset_W = R_WG(yaw)[:2, :2] @ tip_G.mean(axis=0)[:2]
-    start = np.array([*(np.asarray(bbox.center_xy_m, dtype=float) - offset_W), height_m])
-    _, deepest = pinch_depth_range_m(height_m, space)
-    depth = deepest
-    if space.cut_to_executable:
-        depth = float(executable_pinch_depth_m(start[None], np.array([yaw]), np.array([deepest]), bbox,
-                                               space.box_height_m or height_m, gripper)[0])
-    return PinchAction(start, yaw_rad=yaw, depth_m=depth)
+    tip_xy_G = tip_G.mean(axis=0)[:2]
+    across = 0 if size[0] <= size[1] else 1  # the shorter side's axis
+    targets = [(0.0 if across == 0 else 0.5 * np.pi, center)]
+    if edge:
+        # G y (the tip pad's long side) along that axis, the pad's outer end at the edge.
+        u = np.eye(2)[across]
+        pitch = float(np.ptp(tip_G[:, 1])) / max(len(tip_G) - 1, 1)
+        half_pad = 0.5 * (float(np.ptp(tip_G[:, 1])) + pitch)  # the taxel row's span and one taxel
+        targets.append((float(np.arctan2(u[0], -u[1])), center + (0.5 * size[across] - half_pad) * u))
+    probes = []
+    for yaw, tip_W in targets:
+        start = np.array([*(tip_W - R_WG(yaw)[:2, :2] @ tip_xy_G), height_m])
+        _, depth = pinch_depth_range_m(height_m, space)
+        if space.cut_to_executable:
+            depth = float(executable_pinch_depth_m(start[None], np.array([yaw]), np.array([depth]), bbox,
+                                                   space.box_height_m or height_m, gripper)[0])
+        probes.append(PinchAction(start, yaw_rad=yaw, depth_m=depth))
+    return probes

@@ -12,6 +12,7 @@ estimators use.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
@@ -20,7 +21,7 @@ import numpy as np
 from actor_drake.actions.types import ActionResult, Outcome, PinchAction, TouchAction
 from actor_drake.errors import ConfigError
 from actor_drake.names import BUILTIN_STRATEGIES, LEARNED_STRATEGY
-from actor_drake.planning.action_space import ActionSpaceConfig, top_probe_pinch
+from actor_drake.planning.action_space import ActionSpaceConfig, top_probe_pinches
 from actor_drake.planning.baselines import bounding_box_patches, patch_action
 from actor_drake.planning.gain_calibration import (GainCalibrationConfig, GainRecord, action_signature,
                                                    candidate_factors, region_factors)
@@ -124,12 +125,16 @@ class PlannerConfig(SharedOnCopy):
     #: gripper body's feasibility against the belief. False: the paper's sensor model.
     body_blocking: bool = False
     #: NBT's first action is a pinch whose left fingertip comes straight down on the
-    #: footprint's centre (action_space.top_probe_pinch): it finds what is highest there (a
+    #: footprint's centre (action_space.top_probe_pinches): it finds what is highest there (a
     #: cap, a lid, a vessel's floor), which horizontal touches and enclosing pinches do not
     #: reach. Chosen on the held-out families (benchmarks/ablate_nbt.py): a tactile point
     #: within 5 mm of the true top in every episode against half of them, the final Chamfer
     #: level. False: the paper's random start.
     top_probe: bool = True
+    #: A second top probe follows the first, at the middle of one of the footprint's longer
+    #: edges: on a vessel it meets the rim, which the centre probe passes inside (there it
+    #: finds the floor). Needs ``top_probe``.
+    edge_probe: bool = False
     #: With the object's height not given (``action_space.box_height_m`` unset, the grid at
     #: its preset height), the top probe descends as far as the table allows and its highest
     #: tactile point is taken for the object's height: the grid is refitted to end
@@ -154,11 +159,12 @@ class PlannerConfig(SharedOnCopy):
         if not 0.0 < self.occupied_threshold < 1.0:
             raise ConfigError(f"occupied_threshold must lie in (0, 1), got {self.occupied_threshold!r}")
         for name in ("free_at_clamp", "body_blocking", "learn_from_blocked", "blocking_edges", "free_outside_footprint",
-                     "top_probe", "height_from_probe"):
+                     "top_probe", "edge_probe", "height_from_probe"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
-        if self.height_from_probe and not self.top_probe:
-            raise ConfigError("height_from_probe takes the height from the top probe: set top_probe too")
+        for name in ("height_from_probe", "edge_probe"):
+            if getattr(self, name) and not self.top_probe:
+                raise ConfigError(f"{name} needs the top probe: set top_probe too")
         if not (isinstance(self.blocked_hit_setback_m, (int, float)) and np.isfinite(self.blocked_hit_setback_m)
                 and self.blocked_hit_setback_m >= 0):
             raise ConfigError(f"blocked_hit_setback_m must be a non-negative number of metres, "
@@ -318,33 +324,50 @@ class NbtStrategy(GridTrackingStrategy):
         super().__init__(config, bbox)
         self.last_decision: NbtDecision | None = None
         self.start_patches = _RandomPatches(config, self.bbox)
+        #: The results of the top probes, while the height is being found.
+        self._probe_results: list[ActionResult] = []
 
     @property
     def initialising(self) -> bool:
         return self.num_tactile_points < self.config.n_init_points
+
+    @functools.cached_property
+    def _probes(self) -> list:
+        """The top probes the episode starts with (none without ``top_probe``)."""
+        if not self.config.top_probe:
+            return []
+        space = self.config.action_space
+        if self._finds_height:  # no box to keep the body above: the executor's own rules cut them
+            space = replace(space, cut_to_executable=False)
+        return top_probe_pinches(self.bbox, self.config.grid_height_m, space, edge=self.config.edge_probe)
 
     @property
     def _finds_height(self) -> bool:
         return self.config.height_from_probe and self.config.action_space.box_height_m is None
 
     def update(self, result: ActionResult) -> None:
-        if self._finds_height and self.num_results == 0 and len(result.contact_points_W):
-            # The top probe's highest point: the grid starts again, fitted to that height.
-            top_m = float(np.max(np.asarray(result.contact_points_W)[:, 2]))
-            self.config = fitted_to_box(self.config, box_height_m=top_m)
-            self.grid = make_grid(self.bbox, self.config.grid_config())
-            if self.config.free_outside_footprint:
-                self.grid.mark_free_outside_footprint()
+        probing = self.num_results < len(self._probes)
+        if probing and self._finds_height:
+            self._probe_results.append(result)
+            found = [np.asarray(r.contact_points_W).reshape(-1, 3) for r in self._probe_results]
+            found = np.concatenate(found)
+            if self.num_results == len(self._probes) - 1 and len(found):
+                # The probes' highest point: the grid starts again, fitted to that height,
+                # with the earlier probes' rays in it.
+                self.config = fitted_to_box(self.config, box_height_m=float(found[:, 2].max()))
+                self.grid = make_grid(self.bbox, self.config.grid_config())
+                if self.config.free_outside_footprint:
+                    self.grid.mark_free_outside_footprint()
+                for earlier in self._probe_results[:-1]:
+                    self.grid.integrate_result(earlier, blocked_rays=self.config.learn_from_blocked,
+                                               blocked_setback_m=self.config.blocked_hit_setback_m)
         super().update(result)
 
     def next_action(self, rng: np.random.Generator) -> TouchAction | PinchAction:
         calibration = self.config.gain_calibration
-        if self.config.top_probe and self.num_results == 0:
+        if self.num_results < len(self._probes):
             self.last_decision = None
-            space = self.config.action_space
-            if self._finds_height:  # no box to keep the body above: the executor's own rules cut it
-                space = replace(space, cut_to_executable=False)
-            return top_probe_pinch(self.bbox, self.config.grid_height_m, space)
+            return self._probes[self.num_results]
         if self.initialising:
             self.last_decision = None
             if self.config.init_actions == "patches":
