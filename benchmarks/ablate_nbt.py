@@ -66,11 +66,14 @@ def _top_level_items(text: str) -> list[str]:
 
 
 def variant_config(settings: dict, **flat):
-    """The explore tree of a variant: its planner settings (``explore.planner``) and the
-    settings named flat (:func:`~actor_drake.pipeline.config.with_settings`)."""
+    """The explore tree of a variant: its planner settings (``explore.planner``; a key
+    ``explore.NAME`` sets the explore tree's own ``NAME``, ``explore.grid_above_box_m=None``)
+    and the settings named flat (:func:`~actor_drake.pipeline.config.with_settings`)."""
     from actor_drake.pipeline.config import explore_from_mapping, with_settings
 
-    return with_settings(explore_from_mapping({"planner": settings}), **flat)
+    tree = {name.removeprefix("explore."): value for name, value in settings.items() if name.startswith("explore.")}
+    planner = {name: value for name, value in settings.items() if not name.startswith("explore.")}
+    return with_settings(explore_from_mapping({**tree, "planner": planner}), **flat)
 
 
 def run_one(task: dict) -> dict:

@@ -78,3 +78,13 @@ def test_a_count_below_its_least_is_an_argparse_error(capsys):
             main(["--out", "unused", flag, value, "--summary"])
         assert stopped.value.code == 2
         assert flag in capsys.readouterr().err
+
+
+def test_a_variant_sets_planner_settings_and_with_the_explore_prefix_the_explore_trees_own():
+    from benchmarks.ablate_nbt import parse_variant, variant_config
+
+    name, settings, only = parse_variant("touch@nbt:explore.grid_above_box_m=None,height_from_probe=True")
+    assert (name, only) == ("touch", ("nbt",))
+    config = variant_config(settings, object="can")
+    assert config.grid_above_box_m is None and config.planner.height_from_probe and config.object == "can"
+    assert variant_config({}).grid_above_box_m == 0.03 and not variant_config({}).planner.height_from_probe
