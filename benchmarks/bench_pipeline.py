@@ -192,14 +192,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for qs in (r for r in rows if r["path"] == "quasi-static"):
         default = next((r for r in rows if r["path"] == "default" and r["object"] == qs["object"]), None)
         if default is not None:
-            spread = ""
+            runs = ""
             if len(qs["simulation_runs"]) > 1:
                 simulation, total = speedups(default, qs, "simulation"), speedups(default, qs, "total")
-                spread = (f"; paired runs {min(simulation):.1f} to {max(simulation):.1f} x and "
-                          f"{min(total):.1f} to {max(total):.1f} x")
+                runs = (f"medians of {len(qs['simulation_runs'])} runs; paired runs {min(simulation):.1f} to "
+                        f"{max(simulation):.1f} x and {min(total):.1f} to {max(total):.1f} x; ")
             print(f"{qs['object']}: quasi-static {default['simulation'] / max(qs['simulation'], 1e-9):.1f} x faster "
                   f"in the simulation stage, {default['total'] / qs['total']:.1f} x in the whole episode "
-                  f"(medians of {len(qs['simulation_runs'])} runs{spread}; its own decisions; targets 20 x and 10 x)")
+                  f"({runs}its own decisions; targets 20 x and 10 x)")
     if args.json:
         import json
 
