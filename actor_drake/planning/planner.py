@@ -133,7 +133,9 @@ class PlannerConfig(SharedOnCopy):
     top_probe: bool = True
     #: A second top probe follows the first, at the middle of one of the footprint's longer
     #: edges: on a vessel it meets the rim, which the centre probe passes inside (there it
-    #: finds the floor). Needs ``top_probe``.
+    #: finds the floor, or the rim blocks the finger's side). Needs ``top_probe``. On the
+    #: held-out families it cost final Chamfer with the true height known, and the height by
+    #: touch needs it (35 of 36 episodes reconstructed against 27 with the centre probe alone).
     edge_probe: bool = False
     #: With the object's height not given (``action_space.box_height_m`` unset, the grid at
     #: its preset height), the top probe descends as far as the table allows and its highest
