@@ -150,7 +150,8 @@ TEMPLATE_ANALYSIS_SETTINGS = ("actions", "reconstruct_from_action", "weights", "
 #: written before the setting existed ran with (a missing setting otherwise counts as at its
 #: current default): NBT's gain correction and its top probe did not exist, so those episodes
 #: ran the paper's rule and its random start.
-PLANNER_SETTINGS_BEFORE = {"gain_calibration": {"by_region": False, "by_kind": False}, "top_probe": False}
+PLANNER_SETTINGS_BEFORE = {"gain_calibration": {"by_region": False, "by_kind": False}, "top_probe": False,
+                           "body_blocking": False}
 
 
 def _stored_key(key: dict) -> dict:

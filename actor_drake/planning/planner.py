@@ -122,8 +122,10 @@ class PlannerConfig(SharedOnCopy):
     #: A candidate's rays reach a cell only if the finger's unsensed parts (the strip below a
     #: touch's outer pad, a pinch's closing pad rims) got there first without meeting what
     #: the grid believes occupied (nbt.expected_information_gain's ``body_blocking``): the
-    #: gripper body's feasibility against the belief. False: the paper's sensor model.
-    body_blocking: bool = False
+    #: gripper body's feasibility against the belief. Chosen on the held-out families with
+    #: the top probe (benchmarks/ablate_nbt.py): a blocked share of 29 % against 40 %, the
+    #: final Chamfer level or lower. False: the paper's sensor model.
+    body_blocking: bool = True
     #: NBT's first action is a pinch whose left fingertip comes straight down on the
     #: footprint's centre (action_space.top_probe_pinches): it finds what is highest there (a
     #: cap, a lid, a vessel's floor), which horizontal touches and enclosing pinches do not
