@@ -735,13 +735,16 @@ def test_an_episode_stored_before_the_explore_template_is_the_same_episode_at_th
     key = json.loads(GOLDEN_KEY.read_text())["key"]
     _stored_episode(tmp_path, key)
     default = EvaluationConfig()
-    # 0.4.1's NBT had no gain correction and no top probe: its episodes are the paper's
-    # planner's, not the default's.
+    # 0.4.1's NBT had no gain correction, no top probe and no body-blocking prediction: its
+    # episodes are the paper's planner's, not the default's.
     paper = EvaluationConfig(explore=replace(default.explore, planner=replace(
-        default.explore.planner, top_probe=False, gain_calibration=GainCalibrationConfig(by_region=False,
-                                                                                         by_kind=False))))
+        default.explore.planner, top_probe=False, body_blocking=False,
+        gain_calibration=GainCalibrationConfig(by_region=False, by_kind=False))))
     probing = EvaluationConfig(explore=replace(paper.explore, planner=replace(paper.explore.planner, top_probe=True)))
+    blocking = EvaluationConfig(explore=replace(paper.explore, planner=replace(paper.explore.planner,
+                                                                                 body_blocking=True)))
     assert EpisodeStore(tmp_path, probing).load(_can_nbt(probing)) is None
+    assert EpisodeStore(tmp_path, blocking).load(_can_nbt(blocking)) is None
     assert EpisodeStore(tmp_path, default).load(_can_nbt(default)) is None
     assert EpisodeStore(tmp_path, paper).load(_can_nbt(paper)) is not None
     for other in (evaluation_config(paper, contact="dynamic"), evaluation_config(paper, actions=19),

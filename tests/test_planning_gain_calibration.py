@@ -86,7 +86,8 @@ def test_the_planner_logs_each_results_predicted_and_realised_gain():
     planner = make_planner(PlannerConfig(strategy="random"), BOX)
     action = TouchAction(np.array([0.12, 0.0, 0.1]), np.array([-1.0, 0.0, 0.0]), 0.2)
     rays = touch_rays(action.start_W[None], action.direction_W[None], np.array([0.12]))
-    predicted = expected_information_gain(planner.grid, [action], with_new_surface=True)
+    predicted = expected_information_gain(planner.grid, [action], with_new_surface=True,
+                                          body_blocking=planner.config.body_blocking)  # the planner's own model
     before = planner.grid.entropy_bits()
     planner.update(ActionResult(action, Outcome.CONTACT, contact_points_W=rays.ends_W[:2],
                                 ray_origins_W=rays.origins_W, ray_ends_W=rays.ends_W,
@@ -102,11 +103,12 @@ def test_the_planner_logs_each_results_predicted_and_realised_gain():
 
 
 def test_nbt_with_the_region_correction_does_not_repeat_a_blocked_pinch_that_found_points():
+    # The paper's gain model beside the region correction alone (no body-blocking prediction).
     config = PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0, top_probe=False,
-                           gain_calibration=GainCalibrationConfig(by_region=True, by_kind=False))
+                           body_blocking=False, gain_calibration=GainCalibrationConfig(by_region=True, by_kind=False))
     paper = GainCalibrationConfig(by_region=False, by_kind=False)
     plain = make_planner(PlannerConfig(strategy="nbt", n_init_points=0, avoid_blocked_radius_m=0.0, top_probe=False,
-                                       gain_calibration=paper), BOX)
+                                       body_blocking=False, gain_calibration=paper), BOX)
     corrected = make_planner(config, BOX)
     first = plain.next_action(np.random.default_rng(4))
     assert first.kind == "pinch"
