@@ -193,6 +193,65 @@ def test_with_body_blocking_a_touch_whose_finger_meets_a_known_shoulder_gains_le
     assert expected_information_gain(grid, candidates, free_at_clamp=True, body_blocking=True) == pytest.approx(body)
 
 
+def _known_wall_grid(radius_at_m):
+    """A grid whose cells on a wall of revolution (``radius_at_m(z)``, 1 cm thick, up to
+    12 cm) are known occupied and every other cell known free."""
+    grid = make_grid(BOX)
+    centers = grid.cell_centers_W().reshape(-1, 3)
+    radius = np.linalg.norm(centers[:, :2], axis=1)
+    wall = (np.abs(radius - radius_at_m(centers[:, 2])) < 0.005) & (centers[:, 2] < 0.12)
+    grid.log_odds.reshape(-1)[:] = np.where(wall, 3.0, -2.0)
+    return grid
+
+
+def test_with_finger_link_blocking_a_low_touch_under_an_outward_flaring_wall_gains_less():
+    """A cup whose wall flares outwards: a touch low on it meets the wall with its finger's
+    upper link (6 mm behind the pad, up to the knuckle) before the pad reaches the wall; on a
+    straight wall the link comes after the pad and changes nothing."""
+    low = TouchAction(np.array([0.12, 0.0, 0.03]), np.array([-1.0, 0.0, 0.0]), 0.2)
+    flared = _known_wall_grid(lambda z: 0.02 + 0.2 * z)
+    straight = _known_wall_grid(lambda z: np.full_like(z, 0.03))
+    for grid, expect_drop in ((flared, True), (straight, False)):
+        body = expected_information_gain(grid, [low], free_at_clamp=True, body_blocking=True)[0]
+        link = expected_information_gain(grid, [low], free_at_clamp=True, body_blocking=True,
+                                         finger_link_blocking=True)[0]
+        assert body > 0.0
+        if expect_drop:
+            assert link < 0.1 * body
+        else:
+            assert link == pytest.approx(body)
+
+
+def test_a_pinchs_finger_link_rays_close_the_links_inner_faces_from_the_pads_to_the_knuckle():
+    from actor_drake.planning.sensor_model import FINGER_LINK_SETBACK_M, pinch_edge_rays
+    from actor_drake.tactile.layout import DEFAULT_GRIPPER as gripper
+    from actor_drake.world.gripper_model import FINGER_RECESS_M
+
+    assert FINGER_LINK_SETBACK_M == FINGER_RECESS_M  # the sensor model's link is the model's
+    start, depth = np.array([0.0, 0.0, 0.3]), 0.1
+    edges = pinch_edge_rays(start[None], np.array([0.0]), np.array([depth]))
+    rays = pinch_edge_rays(start[None], np.array([0.0]), np.array([depth]), finger_link=True)
+    extra = slice(len(edges) // 2, None)
+    assert len(rays) > len(edges)
+    # The first rays of each finger are the pad rims, as without the links.
+    left, right = rays.finger == 0, rays.finger == 1
+    assert np.allclose(rays.origins_W[left][:len(edges) // 2], edges.origins_W[edges.finger == 0])
+    bottom_z = start[2] - depth
+    heights = rays.origins_W[left][extra][:, 2] - bottom_z
+    pad_top = gripper.pad_center_from_tip_m + 0.0135
+    assert heights.min() == pytest.approx(pad_top) and heights.max() == pytest.approx(gripper.finger_length_m)
+    # Open, the faces stand the setback behind the inner pads; closed, the setback from the middle.
+    assert np.allclose(np.abs(rays.origins_W[left | right][:, 0]).max(), gripper.stroke_m / 2 + FINGER_LINK_SETBACK_M)
+    link_ends = np.concatenate([rays.ends_W[left][extra], rays.ends_W[right][extra]])
+    assert np.allclose(np.abs(link_ends[:, 0]), FINGER_LINK_SETBACK_M)
+    assert np.all(np.sign(rays.origins_W[left][extra][:, 0]) != np.sign(rays.origins_W[right][extra][:, 0]))
+
+
+def test_finger_link_blocking_needs_body_blocking():
+    with pytest.raises(ConfigError, match="finger_link_blocking needs body_blocking"):
+        PlannerConfig(body_blocking=False, finger_link_blocking=True)
+
+
 def test_a_top_pinch_share_leaves_that_share_of_the_pinches_where_drawn():
     from actor_drake.planning.action_space import ActionSpaceConfig, enclosing_pinch_xy_m
     from actor_drake.planning.nbt import sample_candidates

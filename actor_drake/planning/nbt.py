@@ -297,7 +297,7 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
                               model: str = "expected", occupied_threshold: float = 0.5,
                               gripper: GripperGeometry = DEFAULT_GRIPPER, *, blocking_edges: bool = False,
                               with_new_surface: bool = False, free_at_clamp: bool = False,
-                              body_blocking: bool = False):
+                              body_blocking: bool = False, finger_link_blocking: bool = False):
     """Expected information gain (bits) of every candidate, ``(len(candidates),)``, in one batch.
 
     ``free_at_clamp``: cells at the grid's lower clamp count as free under ``"expected"`` too,
@@ -312,6 +312,9 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
     they enter before (cells at the clamp counting as free). This is the feasibility of the
     gripper's body against the belief: where a touch's finger would meet a shoulder the
     grid has seen below the neck, the touch's rays are predicted to stop there.
+    ``finger_link_blocking`` (with ``body_blocking``): the fingers' upper links above the
+    pads are in that body too (their faces, behind the pads, meet a wall that flares
+    outwards above the pad, or a handle above a pinch, before the pads meet anything).
 
     ``with_new_surface``: also return each candidate's expected number of new surface cells
     (cells not yet believed occupied that it would hit: ``sum reach * p`` over them; under
@@ -352,7 +355,8 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
         else:
             reach = reach_probability(p, traversal)
         if body_blocking:
-            reach = reach * _body_pass(candidates, rays, traversal, _guarded_probability(p_raw, grid), grid, gripper)
+            reach = reach * _body_pass(candidates, rays, traversal, _guarded_probability(p_raw, grid), grid, gripper,
+                                       finger_link_blocking)
         action, cell, reach = _max_per_pair(rays.action_index[traversal.ray_index], traversal.cell_index,
                                             grid.num_cells, reach)
         gain = reach * (p[cell] * gain_if_hit[cell] + (1.0 - p[cell]) * gain_if_miss[cell])
@@ -363,18 +367,22 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
     return gains
 
 
-def _body_rays(candidates, gripper: GripperGeometry) -> TaxelRays:
+def _body_rays(candidates, gripper: GripperGeometry, finger_link: bool) -> TaxelRays:
     """The unsensed parts' paths of every candidate (a CandidateSet or a list of actions)."""
     if isinstance(candidates, CandidateSet):
-        touch = touch_body_rays(candidates.touch_start_W, candidates.touch_direction_W, candidates.touch_travel_m, gripper)
-        pinch = pinch_edge_rays(candidates.pinch_start_W, candidates.pinch_yaw_rad, candidates.pinch_depth_m, gripper)
+        touch = touch_body_rays(candidates.touch_start_W, candidates.touch_direction_W, candidates.touch_travel_m, gripper,
+                                finger_link=finger_link)
+        pinch = pinch_edge_rays(candidates.pinch_start_W, candidates.pinch_yaw_rad, candidates.pinch_depth_m, gripper,
+                                finger_link=finger_link)
         return _joined(touch, pinch, candidates.num_touches)
     parts = []
     for index, action in enumerate(candidates):
         if isinstance(action, TouchAction):
-            rays = touch_body_rays(action.start_W[None], action.direction_W[None], np.array([action.max_travel_m]), gripper)
+            rays = touch_body_rays(action.start_W[None], action.direction_W[None], np.array([action.max_travel_m]), gripper,
+                                   finger_link=finger_link)
         else:
-            rays = pinch_edge_rays(action.start_W[None], np.array([action.yaw_rad]), np.array([action.depth_m]), gripper)
+            rays = pinch_edge_rays(action.start_W[None], np.array([action.yaw_rad]), np.array([action.depth_m]), gripper,
+                                   finger_link=finger_link)
         parts.append(TaxelRays(rays.origins_W, rays.ends_W, np.full(len(rays), index), rays.finger))
     if not parts:
         return TaxelRays(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
@@ -382,12 +390,13 @@ def _body_rays(candidates, gripper: GripperGeometry) -> TaxelRays:
 
 
 def _body_pass(candidates, rays: TaxelRays, traversal, p: np.ndarray, grid: OccupancyGrid,
-               gripper: GripperGeometry) -> np.ndarray:
+               gripper: GripperGeometry, finger_link: bool) -> np.ndarray:
     """For every visit of the taxel rays' ``traversal``, the probability that the finger's
     unsensed parts got there unstopped (see ``body_blocking``)."""
     finger = rays.finger[traversal.ray_index].astype(np.int64)
     motion = rays.action_index[traversal.ray_index] * 3 + finger + 1
-    return np.exp(body_pass_log(p, _body_rays(candidates, gripper), grid.geometry, motion, traversal.t_enter_m))
+    return np.exp(body_pass_log(p, _body_rays(candidates, gripper, finger_link), grid.geometry, motion,
+                                traversal.t_enter_m))
 
 
 def expected_information_gain_brute_force(grid: OccupancyGrid, candidates: CandidateSet | Sequence[TouchAction | PinchAction],
@@ -526,7 +535,8 @@ def choose_next_best_touch(rng: np.random.Generator, grid: OccupancyGrid, n_cand
                            occupied_threshold: float = 0.5, gripper: GripperGeometry = DEFAULT_GRIPPER, *,
                            blocked: Sequence[TouchAction | PinchAction] = (),
                            blocked_radius_m: float = 0.0, blocking_edges: bool = False,
-                           gain_factors=None, free_at_clamp: bool = False, body_blocking: bool = False) -> NbtDecision:
+                           gain_factors=None, free_at_clamp: bool = False, body_blocking: bool = False,
+                           finger_link_blocking: bool = False) -> NbtDecision:
     """Sample ``n_candidates`` actions around the grid's box and pick the largest expected gain
     (the first one on ties), leaving out candidates that repeat a ``blocked`` action (see
     :func:`near_blocked`) unless all do. A blocked action's rays end short of what stopped
@@ -536,7 +546,7 @@ def choose_next_best_touch(rng: np.random.Generator, grid: OccupancyGrid, n_cand
     candidates = sample_candidates(rng, grid.bbox, n_candidates, grid.config.height_m, space)
     gains = expected_information_gain(grid, candidates, model, occupied_threshold, gripper,
                                       blocking_edges=blocking_edges, free_at_clamp=free_at_clamp,
-                                      body_blocking=body_blocking)
+                                      body_blocking=body_blocking, finger_link_blocking=finger_link_blocking)
     factors = None if gain_factors is None else np.asarray(gain_factors(candidates), dtype=np.float64)
     # A believed-free candidate's gain is a little negative: a factor must not raise it.
     score = gains if factors is None else np.where(gains > 0, gains * factors, gains)

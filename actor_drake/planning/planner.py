@@ -126,6 +126,12 @@ class PlannerConfig(SharedOnCopy):
     #: the top probe (benchmarks/ablate_nbt.py): a blocked share of 29 % against 40 %, the
     #: final Chamfer level or lower. False: the paper's sensor model.
     body_blocking: bool = True
+    #: With ``body_blocking``, the fingers' upper links are in the gripper's body too: from
+    #: the pads' upper edge to the knuckle, their faces 6 mm behind the pads (a touch low on
+    #: a cup whose wall flares outwards above it, a pinch under a jug's handle, meet the link
+    #: before the pad meets anything). False: the strip below a touch's pad and a pinch's
+    #: pad rims alone.
+    finger_link_blocking: bool = False
     #: NBT's first action is a pinch whose left fingertip comes straight down on the
     #: footprint's centre (action_space.top_probe_pinches): it finds what is highest there (a
     #: cap, a lid, a vessel's floor), which horizontal touches and enclosing pinches do not
@@ -162,13 +168,15 @@ class PlannerConfig(SharedOnCopy):
             raise ConfigError(f"unknown measurement_model {self.measurement_model!r}; choose one of {', '.join(MEASUREMENT_MODELS)}")
         if not 0.0 < self.occupied_threshold < 1.0:
             raise ConfigError(f"occupied_threshold must lie in (0, 1), got {self.occupied_threshold!r}")
-        for name in ("free_at_clamp", "body_blocking", "learn_from_blocked", "blocking_edges", "free_outside_footprint",
-                     "top_probe", "edge_probe", "height_from_probe"):
+        for name in ("free_at_clamp", "body_blocking", "finger_link_blocking", "learn_from_blocked", "blocking_edges",
+                     "free_outside_footprint", "top_probe", "edge_probe", "height_from_probe"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         for name in ("height_from_probe", "edge_probe"):
             if getattr(self, name) and not self.top_probe:
                 raise ConfigError(f"{name} needs the top probe: set top_probe too")
+        if self.finger_link_blocking and not self.body_blocking:
+            raise ConfigError("finger_link_blocking needs body_blocking: set body_blocking too")
         if not (isinstance(self.blocked_hit_setback_m, (int, float)) and np.isfinite(self.blocked_hit_setback_m)
                 and self.blocked_hit_setback_m >= 0):
             raise ConfigError(f"blocked_hit_setback_m must be a non-negative number of metres, "
@@ -274,7 +282,8 @@ class GridTrackingStrategy:
                                                 self.config.occupied_threshold,
                                                 blocking_edges=self.config.blocking_edges, with_new_surface=True,
                                                 free_at_clamp=self.config.free_at_clamp,
-                                                body_blocking=self.config.body_blocking)
+                                                body_blocking=self.config.body_blocking,
+                                                finger_link_blocking=self.config.finger_link_blocking)
         return float(bits[0]), float(cells[0])
 
     def update(self, result: ActionResult) -> None:
@@ -389,7 +398,8 @@ class NbtStrategy(GridTrackingStrategy):
                                                     blocked_radius_m=self.config.avoid_blocked_radius_m,
                                                     blocking_edges=self.config.blocking_edges,
                                                     gain_factors=correction, free_at_clamp=self.config.free_at_clamp,
-                                                    body_blocking=self.config.body_blocking)
+                                                    body_blocking=self.config.body_blocking,
+                                                    finger_link_blocking=self.config.finger_link_blocking)
         self.last_gain_factor = self.last_decision.factor
         return self.last_decision.action
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from actor_drake.actions.types import PinchAction, TouchAction
 from actor_drake.planning.raycast import GridGeometry, Traversal, traverse
-from actor_drake.tactile.layout import DEFAULT_GRIPPER, OUTER_PAD, GripperGeometry
+from actor_drake.tactile.layout import DEFAULT_GRIPPER, INNER_PAD, OUTER_PAD, GripperGeometry
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,15 +88,46 @@ def _touch_edge_from_pad_center_G(gripper: GripperGeometry) -> np.ndarray:
     return offsets
 
 
+#: How far the finger's upper link (from above the pads up to the knuckle) sits behind the
+#: pad surfaces: the pads stand proud of it (world.gripper_model.FINGER_RECESS_M). An object
+#: that flares by more than this above the pad over the link's length (a tapered cup's wall
+#: above a low touch, a jug's handle above a pinch) meets the link first.
+FINGER_LINK_SETBACK_M = 0.006
+
+
 @functools.lru_cache(maxsize=8)
-def _pinch_edges_from_tcp_G(gripper: GripperGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _finger_link_rows_G(gripper: GripperGeometry) -> np.ndarray:
+    """z in G of the sampled rows of a finger's upper link: from the pads' upper edge to the
+    knuckle, at most a centimetre (a grid cell) apart."""
+    pad_top = gripper.tcp_z_m - gripper.pad_center_from_tip_m - max(OUTER_PAD.size_m[1], INNER_PAD.size_m[1]) / 2.0
+    rows = np.linspace(pad_top, gripper.body_length_m, int(np.ceil((pad_top - gripper.body_length_m) / 0.01)) + 1)
+    rows.setflags(write=False)
+    return rows
+
+
+def _across_finger(gripper: GripperGeometry) -> tuple[float, float, float]:
+    half_width = 0.45 * gripper.finger_width_m
+    return (-half_width, 0.0, half_width)
+
+
+@functools.lru_cache(maxsize=8)
+def _pinch_edges_from_tcp_G(gripper: GripperGeometry, finger_link: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The inner pads' lower edges open and closed relative to the TCP, in G (left then
-    right), and each point's finger (0 left, 1 right)."""
+    right), and each point's finger (0 left, 1 right); with ``finger_link`` also the rows
+    of each finger's upper link's inner face (:data:`FINGER_LINK_SETBACK_M` behind the pad)."""
     tcp_G = np.array([0.0, 0.0, gripper.tcp_z_m])
     fingers = ("left", "right")
-    opened = np.concatenate([gripper.pad_lower_edge_G(gripper.stroke_m, (f, "inner")) for f in fingers]) - tcp_G
-    closed = np.concatenate([gripper.pad_lower_edge_G(0.0, (f, "inner")) for f in fingers]) - tcp_G
-    finger = np.repeat([0, 1], len(opened) // 2)
+    opened = [gripper.pad_lower_edge_G(gripper.stroke_m, (f, "inner")) - tcp_G for f in fingers]
+    closed = [gripper.pad_lower_edge_G(0.0, (f, "inner")) - tcp_G for f in fingers]
+    if finger_link:
+        for i, sign in enumerate((1.0, -1.0)):
+            face = [[0.0, y, z - gripper.tcp_z_m] for z in _finger_link_rows_G(gripper) for y in _across_finger(gripper)]
+            face = np.array(face)
+            for points, opening in ((opened, gripper.stroke_m), (closed, 0.0)):
+                x = sign * (gripper.finger_inner_x(opening) + FINGER_LINK_SETBACK_M)
+                points[i] = np.concatenate([points[i], face + [x, 0.0, 0.0]])
+    finger = np.concatenate([np.full(len(points), i) for i, points in enumerate(opened)])
+    opened, closed = np.concatenate(opened), np.concatenate(closed)
     for array in (opened, closed, finger):
         array.setflags(write=False)
     return opened, closed, finger
@@ -156,21 +187,29 @@ TOUCH_BODY_SETBACK_M = 0.006
 
 
 @functools.lru_cache(maxsize=8)
-def _touch_body_from_pad_center_G(gripper: GripperGeometry) -> np.ndarray:
+def _touch_body_from_pad_center_G(gripper: GripperGeometry, finger_link: bool = False) -> np.ndarray:
     """Points of the left finger's unsensed strip below its outer pad, relative to the pad's
-    centre, in G: two heights (just below the pad, the tip) by three across the width."""
+    centre, in G: two heights (just below the pad, the tip) by three across the width; with
+    ``finger_link`` also the rows of its upper link's outer face above the pad (G z points
+    to the tips, so those offsets are negative)."""
     half_pad = OUTER_PAD.size_m[1] / 2.0
-    half_width = 0.45 * gripper.finger_width_m
     heights = (half_pad + 0.5 * (gripper.pad_center_from_tip_m - half_pad), gripper.pad_center_from_tip_m)
-    offsets = np.array([[-TOUCH_BODY_SETBACK_M, y, z] for z in heights for y in (-half_width, 0.0, half_width)])
+    offsets = [[-TOUCH_BODY_SETBACK_M, y, z] for z in heights for y in _across_finger(gripper)]
+    if finger_link:
+        pad_z = gripper.tcp_z_m - gripper.pad_center_from_tip_m
+        offsets += [[-FINGER_LINK_SETBACK_M, y, z - pad_z] for z in _finger_link_rows_G(gripper)
+                    for y in _across_finger(gripper)]
+    offsets = np.array(offsets)
     offsets.setflags(write=False)
     return offsets
 
 
-def touch_body_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
+def touch_body_rays(start_W, direction_W, max_travel_m, gripper: GripperGeometry = DEFAULT_GRIPPER, *,
+                    finger_link: bool = False) -> TaxelRays:
     """The paths of a batch of touches' unsensed finger strips below the outer pad (finger 0),
-    as :func:`touch_rays` casts the taxels'."""
-    return _touch_paths(start_W, direction_W, max_travel_m, _touch_body_from_pad_center_G(gripper))
+    as :func:`touch_rays` casts the taxels'; with ``finger_link`` also the finger's upper link
+    above the pad."""
+    return _touch_paths(start_W, direction_W, max_travel_m, _touch_body_from_pad_center_G(gripper, finger_link))
 
 
 def body_pass_log(occupancy_probability, body: TaxelRays, geometry: GridGeometry, query_motion: np.ndarray,
@@ -222,13 +261,15 @@ def pinch_rays(start_W, yaw_rad, depth_m, gripper: GripperGeometry = DEFAULT_GRI
     return TaxelRays(origins.reshape(-1, 3), ends.reshape(-1, 3), np.repeat(np.arange(n), n_tips + n_inner), finger)
 
 
-def pinch_edge_rays(start_W, yaw_rad, depth_m, gripper: GripperGeometry = DEFAULT_GRIPPER) -> TaxelRays:
-    """The closing paths of a batch of pinches' inner-pad lower edges (finger 0 left, 1 right)."""
+def pinch_edge_rays(start_W, yaw_rad, depth_m, gripper: GripperGeometry = DEFAULT_GRIPPER, *,
+                    finger_link: bool = False) -> TaxelRays:
+    """The closing paths of a batch of pinches' inner-pad lower edges (finger 0 left, 1 right);
+    with ``finger_link`` also each finger's upper link's inner face above the pad."""
     start = np.asarray(start_W, dtype=np.float64).reshape(-1, 3)
     n = len(start)
     R_WG = rotation_fingers_down_WG(np.broadcast_to(np.asarray(yaw_rad, dtype=np.float64), (n,)))
     bottom = start - np.broadcast_to(np.asarray(depth_m, dtype=np.float64), (n,))[:, None] * np.array([0.0, 0.0, 1.0])
-    opened_G, closed_G, finger = _pinch_edges_from_tcp_G(gripper)
+    opened_G, closed_G, finger = _pinch_edges_from_tcp_G(gripper, finger_link)
     return TaxelRays(_place(R_WG, opened_G, bottom), _place(R_WG, closed_G, bottom),
                      np.repeat(np.arange(n), len(opened_G)), np.tile(finger, n))
 
