@@ -247,9 +247,36 @@ def test_a_pinchs_finger_link_rays_close_the_links_inner_faces_from_the_pads_to_
     assert np.all(np.sign(rays.origins_W[left][extra][:, 0]) != np.sign(rays.origins_W[right][extra][:, 0]))
 
 
-def test_finger_link_blocking_needs_body_blocking():
-    with pytest.raises(ConfigError, match="finger_link_blocking needs body_blocking"):
-        PlannerConfig(body_blocking=False, finger_link_blocking=True)
+def test_body_blocking_on_evidence_only_leaves_unexplored_cells_free_for_the_body_and_known_ones_blocking():
+    """On a grid with nothing touched, the body's path is predicted clear (the gains are the
+    paper's sensor's), where the belief's probabilities halve the reach per unknown cell; a
+    shoulder the grid has seen still stops the touch whose finger meets it."""
+    fresh = make_grid(BOX)
+    fresh.mark_free_outside_footprint()
+    low = [TouchAction(np.array([0.12, 0.0, z]), np.array([-1.0, 0.0, 0.0]), 0.2) for z in (0.05, 0.1)]
+    plain = expected_information_gain(fresh, low, free_at_clamp=True)
+    assert expected_information_gain(fresh, low, free_at_clamp=True, body_blocking=True,
+                                     body_blocking_evidence_only=True) == pytest.approx(plain)
+    assert np.all(expected_information_gain(fresh, low, free_at_clamp=True, body_blocking=True) < 0.9 * plain)
+    grid = make_grid(BOX)
+    grid.mark_free_outside_footprint()
+    centers = grid.cell_centers_W().reshape(-1, 3)
+    radius = np.linalg.norm(centers[:, :2], axis=1)
+    log_odds = grid.log_odds.reshape(-1)
+    log_odds[(centers[:, 2] < 0.1) & (radius < 0.035)] = 3.0
+    log_odds[(centers[:, 2] >= 0.1) & (radius >= 0.015)] = -2.0
+    at_neck = TouchAction(np.array([0.12, 0.0, 0.113]), np.array([-1.0, 0.0, 0.0]), 0.2)
+    above = TouchAction(np.array([0.12, 0.0, 0.14]), np.array([-1.0, 0.0, 0.0]), 0.2)
+    plain = expected_information_gain(grid, [at_neck, above], free_at_clamp=True)
+    evidence = expected_information_gain(grid, [at_neck, above], free_at_clamp=True, body_blocking=True,
+                                         body_blocking_evidence_only=True)
+    assert evidence[0] / plain[0] < 0.5 * evidence[1] / plain[1]
+
+
+@pytest.mark.parametrize("name", ["finger_link_blocking", "body_blocking_evidence_only"])
+def test_the_body_blockings_refinements_need_body_blocking(name):
+    with pytest.raises(ConfigError, match=f"{name} needs body_blocking"):
+        PlannerConfig(body_blocking=False, **{name: True})
 
 
 def test_a_top_pinch_share_leaves_that_share_of_the_pinches_where_drawn():

@@ -297,7 +297,8 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
                               model: str = "expected", occupied_threshold: float = 0.5,
                               gripper: GripperGeometry = DEFAULT_GRIPPER, *, blocking_edges: bool = False,
                               with_new_surface: bool = False, free_at_clamp: bool = False,
-                              body_blocking: bool = False, finger_link_blocking: bool = False):
+                              body_blocking: bool = False, finger_link_blocking: bool = False,
+                              body_blocking_evidence_only: bool = False):
     """Expected information gain (bits) of every candidate, ``(len(candidates),)``, in one batch.
 
     ``free_at_clamp``: cells at the grid's lower clamp count as free under ``"expected"`` too,
@@ -315,6 +316,11 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
     ``finger_link_blocking`` (with ``body_blocking``): the fingers' upper links above the
     pads are in that body too (their faces, behind the pads, meet a wall that flares
     outwards above the pad, or a handle above a pinch, before the pads meet anything).
+    ``body_blocking_evidence_only`` (with ``body_blocking``): a cell stops the body with the
+    share by which its belief exceeds the prior, ``(p - 0.5) / 0.5``, not with ``p``: an
+    unexplored cell (a wall there would meet the pads as much as the body, which the taxel
+    rays already count) does not make the body's path look blocked, a surface the touches
+    have shown does.
 
     ``with_new_surface``: also return each candidate's expected number of new surface cells
     (cells not yet believed occupied that it would hit: ``sum reach * p`` over them; under
@@ -355,8 +361,10 @@ def expected_information_gain(grid: OccupancyGrid, candidates: CandidateSet | Se
         else:
             reach = reach_probability(p, traversal)
         if body_blocking:
-            reach = reach * _body_pass(candidates, rays, traversal, _guarded_probability(p_raw, grid), grid, gripper,
-                                       finger_link_blocking)
+            p_body = _guarded_probability(p_raw, grid)
+            if body_blocking_evidence_only:
+                p_body = np.clip(2.0 * p_body - 1.0, 0.0, 1.0)
+            reach = reach * _body_pass(candidates, rays, traversal, p_body, grid, gripper, finger_link_blocking)
         action, cell, reach = _max_per_pair(rays.action_index[traversal.ray_index], traversal.cell_index,
                                             grid.num_cells, reach)
         gain = reach * (p[cell] * gain_if_hit[cell] + (1.0 - p[cell]) * gain_if_miss[cell])
@@ -536,7 +544,7 @@ def choose_next_best_touch(rng: np.random.Generator, grid: OccupancyGrid, n_cand
                            blocked: Sequence[TouchAction | PinchAction] = (),
                            blocked_radius_m: float = 0.0, blocking_edges: bool = False,
                            gain_factors=None, free_at_clamp: bool = False, body_blocking: bool = False,
-                           finger_link_blocking: bool = False) -> NbtDecision:
+                           finger_link_blocking: bool = False, body_blocking_evidence_only: bool = False) -> NbtDecision:
     """Sample ``n_candidates`` actions around the grid's box and pick the largest expected gain
     (the first one on ties), leaving out candidates that repeat a ``blocked`` action (see
     :func:`near_blocked`) unless all do. A blocked action's rays end short of what stopped
@@ -546,7 +554,8 @@ def choose_next_best_touch(rng: np.random.Generator, grid: OccupancyGrid, n_cand
     candidates = sample_candidates(rng, grid.bbox, n_candidates, grid.config.height_m, space)
     gains = expected_information_gain(grid, candidates, model, occupied_threshold, gripper,
                                       blocking_edges=blocking_edges, free_at_clamp=free_at_clamp,
-                                      body_blocking=body_blocking, finger_link_blocking=finger_link_blocking)
+                                      body_blocking=body_blocking, finger_link_blocking=finger_link_blocking,
+                                      body_blocking_evidence_only=body_blocking_evidence_only)
     factors = None if gain_factors is None else np.asarray(gain_factors(candidates), dtype=np.float64)
     # A believed-free candidate's gain is a little negative: a factor must not raise it.
     score = gains if factors is None else np.where(gains > 0, gains * factors, gains)

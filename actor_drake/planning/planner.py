@@ -132,6 +132,11 @@ class PlannerConfig(SharedOnCopy):
     #: before the pad meets anything). False: the strip below a touch's pad and a pinch's
     #: pad rims alone.
     finger_link_blocking: bool = False
+    #: With ``body_blocking``, a cell stops the gripper's body by how far its belief exceeds
+    #: the prior (``(p - 0.5) / 0.5``), not by ``p``: unexplored cells, which the taxel rays'
+    #: own reach already discounts, do not make a body's path look blocked; a shoulder the
+    #: touches have shown does. False: every cell stops it with its probability.
+    body_blocking_evidence_only: bool = False
     #: NBT's first action is a pinch whose left fingertip comes straight down on the
     #: footprint's centre (action_space.top_probe_pinches): it finds what is highest there (a
     #: cap, a lid, a vessel's floor), which horizontal touches and enclosing pinches do not
@@ -168,15 +173,17 @@ class PlannerConfig(SharedOnCopy):
             raise ConfigError(f"unknown measurement_model {self.measurement_model!r}; choose one of {', '.join(MEASUREMENT_MODELS)}")
         if not 0.0 < self.occupied_threshold < 1.0:
             raise ConfigError(f"occupied_threshold must lie in (0, 1), got {self.occupied_threshold!r}")
-        for name in ("free_at_clamp", "body_blocking", "finger_link_blocking", "learn_from_blocked", "blocking_edges",
+        for name in ("free_at_clamp", "body_blocking", "finger_link_blocking", "body_blocking_evidence_only",
+                     "learn_from_blocked", "blocking_edges",
                      "free_outside_footprint", "top_probe", "edge_probe", "height_from_probe"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         for name in ("height_from_probe", "edge_probe"):
             if getattr(self, name) and not self.top_probe:
                 raise ConfigError(f"{name} needs the top probe: set top_probe too")
-        if self.finger_link_blocking and not self.body_blocking:
-            raise ConfigError("finger_link_blocking needs body_blocking: set body_blocking too")
+        for name in ("finger_link_blocking", "body_blocking_evidence_only"):
+            if getattr(self, name) and not self.body_blocking:
+                raise ConfigError(f"{name} needs body_blocking: set body_blocking too")
         if not (isinstance(self.blocked_hit_setback_m, (int, float)) and np.isfinite(self.blocked_hit_setback_m)
                 and self.blocked_hit_setback_m >= 0):
             raise ConfigError(f"blocked_hit_setback_m must be a non-negative number of metres, "
@@ -283,7 +290,8 @@ class GridTrackingStrategy:
                                                 blocking_edges=self.config.blocking_edges, with_new_surface=True,
                                                 free_at_clamp=self.config.free_at_clamp,
                                                 body_blocking=self.config.body_blocking,
-                                                finger_link_blocking=self.config.finger_link_blocking)
+                                                finger_link_blocking=self.config.finger_link_blocking,
+                                                body_blocking_evidence_only=self.config.body_blocking_evidence_only)
         return float(bits[0]), float(cells[0])
 
     def update(self, result: ActionResult) -> None:
@@ -399,7 +407,8 @@ class NbtStrategy(GridTrackingStrategy):
                                                     blocking_edges=self.config.blocking_edges,
                                                     gain_factors=correction, free_at_clamp=self.config.free_at_clamp,
                                                     body_blocking=self.config.body_blocking,
-                                                    finger_link_blocking=self.config.finger_link_blocking)
+                                                    finger_link_blocking=self.config.finger_link_blocking,
+                                                    body_blocking_evidence_only=self.config.body_blocking_evidence_only)
         self.last_gain_factor = self.last_decision.factor
         return self.last_decision.action
 
