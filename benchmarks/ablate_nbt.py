@@ -204,8 +204,8 @@ def ablation_table(rows: list[dict]) -> list[dict]:
     """One row per variant (its NBT episodes against the first variant's random ones, on the
     objects and seeds both ran): NBT's and random's mean final Chamfer (objects averaged,
     each over its seeds with a reconstruction), NBT's reconstructed episodes, points per
-    action and blocked share, and the first action count at which NBT reaches random's
-    final value."""
+    action, blocked share and share of pinches among its executed actions, and the first
+    action count at which NBT reaches random's final value."""
     from actor_drake.pipeline.evaluation_tables import TOP_REACHED_M, nbt_against_baselines
 
     rows = [r for r in rows if not r.get("error")]
@@ -230,6 +230,7 @@ def ablation_table(rows: list[dict]) -> list[dict]:
                       "actions_to_reach": versus.get("actions_to_reach"),
                       "points_per_action": float(np.mean([o["points"] for o in executed])) if executed else None,
                       "blocked_share": float(np.mean([was_blocked(o) for o in executed])) if executed else None,
+                      "pinch_share": float(np.mean([o["kind"] == "pinch" for o in executed])) if executed else None,
                       # Rows written before it was measured lack the top's distance.
                       "top_reached_share": (float(np.mean([r["top_gap_m"] <= TOP_REACHED_M for r in mine]))
                                             if mine and all(r.get("top_gap_m") is not None for r in mine) else None)})

@@ -581,16 +581,19 @@ def ablation_section(source: Source) -> list[str]:
              f"{', '.join(sorted({o.rsplit(':', 1)[0] for o in objects}))}, seeds {', '.join(map(str, seeds))}, "
              f"20 actions, contact {', '.join(contact)}; the settings are chosen here, never on the test objects). "
              "Each variant's NBT against the first variant's random episodes, same objects and seeds; "
-             "final Chamfer is the mean over objects of each object's mean over the seeds that reconstruct.", ""]
+             "final Chamfer is the mean over objects of each object's mean over the seeds that reconstruct; "
+             "pinches and blocked are shares of NBT's executed actions.", ""]
     body = []
     for r in ablation_table(rows):
         settings = ", ".join(f"{k}={v}" for k, v in r["settings"].items()) or "(the defaults when it ran)"
         body.append([r["variant"], settings, f"{r['reconstructed']} / {r['episodes']}", mm(r["nbt_final_m"]),
                      mm(r["random_final_m"]), str(r["objects_compared"]),
                      "-" if r["actions_to_reach"] is None else str(r["actions_to_reach"]),
-                     number(r["points_per_action"], 1), pct(r["blocked_share"], 0), pct(r["top_reached_share"], 0)])
+                     number(r["points_per_action"], 1), pct(r["pinch_share"], 0), pct(r["blocked_share"], 0),
+                     pct(r["top_reached_share"], 0)])
     lines += table(["variant", "NBT settings", "NBT reconstructed", "NBT final CD", "random final CD",
-                    "objects", "NBT reaches random after", "points per action", "blocked", "top within 5 mm"],
+                    "objects", "NBT reaches random after", "points per action", "pinches", "blocked",
+                    "top within 5 mm"],
                    body, numeric_from=2)
     return lines + [""]
 

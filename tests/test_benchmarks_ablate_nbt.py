@@ -47,6 +47,9 @@ def test_the_ablation_table_sets_each_variants_nbt_against_the_first_variants_ra
     assert table["default"]["blocked_share"] == 0.25 and table["default"]["points_per_action"] == 2.25
     assert table["better"]["nbt_final_m"] < table["better"]["random_final_m"] == 0.01
     assert table["better"]["blocked_share"] == 0.0 and table["better"]["actions_to_reach"] == 16
+    assert table["default"]["pinch_share"] == 0.0
+    pinch = dict(touch, kind="pinch")
+    assert ablation_table([_row("nbt", 0, 4, [touch, pinch, pinch, stuck])])[0]["pinch_share"] == 0.5
     # The report renders it; settings with commas inside brackets parse as one value.
     (tmp_path / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows + [better]))
     assert report(["--ablation", str(tmp_path), "--out", str(tmp_path / "results.md"), "--no-readme"]) == 0
