@@ -122,10 +122,12 @@ class PlannerConfig(SharedOnCopy):
     #: A candidate's rays reach a cell only if the finger's unsensed parts (the strip below a
     #: touch's outer pad, a pinch's closing pad rims) got there first without meeting what
     #: the grid believes occupied (nbt.expected_information_gain's ``body_blocking``): the
-    #: gripper body's feasibility against the belief. Chosen on the held-out families with
-    #: the top probe (benchmarks/ablate_nbt.py): a blocked share of 29 % against 40 %, the
-    #: final Chamfer level or lower. False: the paper's sensor model.
-    body_blocking: bool = True
+    #: gripper body's feasibility against the belief. Off: on the held-out families
+    #: (benchmarks/ablate_nbt.py, four seeds) it cut the blocked actions but, counting every
+    #: unexplored cell the body crosses on top of the taxels' own, all but stopped NBT
+    #: pinching, and ended with a higher final Chamfer than without it (see
+    #: ``body_blocking_evidence_only``). False: the paper's sensor model.
+    body_blocking: bool = False
     #: With ``body_blocking``, the fingers' upper links are in the gripper's body too: from
     #: the pads' upper edge to the knuckle, their faces 6 mm behind the pads (a touch low on
     #: a cup whose wall flares outwards above it, a pinch under a jug's handle, meet the link
