@@ -148,8 +148,9 @@ TEMPLATE_ANALYSIS_SETTINGS = ("actions", "reconstruct_from_action", "weights", "
 
 #: Planner settings whose default changed since keys were first written, with the value a key
 #: written before the setting existed ran with (a missing setting otherwise counts as at its
-#: current default): NBT's gain correction and its top probe did not exist, so those episodes
-#: ran the paper's rule and its random start.
+#: current default): NBT's gain correction, its top probe and its body-blocking prediction did
+#: not exist, so those episodes ran the paper's rule, its random start and its sensor model
+#: (body_blocking is off by default again; the entry keeps old keys right if it is turned on).
 PLANNER_SETTINGS_BEFORE = {"gain_calibration": {"by_region": False, "by_kind": False}, "top_probe": False,
                            "body_blocking": False}
 
